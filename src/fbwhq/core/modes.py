@@ -43,6 +43,8 @@ __all__ = [
     "group_amplification",
     "max_group_amplification",
     "AMPLIFICATION_LIMIT",
+    "EIGENVECTOR_KAPPA_LIMIT",
+    "Participation",
 ]
 
 from .constants import LATERAL_MODES, LN2, LONGITUDINAL_MODES  # noqa: E402  (re-exported)
@@ -162,6 +164,63 @@ def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     return Q @ M @ Q.conj().T
 
 
+#: Largest eigenvalue condition number ``||l|| ||r|| / |l^H r|`` of every root of a group for which the
+#: group's participation is taken from the eigenvectors (:class:`Participation`) [-]. Above it (coalescing
+#: roots, Jordan blocks, clusters) the Schur/Sylvester projector is used: the eigenvector form's error grows
+#: like ``kappa * eps``, 1e4 * 2.2e-16 = 2.2e-12 of each share here; the projector's stays at round-off.
+EIGENVECTOR_KAPPA_LIMIT = 1e4
+
+
+class Participation:
+    """Diagonals of the spectral projectors of groups of roots of one matrix, cached per group.
+
+    ``raw(group)`` = ``|Re diag P_G|`` (unnormalised; its sum over the states divided by ``|G|`` is the
+    group amplification of :data:`AMPLIFICATION_LIMIT`). By default from one LAPACK
+    ``scipy.linalg.eig(A, left=True, right=True)``: ``diag P_G = sum_{i in G} r_i * conj(l_i) / (l_i^H r_i)``
+    for a group whose roots all have a condition number up to :data:`EIGENVECTOR_KAPPA_LIMIT`, and the
+    Schur/Sylvester projector (:func:`spectral_projector`) otherwise. ``eig``: a ``(w, vl, vr)`` the caller
+    already has (indices are then into that ``w``). ``schur=True``: the reference path, eigenvalues from
+    ``numpy.linalg.eigvals`` and every group by the Schur projector.
+
+    ``w`` is real when every root is real (as ``numpy.linalg.eigvals`` returns it).
+    """
+
+    __slots__ = ("A", "w", "_diag", "_kap", "_cache")
+
+    def __init__(self, A: np.ndarray, *, eig=None, schur: bool = False):
+        self.A = A = np.asarray(A, dtype=float)
+        self._cache: dict[tuple, np.ndarray] = {}
+        self._diag = None
+        if schur and eig is None:
+            self.w = np.linalg.eigvals(A)
+            return
+        if eig is None:
+            w, vl, vr = scipy.linalg.eig(A, left=True, right=True)
+            if np.all(w.imag == 0):
+                w = w.real
+        else:
+            w, vl, vr = np.asarray(eig[0]), np.asarray(eig[1]), np.asarray(eig[2])
+        self.w = w
+        if schur:
+            return
+        den = np.sum(vl.conj() * vr, axis=0)
+        with np.errstate(all="ignore"):
+            self._kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
+            self._diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
+
+    def raw(self, group) -> np.ndarray:
+        key = tuple(sorted(group))
+        d = self._cache.get(key)
+        if d is None:
+            idx = list(key)
+            if self._diag is not None and np.all(self._kap[idx] <= EIGENVECTOR_KAPPA_LIMIT):
+                d = np.abs(self._diag[:, idx].sum(axis=1).real)
+            else:
+                d = np.abs(np.diag(spectral_projector(self.A, self.w, key)).real)
+            self._cache[key] = d
+        return d
+
+
 def group_participation(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     """Share of each state in a group of modes: ``|diag P|`` normalised to sum to one [-].
 
@@ -230,21 +289,26 @@ def identify(A: np.ndarray, states) -> tuple[dict[str, dict], dict[str, str]]:
     A mode is *not identified* (left out of ``modes``, its reason given) when the assignment of
     roots to modes is not determined by the matrix (:func:`undetermined_modes`).
     """
+    return _identify(A, states, schur=False)
+
+
+def _identify_reference(A: np.ndarray, states, *, details: bool = True):
+    """:func:`identify` with every participation from the Schur/Sylvester projector and the eigenvalues
+    from ``numpy.linalg.eigvals`` (the reference path, kept for the tests and the benchmark)."""
+    return _identify(A, states, schur=True, details=details)
+
+
+def _identify(A, states, *, schur: bool, details: bool = True):
     A = np.asarray(A, dtype=float)
     states = list(states)
-    eigs = np.linalg.eigvals(A)
+    pp = Participation(A, schur=schur)
+    eigs = pp.w
     atoms = _atoms(eigs)
     long_idx = [i for i, s in enumerate(states) if s in ("u", "w", "q", "theta")]
     lat_idx = [i for i, s in enumerate(states) if s in ("v", "p", "r", "phi")]
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= _cluster_tol(eigs))]
     share_cache: dict[tuple, np.ndarray] = {}
-    raw_cache: dict[tuple, np.ndarray] = {}
-
-    def raw(group):
-        key = tuple(sorted(group))
-        if key not in raw_cache:
-            raw_cache[key] = np.abs(np.diag(spectral_projector(A, eigs, key)).real)
-        return raw_cache[key]
+    raw = pp.raw
 
     def part(group):
         key = tuple(sorted(group))
@@ -278,9 +342,12 @@ def identify(A: np.ndarray, states) -> tuple[dict[str, dict], dict[str, str]]:
     for name, idx in modes.items():
         if name in why:
             continue
-        share = part(idx)
         order = np.lexsort((-eigs[idx].imag, eigs[idx].real))
         idx = [idx[k] for k in order]
+        if not details:  # the roots only (the target check reads nothing else)
+            out[name] = {"indices": idx, "eigenvalues": eigs[idx]}
+            continue
+        share = part(idx)
         out[name] = {
             "indices": idx,
             "eigenvalues": eigs[idx],

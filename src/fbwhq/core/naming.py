@@ -22,9 +22,9 @@ from .modes import (
     _atoms,
     _cluster_tol,
     _split_clusters,
+    _identify,
     _subsets_of_size,
-    spectral_projector,
-    identify,
+    Participation,
     mode_parameters,
     most_longitudinal,
     name_modes,
@@ -130,9 +130,13 @@ def modes_of(A: np.ndarray, states) -> dict[str, Mode]:
     airframe modes are named from the canonical states' participation and the augmented modes
     after their state (:func:`closed_loop_modes`).
     """
+    return _modes_of(A, states, schur=False)
+
+
+def _modes_of(A, states, *, schur: bool):
     if any(is_augmented(s) for s in states):
-        return closed_loop_modes(np.asarray(A, float), list(states))
-    ident, why = identify(A, states)
+        return _closed_loop_modes(np.asarray(A, float), list(states), schur=schur)
+    ident, why = _identify(A, states, schur=schur)
     return ModeSet({k: make_mode(k, ident[k]["eigenvalues"], ident[k]) for k in MODE_ORDER if k in ident},
                    unidentified=why)
 
@@ -144,10 +148,11 @@ def _is_canonical(s: str) -> bool:
 def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None) -> dict:
     """Eigenvalue groups of a closed-loop matrix: named airframe modes and augmented modes.
 
-    ``eig``: optional ``(w, vl, vr)`` of ``scipy.linalg.eig(A_cl, left=True, right=True)`` (a caller that has
-    them, the structured SQP): the participation of a group whose roots all have a condition number up to
-    ``1e4`` is then ``|Re diag sum_i r_i l_i^H / (l_i^H r_i)|`` (the same spectral projector from the
-    eigenvectors), the Schur projector otherwise; the indices are into that ``w``.
+    The participation of a group whose roots all have a condition number up to ``1e4``
+    (:data:`fbwhq.core.modes.EIGENVECTOR_KAPPA_LIMIT`) is ``|Re diag sum_i r_i l_i^H / (l_i^H r_i)|`` (the
+    spectral projector from the eigenvectors of one ``scipy.linalg.eig(A_cl, left=True, right=True)``), the
+    Schur/Sylvester projector otherwise (:class:`fbwhq.core.modes.Participation`). ``eig``: optional
+    ``(w, vl, vr)`` of that call when the caller has them (the structured SQP); the indices are into that ``w``.
 
     Returns ``{"eigenvalues": w, "airframe": {name: indices}, "augmented": {name: indices},
     "participation": {group key: shares}, "notes": [...]}`` (indices into ``w``).
@@ -170,29 +175,32 @@ def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None) -> dict:
     roots, and :func:`satisfied` reports it as a violation. No eigenvalue is ever dropped (a root
     the namer cannot place is reported as ``... (unassigned)``).
     """
+    return _closed_loop_groups(A_cl, state_names, eig=eig, schur=False)
+
+
+def _closed_loop_groups_reference(A_cl: np.ndarray, state_names) -> dict:
+    """:func:`closed_loop_groups` with the eigenvalues from ``numpy.linalg.eigvals`` and every participation
+    from the Schur/Sylvester projector (the reference path, kept for the tests and the benchmark)."""
+    return _closed_loop_groups(A_cl, state_names, schur=True)
+
+
+def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool) -> dict:
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
         raise NamingError(f"A_cl is {A.shape}, expected {len(names)}x{len(names)} for states {names}")
-    w = np.linalg.eigvals(A) if eig is None else np.asarray(eig[0])
+    pp = Participation(A, eig=eig, schur=schur)
+    w = pp.w
     atoms = _atoms(w)
     can = [i for i, s in enumerate(names) if _is_canonical(s)]
     aug = [i for i, s in enumerate(names) if not _is_canonical(s)]
     cache: dict[tuple, np.ndarray] = {}
     amp: dict[tuple, float] = {}
-    if eig is not None:
-        vl, vr = np.asarray(eig[1]), np.asarray(eig[2])
-        den = np.sum(vl.conj() * vr, axis=0)
-        kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
-        diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
 
     def part(group):
         key = tuple(sorted(group))
         if key not in cache:
-            if eig is not None and np.all(kap[list(key)] <= 1e4):
-                d = np.abs(diag[:, list(key)].sum(axis=1).real)
-            else:
-                d = np.abs(np.diag(spectral_projector(A, w, key)).real)   # = group_participation, unnormalised
+            d = pp.raw(key)   # = group_participation, unnormalised
             t = float(d.sum())
             cache[key] = d / t if t > 0 else d
             amp[key] = t / len(key)
@@ -337,13 +345,42 @@ def closed_loop_modes(A_cl: np.ndarray, state_names, *, return_notes: bool = Fal
         mode named after its dominant augmented state (see :func:`closed_loop_groups`). With
         ``return_notes`` also the list of notes. ``eig``: as for :func:`closed_loop_groups` (augmented states only).
     """
+    return _closed_loop_modes(A_cl, state_names, return_notes=return_notes, eig=eig, schur=False)
+
+
+def _closed_loop_modes_reference(A_cl: np.ndarray, state_names, *, return_notes: bool = False):
+    """:func:`closed_loop_modes` by the reference path (eigenvalues from ``numpy.linalg.eigvals``, every
+    participation from the Schur/Sylvester projector), kept for the tests and the benchmark."""
+    return _closed_loop_modes(A_cl, state_names, return_notes=return_notes, schur=True)
+
+
+def _closed_loop_modes(A_cl, state_names, *, return_notes=False, eig=None, schur: bool):
     names = list(state_names)
     if all(_is_canonical(s) for s in names) and tuple(names) == tuple(s for s in CANONICAL_STATES if s in names):
-        out = modes_of(A_cl, names)
+        out = _modes_of(A_cl, names, schur=schur)
         return (out, []) if return_notes else out
-    g = closed_loop_groups(A_cl, names, eig=eig)
+    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur)
     w, part = g["eigenvalues"], g["part"]
     out = ModeSet({k: _make_mode(k, w, idx, part, names) for k, idx in g["airframe"].items()},
                   unidentified=g["unidentified"])
     out.update({k: _make_mode(k, w, idx, part, names) for k, idx in g["augmented"].items()})
     return (out, g["notes"]) if return_notes else out
+
+
+def _named_roots(A_cl: np.ndarray, state_names):
+    """The roots of each named mode and the notes of :func:`closed_loop_modes`, without building
+    :class:`Mode` objects or participation dicts (what :func:`fbwhq.synthesis.targets.satisfied` reads):
+    ``({name: eigenvalues}, notes)`` in the same order as ``closed_loop_modes(..., return_notes=True)``,
+    each mode's roots in the same order as its ``Mode.eigenvalues``."""
+    names = list(state_names)
+    if all(_is_canonical(s) for s in names) and tuple(names) == tuple(s for s in CANONICAL_STATES if s in names):
+        ident, _ = _identify(A_cl, names, schur=False, details=False)
+        return {k: np.asarray(ident[k]["eigenvalues"], dtype=complex) for k in MODE_ORDER if k in ident}, []
+    g = _closed_loop_groups(A_cl, names, schur=False)
+    w = g["eigenvalues"]
+    out = {}
+    for k, idx in list(g["airframe"].items()) + list(g["augmented"].items()):
+        idx = list(idx)
+        order = np.lexsort((-w[idx].imag, w[idx].real))
+        out[k] = np.asarray(w[[idx[j] for j in order]], dtype=complex)
+    return out, g["notes"]

@@ -41,6 +41,8 @@ from ..core.naming import (  # noqa: F401  (the one mode namer lives in fbwhq.co
     _is_canonical,
     _make_mode,
     _name_airframe,
+    _closed_loop_modes_reference,
+    _named_roots,
     closed_loop_groups,
     closed_loop_modes,
     modes_of,
@@ -242,25 +244,39 @@ def satisfied(A_cl: np.ndarray, states, targets: DesignTargets, *, use_margin: b
         way round) is a violation. Augmented modes must decay (at least at
         ``targets.augmented_decay_min`` with ``use_margin``).
     """
-    modes, notes = closed_loop_modes(A_cl, states, return_notes=True)
+    # the roots of each named mode only (the same names, order and notes as closed_loop_modes; no Mode
+    # objects or participation dicts, which nothing here reads): _satisfied_reference is the old path
+    return _check(*_named_roots(A_cl, states), targets, use_margin, tol, allow_roll_spiral)
+
+
+def _satisfied_reference(A_cl, states, targets: DesignTargets, *, use_margin: bool = False, tol: float = 1e-9,
+                         allow_roll_spiral: bool = False) -> tuple[bool, list[str]]:
+    """:func:`satisfied` through full :class:`Mode` objects of the reference namer (the Schur/Sylvester
+    projector for every group; :func:`fbwhq.core.naming._closed_loop_modes_reference`), for the tests."""
+    modes, notes = _closed_loop_modes_reference(A_cl, states, return_notes=True)
+    return _check({k: m.eigenvalues for k, m in modes.items()}, notes, targets, use_margin, tol, allow_roll_spiral)
+
+
+def _check(roots: dict, notes, targets, use_margin, tol, allow_roll_spiral):
+    modes = roots
     out: list[str] = [f"mode structure: {n}" for n in notes if n.startswith("ambiguous")]
     for name in targets.modes:
         b = targets.effective(name, use_margin)
         if name in ("roll", "spiral") and name not in modes and "roll_spiral" in modes and allow_roll_spiral:
             rb = EffectiveBounds(zeta_omega_min=b.zeta_omega_min, real_max=b.real_max)
             out += [v.replace("roll_spiral", f"roll_spiral (as {name})", 1)
-                    for v in mode_violations("roll_spiral", modes["roll_spiral"].eigenvalues, rb, tol)]
+                    for v in mode_violations("roll_spiral", modes["roll_spiral"], rb, tol)]
             continue
         if name not in modes:
             have = [k for k in modes if k in MODE_ORDER]
             out.append(f"{name}: no such mode in the closed loop (modes found: {', '.join(have)})")
             continue
-        out += mode_violations(name, modes[name].eigenvalues, b, tol)
-    for name, m in modes.items():
+        out += mode_violations(name, modes[name], b, tol)
+    for name, lam in modes.items():
         if name in MODE_ORDER:
             continue
         d = targets.augmented_decay_min if use_margin else 0.0
-        g = m.governing_real_part
+        g = float(np.max(lam.real))  # = Mode.governing_real_part
         if (-g < d - tol) if d > 0 else (g >= -tol):
             out.append(f"{name}: augmented mode Re(lambda) = {g:.4g} 1/s does not decay"
                        + (f" at {d:.4g} 1/s" if d > 0 else ""))
