@@ -182,7 +182,10 @@ class Participation:
     already has (indices are then into that ``w``). ``schur=True``: the reference path, eigenvalues from
     ``numpy.linalg.eigvals`` and every group by the Schur projector.
 
-    ``w`` is real when every root is real (as ``numpy.linalg.eigvals`` returns it).
+    ``w`` is real when every root is real (as ``numpy.linalg.eigvals`` returns it). :meth:`schur_for` marks
+    roots (those of clusters of coincident roots) whose groups always take the Schur projector: there the
+    split of a cluster's participation between tied states is decided by round-off, and the projector
+    decides it as the reference does.
     """
 
     __slots__ = ("A", "w", "_diag", "_kap", "_cache")
@@ -207,6 +210,14 @@ class Participation:
         with np.errstate(all="ignore"):
             self._kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
             self._diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
+
+    def schur_for(self, indices) -> None:
+        """Every group holding one of ``indices`` takes the Schur/Sylvester projector."""
+        if self._diag is not None:
+            idx = list(indices)
+            if idx:
+                self._kap = self._kap.copy()
+                self._kap[idx] = np.inf
 
     def raw(self, group) -> np.ndarray:
         key = tuple(sorted(group))
@@ -307,6 +318,7 @@ def _identify(A, states, *, schur: bool, details: bool = True):
     long_idx = [i for i, s in enumerate(states) if s in ("u", "w", "q", "theta")]
     lat_idx = [i for i, s in enumerate(states) if s in ("v", "p", "r", "phi")]
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= _cluster_tol(eigs))]
+    pp.schur_for(i for c in clusters for i in c)
     share_cache: dict[tuple, np.ndarray] = {}
     raw = pp.raw
 

@@ -192,6 +192,11 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool) -> dict:
     pp = Participation(A, eig=eig, schur=schur)
     w = pp.w
     atoms = _atoms(w)
+    # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
+    tol = _cluster_tol(w)
+    clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(w[a[0]].imag) <= tol)]
+    if eig is None:  # (the SQP's eigenvector path, eig given, keeps its rule: kappa only)
+        pp.schur_for(i for c in clusters for i in c)
     can = [i for i, s in enumerate(names) if _is_canonical(s)]
     aug = [i for i, s in enumerate(names) if not _is_canonical(s)]
     cache: dict[tuple, np.ndarray] = {}
@@ -264,9 +269,6 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool) -> dict:
         add_aug(a, " (coupled)" if sorted(a) in ambiguous else "")
 
     airframe = _name_airframe(A_cl, w, air_atoms, names, part, n_air)
-    # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
-    tol = _cluster_tol(w)
-    clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(w[a[0]].imag) <= tol)]
     unidentified = undetermined_modes(w, airframe, clusters, amplification, {})
     for k, why in unidentified.items():
         if k in airframe:
