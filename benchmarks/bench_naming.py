@@ -1,0 +1,170 @@
+"""Mode naming and the target check: the fast path against the reference path, in one process.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_naming.py [--repeats R] [--design]
+
+Fast path: participation from one ``scipy.linalg.eig(A, left=True, right=True)`` (kappa <= 1e4, no
+cluster of coincident roots), ``satisfied`` from the roots only. Reference path: the Schur/Sylvester
+projector for every group, ``satisfied`` through full ``Mode`` objects (the code before the change, kept
+as private functions: ``_identify_reference``, ``_closed_loop_modes_reference``, ``_satisfied_reference``).
+The two are called alternately; each cell is the median over R repeats of the mean of N calls.
+``--design`` also times ``fbwhq.design.design(load_model("2e"))`` (robust=False, what ``report --all
+--design`` runs) with the reference namer patched in and without, alternately, and checks the two
+results are the same. Prints a markdown table (benchmarks/results/naming.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+
+from fbwhq.core import modes as core_modes
+from fbwhq.core import naming as core_naming
+from fbwhq.core.modes import _identify_reference, identify
+from fbwhq.core.naming import _closed_loop_modes_reference, closed_loop_modes
+from fbwhq.criteria import load_spec
+from fbwhq.grading import resolve_class_category
+from fbwhq.model import load_model
+from fbwhq.synthesis import structured as st
+from fbwhq.synthesis import targets as tmod
+from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
+from fbwhq.synthesis.lqr import lqr_design
+
+
+def per_call(f, n):
+    t0 = time.perf_counter()
+    for _ in range(n):
+        f()
+    return (time.perf_counter() - t0) / n
+
+
+def pair(fast, ref, n, repeats):
+    tf, tr = [], []
+    for _ in range(repeats):
+        tr.append(per_call(ref, n))
+        tf.append(per_call(fast, n))
+    return statistics.median(tr), statistics.median(tf)
+
+
+def _inputs():
+    m = load_model("2e")
+    spec = load_spec("mil-f-8785c")
+    cls, cat = resolve_class_category(m, None, None)
+    _, oli = open_loop_inputs(m, spec, cls, cat)
+    tg, _ = targets_from_spec(spec, cls, cat, 1, margin=0.05, **oli)
+    K = lqr_design(m, m.B, None, tg, inputs=m.inputs, demand=False).K
+    A8 = np.asarray(m.A - m.B @ K, float)
+    arch = st.default_architecture(m.B, m.states, m.inputs, m.condition.speed)
+    loop = st._Loop(m.A, m.B, m.states, m.inputs, arch)
+    k = np.random.default_rng(5).normal(0.0, 0.5, loop.E.shape[0])
+    A14 = loop.A_cl(k)
+    lon = [m.index(s) for s in ("u", "w", "q", "theta")]
+    return m, tg, A8, list(m.states), A14, loop.names, np.asarray(m.A, float)[np.ix_(lon, lon)]
+
+
+class _SchurParticipation(core_modes.Participation):
+    """The reference participation wherever the caller did not pass its own eigenvectors."""
+
+    def __init__(self, A, *, eig=None, schur=False):
+        super().__init__(A, eig=eig, schur=True if eig is None else schur)
+
+
+def _reference_roots(A, states):
+    modes, notes = closed_loop_modes(A, states, return_notes=True)
+    return {k: v.eigenvalues for k, v in modes.items()}, notes
+
+
+def _design_pair(repeats):
+    from fbwhq.design import design
+
+    m = load_model("2e")
+    fast_t, ref_t, out = [], [], {}
+    orig = (core_modes.Participation, core_naming.Participation, tmod._named_roots)
+    for _ in range(repeats):
+        for which in ("reference", "fast"):
+            if which == "reference":
+                core_modes.Participation = core_naming.Participation = _SchurParticipation
+                tmod._named_roots = _reference_roots
+            try:
+                t0 = time.perf_counter()
+                res = design(m, "level1")
+                dt = time.perf_counter() - t0
+            finally:
+                core_modes.Participation, core_naming.Participation, tmod._named_roots = orig
+            (ref_t if which == "reference" else fast_t).append(dt)
+            d = res.to_dict()
+            d.pop("seconds", None)
+            out[which] = d
+    return statistics.median(ref_t), statistics.median(fast_t), out
+
+
+def _largest_rel_diff(a, b, path=""):
+    """Largest relative difference between numbers of two JSON-like trees; raises on any other difference."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and list(a) == list(b), path
+        return max([_largest_rel_diff(a[k], b[k], f"{path}.{k}") for k in a if k not in ("seconds", "timings")] + [0.0])
+    if isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), path
+        return max([_largest_rel_diff(x, y, f"{path}[{i}]") for i, (x, y) in enumerate(zip(a, b))] + [0.0])
+    if isinstance(a, float) and isinstance(b, float):
+        if a == b or (np.isnan(a) and np.isnan(b)):
+            return 0.0
+        return abs(a - b) / max(abs(a), abs(b))
+    assert a == b, (path, a, b)
+    return 0.0
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--design", action="store_true")
+    args = ap.parse_args()
+    load0 = os.getloadavg()
+    m, tg, A8, s8, A14, s14, A4 = _inputs()
+    R = args.repeats
+    rows = [
+        ("closed_loop_modes, 8x8 LQR closed loop (2e)", lambda: closed_loop_modes(A8, s8),
+         lambda: _closed_loop_modes_reference(A8, s8), 200),
+        (f"closed_loop_modes, {A14.shape[0]}-state closed loop with actuators + washout (2e)",
+         lambda: closed_loop_modes(A14, s14), lambda: _closed_loop_modes_reference(A14, s14), 100),
+        ("identify, 8x8 open loop (2e)", lambda: identify(m.A, s8), lambda: _identify_reference(m.A, s8), 200),
+        ("identify, 4x4 longitudinal half (2e)", lambda: identify(A4, ["u", "w", "q", "theta"]),
+         lambda: _identify_reference(A4, ["u", "w", "q", "theta"]), 400),
+        ("satisfied (use_margin), 8x8 LQR closed loop (2e)", lambda: tmod.satisfied(A8, s8, tg, use_margin=True),
+         lambda: tmod._satisfied_reference(A8, s8, tg, use_margin=True), 200),
+        (f"satisfied, {A14.shape[0]}-state closed loop (2e)", lambda: tmod.satisfied(A14, s14, tg),
+         lambda: tmod._satisfied_reference(A14, s14, tg), 100),
+    ]
+    for _, f, r, _n in rows:  # the two paths answer the same here
+        a, b = f(), r()
+        if isinstance(a, tuple) and isinstance(a[0], bool):  # satisfied: (ok, violations)
+            assert a == b
+        else:  # names (and, for identify, the reasons of the modes not identified)
+            assert (list(a[0]), a[1]) == (list(b[0]), b[1]) if isinstance(a, tuple) else list(a) == list(b)
+    table = []
+    for label, f, r, n in rows:
+        f(), r()
+        tr, tf = pair(f, r, n, R)
+        table.append((label, tr * 1e3, tf * 1e3, tr / tf))
+    load1 = os.getloadavg()
+    print(f"load average before {load0[0]:.2f} / after {load1[0]:.2f} (1 min); OPENBLAS_NUM_THREADS="
+          f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; medians of {R} repeats, calls alternated\n")
+    print("| call | reference [ms] | fast [ms] | speed-up |")
+    print("|---|---|---|---|")
+    for label, tr, tf, x in table:
+        print(f"| {label} | {tr:.3f} | {tf:.3f} | {x:.1f}x |")
+    if args.design:
+        tr, tf, out = _design_pair(3)
+        d = _largest_rel_diff(out["reference"], out["fast"])
+        print(f"| design(2e, level1), robust=False, whole | {tr * 1e3:.0f} | {tf * 1e3:.0f} | {tr / tf:.2f}x |")
+        print(f"\ndesign results identical apart from numbers; largest relative difference of a number: {d:.3g}")
+        print(f"load average after the designs {os.getloadavg()[0]:.2f}")
+        print(json.dumps({"design_same_method": out["fast"].get("method") == out["reference"].get("method")}))
+
+
+if __name__ == "__main__":
+    main()
