@@ -84,12 +84,14 @@ def _atoms(eigs: np.ndarray) -> list[list[int]]:
             i = parent[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            close = abs(eigs[i] - eigs[j]) <= max(tol, 1e-4 * abs(eigs[i]) ** 0.5 * tol ** 0.5)
-            conj = abs(eigs[i].imag) > tol and abs(eigs[i] - np.conj(eigs[j])) <= tol
-            if close or conj:
-                parent[find(i)] = find(j)
+    # the pairs (i < j) that join: coincident within max(tol, 1e-4 sqrt(|lambda_i| tol)), or conjugate within tol
+    # (all pairs at once; the groups are the connected components, whatever the order of the unions)
+    z = np.asarray(eigs, dtype=complex)
+    lim = np.maximum(tol, 1e-4 * np.abs(z) ** 0.5 * tol ** 0.5)[:, None]
+    close = np.abs(z[:, None] - z[None, :]) <= lim
+    conj = (np.abs(z.imag) > tol)[:, None] & (np.abs(z[:, None] - z.conj()[None, :]) <= tol)
+    for i, j in zip(*np.nonzero(np.triu(close | conj, 1))):
+        parent[find(int(i))] = find(int(j))
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
@@ -188,7 +190,7 @@ class Participation:
     decides it as the reference does.
     """
 
-    __slots__ = ("A", "w", "_diag", "_kap", "_cache")
+    __slots__ = ("A", "w", "_diag", "_kap", "_ok", "_cache")
 
     def __init__(self, A: np.ndarray, *, eig=None, schur: bool = False):
         self.A = A = np.asarray(A, dtype=float)
@@ -210,6 +212,7 @@ class Participation:
         with np.errstate(all="ignore"):
             self._kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
             self._diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
+        self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT  # False for NaN
 
     def schur_for(self, indices) -> None:
         """Every group holding one of ``indices`` takes the Schur/Sylvester projector."""
@@ -218,14 +221,15 @@ class Participation:
             if idx:
                 self._kap = self._kap.copy()
                 self._kap[idx] = np.inf
+                self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT
 
     def raw(self, group) -> np.ndarray:
         key = tuple(sorted(group))
         d = self._cache.get(key)
         if d is None:
             idx = list(key)
-            if self._diag is not None and np.all(self._kap[idx] <= EIGENVECTOR_KAPPA_LIMIT):
-                d = np.abs(self._diag[:, idx].sum(axis=1).real)
+            if self._diag is not None and self._ok[idx].all():
+                d = np.abs(self._diag[:, idx[0]].real) if len(idx) == 1 else np.abs(self._diag[:, idx].sum(axis=1).real)
             else:
                 d = np.abs(np.diag(spectral_projector(self.A, self.w, key)).real)
             self._cache[key] = d
@@ -244,7 +248,8 @@ def group_participation(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
 
 def _subsets_of_size(atoms, members, size):
     """Unions of atoms (restricted to ``members``) holding exactly ``size`` eigenvalues."""
-    local = [a for a in atoms if set(a) <= set(members)]
+    ms = set(members)
+    local = [a for a in atoms if ms.issuperset(a)]
     for r in range(1, len(local) + 1):
         for combo in itertools.combinations(local, r):
             idx = sorted(i for a in combo for i in a)
@@ -473,8 +478,16 @@ def most_longitudinal(atoms, candidates, part, long_idx):
     """Of candidate root sets (unions of atoms), the one whose atoms take the largest summed
     participation of the longitudinal states; None when there is no candidate."""
     best, best_score = None, -np.inf
+    atom_score: dict[int, float] = {}  # each atom's longitudinal participation, once (the same sums in the same order)
+    atom_sets = [set(a) for a in atoms]
     for sub in candidates:
-        score = sum(part(a)[long_idx].sum() for a in atoms if set(a) <= set(sub))
+        s = set(sub)
+        score = 0
+        for j, a in enumerate(atoms):
+            if atom_sets[j] <= s:
+                if j not in atom_score:
+                    atom_score[j] = part(a)[long_idx].sum()
+                score = score + atom_score[j]
         if score > best_score:
             best, best_score = sub, score
     return best
