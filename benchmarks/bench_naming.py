@@ -9,7 +9,9 @@ as private functions: ``_identify_reference``, ``_closed_loop_modes_reference``,
 The two are called alternately; each cell is the median over R repeats of the mean of N calls.
 ``--design`` also times ``fbwhq.design.design(load_model("2e"))`` (robust=False, what ``report --all
 --design`` runs) with the reference namer patched in and without, alternately, and checks the two
-results are the same. Prints a markdown table (benchmarks/results/naming.md).
+results are the same. ``--baseline DIR`` adds the code before the change, imported in the same process as a second package
+``fbwhq_base`` (made by ``git archive 9ed6903 src/fbwhq | tar -x -C DIR && mv DIR/src/fbwhq DIR/fbwhq_base``).
+Prints a markdown table (benchmarks/results/naming.md).
 """
 
 from __future__ import annotations
@@ -42,12 +44,13 @@ def per_call(f, n):
     return (time.perf_counter() - t0) / n
 
 
-def pair(fast, ref, n, repeats):
-    tf, tr = [], []
+def timed(fs, n, repeats):
+    """Median per-call time of each function, the functions called in turn in each repeat."""
+    t = [[] for _ in fs]
     for _ in range(repeats):
-        tr.append(per_call(ref, n))
-        tf.append(per_call(fast, n))
-    return statistics.median(tr), statistics.median(tf)
+        for i, f in enumerate(fs):
+            t[i].append(per_call(f, n))
+    return [statistics.median(x) for x in t]
 
 
 def _inputs():
@@ -122,45 +125,71 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--design", action="store_true")
+    ap.add_argument("--baseline", default=None)
     args = ap.parse_args()
+    base = None
+    if args.baseline:
+        import sys
+
+        sys.path.insert(0, args.baseline)
+        import fbwhq_base.core.modes as b_modes
+        import fbwhq_base.core.naming as b_naming
+        import fbwhq_base.synthesis.targets as b_targets
+
+        base = (b_modes, b_naming, b_targets)
     load0 = os.getloadavg()
     m, tg, A8, s8, A14, s14, A4 = _inputs()
     R = args.repeats
+    L4 = ["u", "w", "q", "theta"]
+    bm, bn, bt = base if base else (None, None, None)
     rows = [
         ("closed_loop_modes, 8x8 LQR closed loop (2e)", lambda: closed_loop_modes(A8, s8),
-         lambda: _closed_loop_modes_reference(A8, s8), 200),
+         lambda: _closed_loop_modes_reference(A8, s8), base and (lambda: bn.closed_loop_modes(A8, s8)), 200),
         (f"closed_loop_modes, {A14.shape[0]}-state closed loop with actuators + washout (2e)",
-         lambda: closed_loop_modes(A14, s14), lambda: _closed_loop_modes_reference(A14, s14), 100),
-        ("identify, 8x8 open loop (2e)", lambda: identify(m.A, s8), lambda: _identify_reference(m.A, s8), 200),
-        ("identify, 4x4 longitudinal half (2e)", lambda: identify(A4, ["u", "w", "q", "theta"]),
-         lambda: _identify_reference(A4, ["u", "w", "q", "theta"]), 400),
+         lambda: closed_loop_modes(A14, s14), lambda: _closed_loop_modes_reference(A14, s14),
+         base and (lambda: bn.closed_loop_modes(A14, s14)), 100),
+        ("identify, 8x8 open loop (2e)", lambda: identify(m.A, s8), lambda: _identify_reference(m.A, s8),
+         base and (lambda: bm.identify(m.A, s8)), 200),
+        ("identify, 4x4 longitudinal half (2e)", lambda: identify(A4, L4), lambda: _identify_reference(A4, L4),
+         base and (lambda: bm.identify(A4, L4)), 400),
         ("satisfied (use_margin), 8x8 LQR closed loop (2e)", lambda: tmod.satisfied(A8, s8, tg, use_margin=True),
-         lambda: tmod._satisfied_reference(A8, s8, tg, use_margin=True), 200),
+         lambda: tmod._satisfied_reference(A8, s8, tg, use_margin=True),
+         base and (lambda: bt.satisfied(A8, s8, tg, use_margin=True)), 200),
         (f"satisfied, {A14.shape[0]}-state closed loop (2e)", lambda: tmod.satisfied(A14, s14, tg),
-         lambda: tmod._satisfied_reference(A14, s14, tg), 100),
+         lambda: tmod._satisfied_reference(A14, s14, tg), base and (lambda: bt.satisfied(A14, s14, tg)), 100),
     ]
-    for _, f, r, _n in rows:  # the two paths answer the same here
-        a, b = f(), r()
-        if isinstance(a, tuple) and isinstance(a[0], bool):  # satisfied: (ok, violations)
-            assert a == b
-        else:  # names (and, for identify, the reasons of the modes not identified)
-            assert (list(a[0]), a[1]) == (list(b[0]), b[1]) if isinstance(a, tuple) else list(a) == list(b)
+    for _, f, r, o, _n in rows:  # the paths answer the same here
+        for b in [r()] + ([o()] if o else []):
+            a = f()
+            if isinstance(a, tuple) and isinstance(a[0], bool):  # satisfied: (ok, violations)
+                assert a == b
+            else:  # names (and, for identify, the reasons of the modes not identified)
+                assert (list(a[0]), a[1]) == (list(b[0]), b[1]) if isinstance(a, tuple) else list(a) == list(b)
     table = []
-    for label, f, r, n in rows:
-        f(), r()
-        tr, tf = pair(f, r, n, R)
-        table.append((label, tr * 1e3, tf * 1e3, tr / tf))
+    for label, f, r, o, n in rows:
+        fs = [f, r] + ([o] if o else [])
+        for g in fs:
+            g()
+        ts = timed(fs, n, R)
+        table.append((label, ts))
     load1 = os.getloadavg()
     print(f"load average before {load0[0]:.2f} / after {load1[0]:.2f} (1 min); OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; medians of {R} repeats, calls alternated\n")
-    print("| call | reference [ms] | fast [ms] | speed-up |")
-    print("|---|---|---|---|")
-    for label, tr, tf, x in table:
-        print(f"| {label} | {tr:.3f} | {tf:.3f} | {x:.1f}x |")
+    if base:
+        print("| call | before, 9ed6903 [ms] | reference path [ms] | fast [ms] | before / fast | reference / fast |")
+        print("|---|---|---|---|---|---|")
+        for label, (tf, tr, to) in table:
+            print(f"| {label} | {to * 1e3:.3f} | {tr * 1e3:.3f} | {tf * 1e3:.3f} | {to / tf:.1f}x | {tr / tf:.1f}x |")
+    else:
+        print("| call | reference path [ms] | fast [ms] | reference / fast |")
+        print("|---|---|---|---|")
+        for label, (tf, tr) in table:
+            print(f"| {label} | {tr * 1e3:.3f} | {tf * 1e3:.3f} | {tr / tf:.1f}x |")
     if args.design:
         tr, tf, out = _design_pair(3)
         d = _largest_rel_diff(out["reference"], out["fast"])
-        print(f"| design(2e, level1), robust=False, whole | {tr * 1e3:.0f} | {tf * 1e3:.0f} | {tr / tf:.2f}x |")
+        print(f"\ndesign(2e, level1), robust=False, medians of 3 alternated: reference namer patched in "
+              f"{tr * 1e3:.0f} ms, fast {tf * 1e3:.0f} ms, {tr / tf:.2f}x")
         print(f"\ndesign results identical apart from numbers; largest relative difference of a number: {d:.3g}")
         print(f"load average after the designs {os.getloadavg()[0]:.2f}")
         print(json.dumps({"design_same_method": out["fast"].get("method") == out["reference"].get("method")}))
