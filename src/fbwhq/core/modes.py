@@ -13,11 +13,14 @@ Conventions (Campos & Marques 2021, Eqs. 18-24 and Table 8; the usual ones of Et
   amplitude ``ln 2 / (-sigma)`` is given when every root of the mode decays, the time to double
   amplitude ``ln 2 / sigma`` when one grows.
 
-Mode identification uses the spectral projector of each candidate group of eigenvalues, computed
-from an ordered Schur form (stable even for repeated or defective roots). Its diagonal holds the
-group participation factors of the states: invariant to the units (any diagonal scaling) of the
-states, summing to the number of eigenvalues in the group. Modes are named from which states take
-part, never from the order of the eigenvalues.
+Mode identification uses the spectral projector of each candidate group of eigenvalues. Its diagonal
+holds the group participation factors of the states: invariant to the units (any diagonal scaling) of
+the states, summing to the number of eigenvalues in the group. Modes are named from which states take
+part, never from the order of the eigenvalues. The diagonal is taken from the left and right
+eigenvectors of one ``scipy.linalg.eig`` where every root of the group is well conditioned (condition
+number up to :data:`EIGENVECTOR_KAPPA_LIMIT`, no cluster of coincident roots), and from an ordered
+Schur form and a Sylvester equation otherwise (stable even for repeated or defective roots); see
+:class:`Participation`. Both give the same names (tests/test_naming_perf.py).
 """
 
 from __future__ import annotations
@@ -168,8 +171,9 @@ def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
 
 #: Largest eigenvalue condition number ``||l|| ||r|| / |l^H r|`` of every root of a group for which the
 #: group's participation is taken from the eigenvectors (:class:`Participation`) [-]. Above it (coalescing
-#: roots, Jordan blocks, clusters) the Schur/Sylvester projector is used: the eigenvector form's error grows
-#: like ``kappa * eps``, 1e4 * 2.2e-16 = 2.2e-12 of each share here; the projector's stays at round-off.
+#: roots, Jordan blocks) and for clusters of coincident roots the Schur/Sylvester projector is used: the
+#: eigenvector form's error grows like ``kappa * eps`` (1e4 * 2.2e-16 = 2.2e-12 here); the projector's does
+#: not depend on the conditioning of the single roots. The same limit as the structured SQP's namer.
 EIGENVECTOR_KAPPA_LIMIT = 1e4
 
 

@@ -149,10 +149,12 @@ def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None) -> dict:
     """Eigenvalue groups of a closed-loop matrix: named airframe modes and augmented modes.
 
     The participation of a group whose roots all have a condition number up to ``1e4``
-    (:data:`fbwhq.core.modes.EIGENVECTOR_KAPPA_LIMIT`) is ``|Re diag sum_i r_i l_i^H / (l_i^H r_i)|`` (the
-    spectral projector from the eigenvectors of one ``scipy.linalg.eig(A_cl, left=True, right=True)``), the
-    Schur/Sylvester projector otherwise (:class:`fbwhq.core.modes.Participation`). ``eig``: optional
-    ``(w, vl, vr)`` of that call when the caller has them (the structured SQP); the indices are into that ``w``.
+    (:data:`fbwhq.core.modes.EIGENVECTOR_KAPPA_LIMIT`) and are in no cluster of coincident roots is
+    ``|Re diag sum_i r_i l_i^H / (l_i^H r_i)|`` (the spectral projector from the eigenvectors of one
+    ``scipy.linalg.eig(A_cl, left=True, right=True)``), the Schur/Sylvester projector otherwise
+    (:class:`fbwhq.core.modes.Participation`). ``eig``: optional ``(w, vl, vr)`` of that call when the caller
+    has them (the structured SQP; there only the condition number decides, as before); the indices are into
+    that ``w``.
 
     Returns ``{"eigenvalues": w, "airframe": {name: indices}, "augmented": {name: indices},
     "participation": {group key: shares}, "notes": [...]}`` (indices into ``w``).
