@@ -267,6 +267,59 @@ def test_random_structured_closed_loops_are_named_as_by_the_schur_projector(case
 _PROBLEMS = {c: _problem(c) for c in CASES}
 
 
+def _atoms_loop(eigs):
+    """The pairwise loop _atoms replaced (reference)."""
+    tol = core_modes._cluster_tol(eigs)
+    n = len(eigs)
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            close = abs(eigs[i] - eigs[j]) <= max(tol, 1e-4 * abs(eigs[i]) ** 0.5 * tol ** 0.5)
+            conj = abs(eigs[i].imag) > tol and abs(eigs[i] - np.conj(eigs[j])) <= tol
+            if close or conj:
+                parent[find(i)] = find(j)
+    groups = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: min(g))
+
+
+def _subsets_loop(atoms, members, size):
+    """The enumeration _subsets_of_size replaced (reference)."""
+    import itertools
+
+    local = [a for a in atoms if set(a) <= set(members)]
+    return [sorted(i for a in combo for i in a) for r in range(1, len(local) + 1)
+            for combo in itertools.combinations(local, r) if sum(len(a) for a in combo) == size]
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed=hst.integers(0, 2 ** 32 - 1), n=hst.integers(1, 12), kind=hst.sampled_from(["random", "repeated", "jordan", "pairs"]))
+def test_atoms_and_subsets_as_the_loops_they_replaced(seed, n, kind):
+    rng = np.random.default_rng(seed)
+    if kind == "random":
+        A = rng.normal(size=(n, n))
+    elif kind == "repeated":
+        A = np.diag(np.round(rng.normal(size=n), 1))
+    elif kind == "jordan":
+        A = -np.eye(n) + np.diag(np.ones(n - 1), 1) + 1e-12 * rng.normal(size=(n, n))
+    else:
+        B = rng.normal(size=(max(n // 2, 1),) * 2)
+        A = np.kron(np.eye(2), B)
+    w = np.linalg.eigvals(A)
+    atoms = core_modes._atoms(w)
+    assert atoms == _atoms_loop(w)
+    members = sorted(int(i) for i in rng.choice(len(w), int(rng.integers(0, len(w) + 1)), replace=False))
+    for size in sorted({0, 1, 2, 4, len(w) // 2, len(w), len(w) + 1}):  # the sizes the namer asks for, and edges
+        assert list(core_modes._subsets_of_size(atoms, members, size)) == _subsets_loop(atoms, members, size)
+
+
 def test_largest_participation_difference_seen():
     """Printed for the report (run with -s); bounded by PART_TOL in every comparison above."""
     print(f"largest participation difference fast vs reference: {_LARGEST['participation']:.3g}")

@@ -254,11 +254,13 @@ def _subsets_of_size(atoms, members, size):
     """Unions of atoms (restricted to ``members``) holding exactly ``size`` eigenvalues."""
     ms = set(members)
     local = [a for a in atoms if ms.issuperset(a)]
+    sizes = [len(a) for a in local]
     for r in range(1, len(local) + 1):
-        for combo in itertools.combinations(local, r):
-            idx = sorted(i for a in combo for i in a)
-            if len(idx) == size:
-                yield idx
+        if sum(sorted(sizes)[:r]) > size:  # every union of r atoms is already too large
+            break
+        for combo in itertools.combinations(range(len(local)), r):
+            if sum(sizes[j] for j in combo) == size:
+                yield sorted(i for j in combo for i in local[j])
 
 
 def identify_modes(A: np.ndarray, states) -> dict[str, dict]:
