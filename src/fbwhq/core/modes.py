@@ -13,11 +13,14 @@ Conventions (Campos & Marques 2021, Eqs. 18-24 and Table 8; the usual ones of Et
   amplitude ``ln 2 / (-sigma)`` is given when every root of the mode decays, the time to double
   amplitude ``ln 2 / sigma`` when one grows.
 
-Mode identification uses the spectral projector of each candidate group of eigenvalues, computed
-from an ordered Schur form (stable even for repeated or defective roots). Its diagonal holds the
-group participation factors of the states: invariant to the units (any diagonal scaling) of the
-states, summing to the number of eigenvalues in the group. Modes are named from which states take
-part, never from the order of the eigenvalues.
+Mode identification uses the spectral projector of each candidate group of eigenvalues. Its diagonal
+holds the group participation factors of the states: invariant to the units (any diagonal scaling) of
+the states, summing to the number of eigenvalues in the group. Modes are named from which states take
+part, never from the order of the eigenvalues. The diagonal is taken from the left and right
+eigenvectors of one ``scipy.linalg.eig`` where every root of the group is well conditioned (condition
+number up to :data:`EIGENVECTOR_KAPPA_LIMIT`, no cluster of coincident roots), and from an ordered
+Schur form and a Sylvester equation otherwise (stable even for repeated or defective roots); see
+:class:`Participation`. Both give the same names (tests/test_naming_perf.py).
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ __all__ = [
     "group_amplification",
     "max_group_amplification",
     "AMPLIFICATION_LIMIT",
+    "EIGENVECTOR_KAPPA_LIMIT",
+    "Participation",
 ]
 
 from .constants import LATERAL_MODES, LN2, LONGITUDINAL_MODES  # noqa: E402  (re-exported)
@@ -82,12 +87,14 @@ def _atoms(eigs: np.ndarray) -> list[list[int]]:
             i = parent[i]
         return i
 
-    for i in range(n):
-        for j in range(i + 1, n):
-            close = abs(eigs[i] - eigs[j]) <= max(tol, 1e-4 * abs(eigs[i]) ** 0.5 * tol ** 0.5)
-            conj = abs(eigs[i].imag) > tol and abs(eigs[i] - np.conj(eigs[j])) <= tol
-            if close or conj:
-                parent[find(i)] = find(j)
+    # the pairs (i < j) that join: coincident within max(tol, 1e-4 sqrt(|lambda_i| tol)), or conjugate within tol
+    # (all pairs at once; the groups are the connected components, whatever the order of the unions)
+    z = np.asarray(eigs, dtype=complex)
+    lim = np.maximum(tol, 1e-4 * np.abs(z) ** 0.5 * tol ** 0.5)[:, None]
+    close = np.abs(z[:, None] - z[None, :]) <= lim
+    conj = (np.abs(z.imag) > tol)[:, None] & (np.abs(z[:, None] - z.conj()[None, :]) <= tol)
+    for i, j in zip(*np.nonzero(np.triu(close | conj, 1))):
+        parent[find(int(i))] = find(int(j))
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
@@ -162,6 +169,77 @@ def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     return Q @ M @ Q.conj().T
 
 
+#: Largest eigenvalue condition number ``||l|| ||r|| / |l^H r|`` of every root of a group for which the
+#: group's participation is taken from the eigenvectors (:class:`Participation`) [-]. Above it (coalescing
+#: roots, Jordan blocks) and for clusters of coincident roots the Schur/Sylvester projector is used: the
+#: eigenvector form's error grows like ``kappa * eps`` (1e4 * 2.2e-16 = 2.2e-12 here); the projector's does
+#: not depend on the conditioning of the single roots. The same limit as the structured SQP's namer.
+EIGENVECTOR_KAPPA_LIMIT = 1e4
+
+
+class Participation:
+    """Diagonals of the spectral projectors of groups of roots of one matrix, cached per group.
+
+    ``raw(group)`` = ``|Re diag P_G|`` (unnormalised; its sum over the states divided by ``|G|`` is the
+    group amplification of :data:`AMPLIFICATION_LIMIT`). By default from one LAPACK
+    ``scipy.linalg.eig(A, left=True, right=True)``: ``diag P_G = sum_{i in G} r_i * conj(l_i) / (l_i^H r_i)``
+    for a group whose roots all have a condition number up to :data:`EIGENVECTOR_KAPPA_LIMIT`, and the
+    Schur/Sylvester projector (:func:`spectral_projector`) otherwise. ``eig``: a ``(w, vl, vr)`` the caller
+    already has (indices are then into that ``w``). ``schur=True``: the reference path, eigenvalues from
+    ``numpy.linalg.eigvals`` and every group by the Schur projector.
+
+    ``w`` is real when every root is real (as ``numpy.linalg.eigvals`` returns it). :meth:`schur_for` marks
+    roots (those of clusters of coincident roots) whose groups always take the Schur projector: there the
+    split of a cluster's participation between tied states is decided by round-off, and the projector
+    decides it as the reference does.
+    """
+
+    __slots__ = ("A", "w", "_diag", "_kap", "_ok", "_cache")
+
+    def __init__(self, A: np.ndarray, *, eig=None, schur: bool = False):
+        self.A = A = np.asarray(A, dtype=float)
+        self._cache: dict[tuple, np.ndarray] = {}
+        self._diag = None
+        if schur and eig is None:
+            self.w = np.linalg.eigvals(A)
+            return
+        if eig is None:
+            w, vl, vr = scipy.linalg.eig(A, left=True, right=True)
+            if np.all(w.imag == 0):
+                w = w.real
+        else:
+            w, vl, vr = np.asarray(eig[0]), np.asarray(eig[1]), np.asarray(eig[2])
+        self.w = w
+        if schur:
+            return
+        den = np.sum(vl.conj() * vr, axis=0)
+        with np.errstate(all="ignore"):
+            self._kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
+            self._diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
+        self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT  # False for NaN
+
+    def schur_for(self, indices) -> None:
+        """Every group holding one of ``indices`` takes the Schur/Sylvester projector."""
+        if self._diag is not None:
+            idx = list(indices)
+            if idx:
+                self._kap = self._kap.copy()
+                self._kap[idx] = np.inf
+                self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT
+
+    def raw(self, group) -> np.ndarray:
+        key = tuple(sorted(group))
+        d = self._cache.get(key)
+        if d is None:
+            idx = list(key)
+            if self._diag is not None and self._ok[idx].all():
+                d = np.abs(self._diag[:, idx[0]].real) if len(idx) == 1 else np.abs(self._diag[:, idx].sum(axis=1).real)
+            else:
+                d = np.abs(np.diag(spectral_projector(self.A, self.w, key)).real)
+            self._cache[key] = d
+        return d
+
+
 def group_participation(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     """Share of each state in a group of modes: ``|diag P|`` normalised to sum to one [-].
 
@@ -174,12 +252,15 @@ def group_participation(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
 
 def _subsets_of_size(atoms, members, size):
     """Unions of atoms (restricted to ``members``) holding exactly ``size`` eigenvalues."""
-    local = [a for a in atoms if set(a) <= set(members)]
+    ms = set(members)
+    local = [a for a in atoms if ms.issuperset(a)]
+    sizes = [len(a) for a in local]
     for r in range(1, len(local) + 1):
-        for combo in itertools.combinations(local, r):
-            idx = sorted(i for a in combo for i in a)
-            if len(idx) == size:
-                yield idx
+        if sum(sorted(sizes)[:r]) > size:  # every union of r atoms is already too large
+            break
+        for combo in itertools.combinations(range(len(local)), r):
+            if sum(sizes[j] for j in combo) == size:
+                yield sorted(i for j in combo for i in local[j])
 
 
 def identify_modes(A: np.ndarray, states) -> dict[str, dict]:
@@ -230,21 +311,27 @@ def identify(A: np.ndarray, states) -> tuple[dict[str, dict], dict[str, str]]:
     A mode is *not identified* (left out of ``modes``, its reason given) when the assignment of
     roots to modes is not determined by the matrix (:func:`undetermined_modes`).
     """
+    return _identify(A, states, schur=False)
+
+
+def _identify_reference(A: np.ndarray, states, *, details: bool = True):
+    """:func:`identify` with every participation from the Schur/Sylvester projector and the eigenvalues
+    from ``numpy.linalg.eigvals`` (the reference path, kept for the tests and the benchmark)."""
+    return _identify(A, states, schur=True, details=details)
+
+
+def _identify(A, states, *, schur: bool, details: bool = True):
     A = np.asarray(A, dtype=float)
     states = list(states)
-    eigs = np.linalg.eigvals(A)
+    pp = Participation(A, schur=schur)
+    eigs = pp.w
     atoms = _atoms(eigs)
     long_idx = [i for i, s in enumerate(states) if s in ("u", "w", "q", "theta")]
     lat_idx = [i for i, s in enumerate(states) if s in ("v", "p", "r", "phi")]
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= _cluster_tol(eigs))]
+    pp.schur_for(i for c in clusters for i in c)
     share_cache: dict[tuple, np.ndarray] = {}
-    raw_cache: dict[tuple, np.ndarray] = {}
-
-    def raw(group):
-        key = tuple(sorted(group))
-        if key not in raw_cache:
-            raw_cache[key] = np.abs(np.diag(spectral_projector(A, eigs, key)).real)
-        return raw_cache[key]
+    raw = pp.raw
 
     def part(group):
         key = tuple(sorted(group))
@@ -278,9 +365,12 @@ def identify(A: np.ndarray, states) -> tuple[dict[str, dict], dict[str, str]]:
     for name, idx in modes.items():
         if name in why:
             continue
-        share = part(idx)
         order = np.lexsort((-eigs[idx].imag, eigs[idx].real))
         idx = [idx[k] for k in order]
+        if not details:  # the roots only (the target check reads nothing else)
+            out[name] = {"indices": idx, "eigenvalues": eigs[idx]}
+            continue
+        share = part(idx)
         out[name] = {
             "indices": idx,
             "eigenvalues": eigs[idx],
@@ -394,8 +484,16 @@ def most_longitudinal(atoms, candidates, part, long_idx):
     """Of candidate root sets (unions of atoms), the one whose atoms take the largest summed
     participation of the longitudinal states; None when there is no candidate."""
     best, best_score = None, -np.inf
+    atom_score: dict[int, float] = {}  # each atom's longitudinal participation, once (the same sums in the same order)
+    atom_sets = [set(a) for a in atoms]
     for sub in candidates:
-        score = sum(part(a)[long_idx].sum() for a in atoms if set(a) <= set(sub))
+        s = set(sub)
+        score = 0
+        for j, a in enumerate(atoms):
+            if atom_sets[j] <= s:
+                if j not in atom_score:
+                    atom_score[j] = part(a)[long_idx].sum()
+                score = score + atom_score[j]
         if score > best_score:
             best, best_score = sub, score
     return best
