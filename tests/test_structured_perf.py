@@ -17,7 +17,7 @@ import pytest
 import scipy.linalg
 
 from fbwhq import load_model
-from fbwhq.core.naming import closed_loop_groups
+from fbwhq.core.naming import _closed_loop_groups_reference, closed_loop_groups
 from fbwhq.criteria import load_spec
 from fbwhq.grading import resolve_class_category
 from fbwhq.synthesis import structured as st
@@ -73,7 +73,7 @@ def test_namer_with_eigenvectors_names_as_the_schur_namer(case):
     rng = np.random.default_rng(18)
     for k in _gains(rng, loop.E.shape[0], 20):
         A = loop.A_cl(k)
-        g1 = closed_loop_groups(A, loop.names)
+        g1 = _closed_loop_groups_reference(A, loop.names)  # the Schur projector namer (core/naming.py)
         g2 = closed_loop_groups(A, loop.names, eig=scipy.linalg.eig(A, left=True, right=True))
 
         def roots(g):
