@@ -57,6 +57,34 @@ ROBUST_DESIGN_SEED = 20261217
 
 
 
+#: The stages of one design, in order, as keys of ``DesignResult.timings`` (wall seconds, time.perf_counter):
+#: ``setup`` (spec, open-loop grade, limits), ``attempts`` (the nominal methods and margins, each one also in
+#: ``attempts[i]["seconds"]``), ``robust_choice`` (its candidates and design samples), ``assembly`` (final loop,
+#: reasons, limit checks, margin summary), ``step_responses``, ``robustness``, ``manoeuvre``, ``command_path``;
+#: a stage not run is absent.
+STAGES = ("setup", "attempts", "robust_choice", "assembly", "step_responses", "robustness", "manoeuvre",
+          "command_path")
+
+
+class _Stages:
+    """Wall time of the stages of one design: ``mark(name)`` ends the running stage and starts ``name``
+    (``None``: ends it); seconds summed per name (a stage entered twice adds up)."""
+
+    def __init__(self):
+        self.seconds: dict = {}
+        self._name, self._t0 = None, 0.0
+
+    def mark(self, name) -> None:
+        t = time.perf_counter()
+        if self._name is not None:
+            self.seconds[self._name] = self.seconds.get(self._name, 0.0) + (t - self._t0)
+        self._name, self._t0 = name, t
+
+    def rounded(self) -> dict:
+        """The seconds so far, rounded to the millisecond, in :data:`STAGES` order."""
+        return {k: round(self.seconds[k], 3) for k in STAGES if k in self.seconds}
+
+
 def _applicable_targets(targets_notes, expected, spec_obj):
     """``targets_from_spec``'s ``(targets, notes)`` kept to the modes a model has (:func:`.checks.expected_modes`):
     a 4-state longitudinal model gets no lateral targets and the other way round; the notes on criteria of
@@ -198,6 +226,8 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
     from ..criteria import load_spec
     from ..synthesis.from_spec import open_loop_inputs, targets_from_spec
 
+    stages = _Stages()
+    stages.mark("setup")
     if target not in TARGETS:
         raise FbwhqError(f"target = {target!r}: expected one of {list(TARGETS)}")
     if method not in METHODS:
@@ -260,6 +290,7 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
                 "loop": loop, "loop_notes": lnotes, "margin": mg, "tnotes": tnotes, "record": rec,
                 "score": (bool(met and (g.passed or not gate)), met, n_ok, float(assess.margins.multiloop["alpha"]))}
 
+    stages.mark("attempts")
     for mg in margins:
         targets, tnotes = _applicable_targets(targets_from_spec(spec_obj, cls, cat, level, margin=mg, **ol_inputs),
                                               expected, spec_obj)
@@ -274,9 +305,11 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
         if accepted(chosen):
             break
     if robust and accepted(chosen):
+        stages.mark("robust_choice")
         chosen = _robust_choice(chosen, attempt, accepted, model, limits, spec_obj, cls, cat, level, loop_options,
                                 attempts, method=method, plants=_robust_plants(model, robust_models, robust_seed, robust_rel)
                                 if robust_models else None, seed=robust_seed, rel=robust_rel)
+    stages.mark("assembly")
     if chosen is None:
         raise FbwhqError(f"{model.id}: no synthesis method produced a controller: "
                          + "; ".join(a.get("error", "") or a.get("status", "") for a in attempts))
@@ -339,7 +372,9 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
     margins = _checks.margin_summary(assess.margins)
     robustness, responses, manoeuvre = {}, {}, {}
     if checks:
+        stages.mark("step_responses")
         responses = _checks.step_responses(model, A_cl, B_cl, names)
+        stages.mark("robustness")
         robustness = _checks.robustness(model, ctl, limits, spec_obj, cls, cat, level,
                                         n=robustness_samples or _checks.N_ROBUST, seed=robustness_seed,
                                         rel=robust_rel, loop_options=loop_options)
@@ -350,7 +385,9 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
                 "multi_point_models": robust_models + 1, "kept": chosen["record"]["method"],
                 "note": "candidates judged on design samples (seed design_seed) and multi-point vertices of the "
                         "same box; the fraction above is on fresh samples (another seed)"}
+        stages.mark("manoeuvre")
         manoeuvre = _checks.manoeuvre(model, cg_partner, close, names, spec_obj, cls, cat, level)
+        stages.mark("assembly")
     notes = list(tnotes) + list(cl.notes) + list(chosen["loop_notes"]) + _gain_sign_notes(ctl, model)
     if chosen.get("robust_note"):
         notes.append(chosen["robust_note"])
@@ -366,11 +403,19 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
                        notes=notes, margin=used_margin, synthesis=res, levels_met=bool(met), gate=g,
                        gate_applied=bool(gate), loop=loop, assessment=assess)
     if checks and tuple(model.states) != CANONICAL_STATES:  # issue 17: a 4-state pitch or yaw damper
+        stages.mark(None)
+        out = dataclasses.replace(out, timings=stages.rounded())
         why = ("command path and equivalent-system (LOES) grading not applied: they are built for the 8-state "
                f"model (pitch and roll stick), this is a 4-state {_axis(model)} model; target_met is the modal "
                "target and the gate")
         return dataclasses.replace(out, reasons=list(out.reasons) + [why], notes=list(out.notes) + [f"command path: {why}"])
-    return command_path_step(out, model) if checks else out  # issue 12: command path + equivalent-system grading
+    if not checks:
+        stages.mark(None)
+        return dataclasses.replace(out, timings=stages.rounded())
+    stages.mark("command_path")
+    out = command_path_step(out, model)  # issue 12: command path + equivalent-system grading
+    stages.mark(None)
+    return dataclasses.replace(out, timings=stages.rounded())
 
 
 def _axis(model) -> str:

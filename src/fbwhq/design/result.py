@@ -52,6 +52,7 @@ class DesignResult:
     loop: object = None  # fbwhq.loops.LoopAtInputs of the real aircraft (A_cl = loop.closed_loop())
     assessment: object = None  # fbwhq.loops.gate.Assessment (margins, responses, limit records)
     command_path: dict | None = None  # fbwhq.synthesis.command.command_path_step (issue 12, helper cmdpath)
+    timings: dict | None = None  # wall seconds per stage of design() (fbwhq.design.orchestrate.STAGES); None: not timed
 
     def to_dict(self) -> dict:
         m = self.model
@@ -75,6 +76,8 @@ class DesignResult:
             "category": self.open_loop.category, "variant": m.variant, "notes": list(self.notes),
             "margin": self.margin,
         }
+        if self.timings is not None:  # issue 16: wall seconds per stage (like attempts' seconds: not reproducible)
+            d["timings"] = dict(self.timings)
         d.update(self.applicable_modes())  # issue 17: which modes were graded, which do not apply (4-state)
         d["cautions"] = self.cautions()
         d["gain_units"] = self.gain_units()
