@@ -38,3 +38,20 @@ def test_analyse_path_imports_no_optimiser_or_solver():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "0 []", r.stdout
+
+
+def test_design_path_imports_no_report_or_unused_solver():
+    """Issue 16 (`fbwhq design 2e --target level1` <= 2x its dependency imports): the design command imports
+    no report code (its elapsed-time notice is fbwhq._io.elapsed_notice, not fbwhq.report.campaign's) and
+    neither CasADi nor cvxpy when no method that needs them runs (2e: structured, then LQR; docs/design.md)."""
+    code = ("import sys, io, contextlib; sys.argv = ['fbwhq', 'design', '2e']\n"
+            "from fbwhq import cli\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    rc = cli.main(['design', '2e', '--target', 'level1', '--json'])\n"
+            "unneeded = sorted(m for m in sys.modules if m.split('.')[0] in ('casadi', 'cvxpy')\n"
+            "                  or m == 'fbwhq.report' or m.startswith('fbwhq.report.') or m == 'fbwhq.plots')\n"
+            "print(rc, 'control' in sys.modules, unneeded)")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "0 True []", r.stdout

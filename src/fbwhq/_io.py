@@ -9,11 +9,14 @@ permissions). :func:`check_write_path` validates an output path *before* any wor
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
 import stat
+import sys
 import tempfile
+import time
 import tomllib
 from pathlib import Path
 
@@ -21,7 +24,7 @@ from .errors import FbwhqError
 
 __all__ = ["MAX_INPUT_BYTES", "MAX_TOML_DEPTH", "read_text_bounded", "read_bytes_bounded", "parse_toml",
            "atomic_write", "check_write_path", "check_out_dir", "short", "short_name", "os_error_message",
-           "progress_bar"]
+           "progress_bar", "elapsed_notice"]
 
 #: Largest input file fbwhq reads [bytes] (16 MiB: the biggest bundled file is under 100 KiB).
 MAX_INPUT_BYTES = 16 * 2**20
@@ -342,3 +345,45 @@ def progress_bar(label: str, quiet: bool = False, stream=None):
             out.write("\n")
         out.flush()
     return show
+
+
+@contextlib.contextmanager
+def elapsed_notice(label: str, *, after: float = 1.0, stream=None, show=None):
+    """While the block runs, from ``after`` seconds on, ``label ... 3 s`` on stderr, updated every second
+    and cleared at the end; only on a terminal (``show`` None) or when asked (``show=True``)."""
+    import threading  # noqa: PLC0415
+
+    stream = sys.stderr if stream is None else stream
+    if show is None:
+        try:
+            show = bool(stream.isatty())
+        except (AttributeError, ValueError):
+            show = False
+    if not show:
+        yield
+        return
+    stop = threading.Event()
+    t0 = time.monotonic()
+    drawn = []
+
+    def run():
+        if stop.wait(after):
+            return
+        while True:
+            line = f"\r{label} ... {time.monotonic() - t0:.0f} s"
+            stream.write(line)
+            stream.flush()
+            drawn.append(len(line))
+            if stop.wait(1.0):
+                return
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        th.join()
+        if drawn:
+            stream.write("\r" + " " * max(drawn) + "\r")
+            stream.flush()

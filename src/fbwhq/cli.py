@@ -327,7 +327,7 @@ def _cmd_design(args) -> int:
         raise _UsageError(f"fbwhq design: --margin {args.margin}: expected a fraction in [0, 1) (see 'fbwhq design --help')")
     model = load_model(args.target, variant=args.variant)
     _check_design_inputs(model)  # relia: a zero B is named before any synthesis
-    from .report.campaign import elapsed_notice
+    from ._io import elapsed_notice  # (not from fbwhq.report: the design imports no report code)
 
     with elapsed_notice(f"fbwhq design: {model.id}, target {args.target_level}, method {args.method}"):
         res = design(model, target=args.target_level, method=args.method, spec=args.spec,

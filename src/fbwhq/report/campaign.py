@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Callable
 
 from .._io import atomic_write
+from .._io import elapsed_notice  # noqa: F401  (moved to fbwhq._io, issue 16: `fbwhq design` imports no report code)
 from .._version import __version__
 
 __all__ = ["design_all", "prefetch_designs", "design_key", "code_hash", "cache_dir", "use_cache", "CACHE_FORMAT",
@@ -409,45 +410,3 @@ def store_pages(key: str, src: Path, names, extra=None, *, folder=None) -> bool:
     except OSError:
         return False
     return True
-
-
-@contextlib.contextmanager
-def elapsed_notice(label: str, *, after: float = 1.0, stream=None, show=None):
-    """While the block runs, from ``after`` seconds on, ``label ... 3 s`` on stderr, updated every second
-    and cleared at the end; only on a terminal (``show`` None) or when asked (``show=True``)."""
-    import threading  # noqa: PLC0415
-
-    stream = sys.stderr if stream is None else stream
-    if show is None:
-        try:
-            show = bool(stream.isatty())
-        except (AttributeError, ValueError):
-            show = False
-    if not show:
-        yield
-        return
-    stop = threading.Event()
-    t0 = time.monotonic()
-    drawn = []
-
-    def run():
-        if stop.wait(after):
-            return
-        while True:
-            line = f"\r{label} ... {time.monotonic() - t0:.0f} s"
-            stream.write(line)
-            stream.flush()
-            drawn.append(len(line))
-            if stop.wait(1.0):
-                return
-
-    th = threading.Thread(target=run, daemon=True)
-    th.start()
-    try:
-        yield
-    finally:
-        stop.set()
-        th.join()
-        if drawn:
-            stream.write("\r" + " " * max(drawn) + "\r")
-            stream.flush()
