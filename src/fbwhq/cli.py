@@ -333,7 +333,7 @@ def _cmd_design(args) -> int:
         res = design(model, target=args.target_level, method=args.method, spec=args.spec,
                      aircraft_class=args.aircraft_class, category=args.category, margin=args.margin,
                      cg_partner=cg_partner(model), gate=not args.no_gate, robust=args.robust,
-                     robustness_samples=args.samples)
+                     robustness_samples=args.samples, parallel=(os.cpu_count() or 1) > 1)
     if args.out:
         save_design(res, args.out)
     fam = None

@@ -61,9 +61,11 @@ ROBUST_DESIGN_SEED = 20261217
 #: ``setup`` (spec, open-loop grade, limits), ``attempts`` (the nominal methods and margins, each one also in
 #: ``attempts[i]["seconds"]``), ``robust_choice`` (its candidates and design samples), ``assembly`` (final loop,
 #: reasons, limit checks, margin summary), ``step_responses``, ``robustness``, ``manoeuvre``, ``command_path``;
+#: with ``parallel=True`` the command path runs in a forked process beside the three checks before it
+#: (``command_path`` is then its own time there, ``command_path_wait`` what was left to wait for after them);
 #: a stage not run is absent.
 STAGES = ("setup", "attempts", "robust_choice", "assembly", "step_responses", "robustness", "manoeuvre",
-          "command_path")
+          "command_path", "command_path_wait")
 
 
 class _Stages:
@@ -83,6 +85,109 @@ class _Stages:
     def rounded(self) -> dict:
         """The seconds so far, rounded to the millisecond, in :data:`STAGES` order."""
         return {k: round(self.seconds[k], 3) for k in STAGES if k in self.seconds}
+
+
+def _command_path_fields(out, model) -> dict:
+    """:func:`fbwhq.synthesis.command.command_path_step` of ``out`` as the fields it replaces (the step reads
+    the controller, grades, target, reasons and notes, never the robustness, responses or manoeuvre points)."""
+    t0 = time.perf_counter()
+    r = command_path_step(out, model)
+    return {"fields": {k: getattr(r, k) for k in _COMMAND_PATH_FIELDS}, "seconds": time.perf_counter() - t0}
+
+
+#: The DesignResult fields command_path_step sets (dataclasses.replace in fbwhq.synthesis.command).
+_COMMAND_PATH_FIELDS = ("target_met", "reasons", "notes", "command_path")
+
+
+class _Forked:
+    """``fn(*args)`` in a forked child process (POSIX), its pickled answer read back by :meth:`result`; the
+    warnings it raised are re-issued in this process. Where fork is not available, or the child fails for any
+    reason but an FbwhqError, :meth:`result` computes ``fn(*args)`` here instead (the same answer, serially)."""
+
+    def __init__(self, fn, *args):
+        import os
+        import pickle  # noqa: F401  (imported before the fork)
+
+        self.fn, self.args, self.pid, self.fd = fn, args, None, None
+        if not hasattr(os, "fork"):
+            return
+        r, w = os.pipe()
+        try:
+            pid = os.fork()
+        except OSError:
+            os.close(r)
+            os.close(w)
+            return
+        if pid == 0:  # pragma: no cover  (the child; exercised by the parallel tests)
+            code = 1
+            try:
+                import signal
+                import warnings
+
+                os.close(r)
+                signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends the child; the parent reports it
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    try:
+                        msg = ("ok", fn(*args))
+                    except FbwhqError as err:
+                        msg = ("error", err)
+                msg = msg + ([(str(x.message), x.category, x.filename, x.lineno) for x in caught],)
+                data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(w, "wb") as f:
+                    f.write(data)
+                code = 0
+            finally:
+                os._exit(code)  # no atexit handlers, no flush of the parent's buffered output
+        os.close(w)
+        self.pid, self.fd = pid, r
+
+    def result(self):
+        import os
+        import pickle
+        import warnings
+
+        if self.pid is None:
+            return self.fn(*self.args)
+        chunks = []
+        try:
+            with os.fdopen(self.fd, "rb") as f:
+                self.fd = None
+                while True:
+                    b = f.read(1 << 20)
+                    if not b:
+                        break
+                    chunks.append(b)
+            os.waitpid(self.pid, 0)  # the pipe is closed: the child is exiting
+            self.pid = None
+        finally:
+            self.close()
+        try:
+            kind, value, caught = pickle.loads(b"".join(chunks))
+        except Exception:  # noqa: BLE001  (the child died or sent nothing: compute here)
+            return self.fn(*self.args)
+        for message, category, filename, lineno in caught:
+            warnings.warn_explicit(message, category, filename, lineno)
+        if kind == "error":
+            raise value
+        return value
+
+    def close(self):
+        """End and reap the child if it still runs (an error in this process before :meth:`result`)."""
+        import os
+        import signal
+
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        if self.pid is not None:
+            try:
+                if os.waitpid(self.pid, os.WNOHANG) == (0, 0):
+                    os.kill(self.pid, signal.SIGKILL)
+                    os.waitpid(self.pid, 0)
+            except ChildProcessError:
+                pass
+            self.pid = None
 
 
 def _applicable_targets(targets_notes, expected, spec_obj):
@@ -131,8 +236,8 @@ def _robust_choice(chosen, attempt, accepted, model, limits, spec_obj, cls, cat,
     ``structured_multi``), keep the one meeting the levels and the gate with the largest pass fraction on
     :data:`ROBUST_DESIGN_SAMPLES` design samples (seed ``seed``); stop at :data:`ROBUST_AIM`. The reported
     robustness is then computed on fresh samples (another seed). With one ``method`` asked for, only that
-    method's candidates are tried (``structured``: its washouts and ``structured_multi``)."""
-    from ..synthesis.from_spec import open_loop_inputs, targets_from_spec
+    method's candidates are tried (``structured``: its washouts and ``structured_multi``). The candidates aim at
+    the nominal design's targets (``chosen["targets"]``, its margin), not recomputed."""
 
     def frac(c):
         r = _checks.robustness(model, c["res"].controller, limits, spec_obj, cls, cat, level, n=ROBUST_DESIGN_SAMPLES,
@@ -141,9 +246,7 @@ def _robust_choice(chosen, attempt, accepted, model, limits, spec_obj, cls, cat,
         return r["fraction"]
 
     best, best_f = chosen, frac(chosen)
-    _, ol_inputs = open_loop_inputs(model, spec_obj, cls, cat)
-    targets, tnotes = _applicable_targets(targets_from_spec(spec_obj, cls, cat, level, margin=chosen["margin"],
-                                                            **ol_inputs), _checks.expected_modes(model.states), spec_obj)
+    targets, tnotes = chosen["targets"], chosen["tnotes"]
     for mth, opts in ROBUST_CANDIDATES:
         if best_f >= ROBUST_AIM:
             break
@@ -183,7 +286,7 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
            checks: bool = True, cg_partner: LinearModel | None = None, gate: bool = True, robust: bool = False,
            robust_models: int = ROBUST_MODELS, robust_seed: int = ROBUST_DESIGN_SEED, robust_rel: float = 0.2,
            robustness_samples: int | None = None, robustness_seed: int | None = None, delays=None, sensors=None,
-           sample_rate: float | None = None) -> DesignResult:
+           sample_rate: float | None = None, parallel: bool = False) -> DesignResult:
     """Design the augmentation of one case, gate it and re-grade the closed loop.
 
     Parameters
@@ -222,6 +325,11 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
         Loop elements of the real aircraft (pure delay per input [s], first-order sensor lag per state
         [s], controller sample rate [Hz]) added to the loop the gate judges
         (:meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`).
+    parallel : bool
+        With ``checks``, compute the command path and equivalent-system step in a forked child process (POSIX)
+        while this one computes the step responses, robustness and manoeuvre points (the command line does,
+        issue 16); the result is the same as without (tests/test_design_orchestration.py). Off by default:
+        a campaign already designs its cases in worker processes.
     """
     from ..criteria import load_spec
     from ..synthesis.from_spec import open_loop_inputs, targets_from_spec
@@ -287,7 +395,7 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
                     "seconds": round(time.perf_counter() - t0, 2)})
         attempts.append(rec)
         return {"method": mth, "res": res, "levels_met": met, "cl": cl, "gate": g, "assess": assess,
-                "loop": loop, "loop_notes": lnotes, "margin": mg, "tnotes": tnotes, "record": rec,
+                "loop": loop, "loop_notes": lnotes, "margin": mg, "targets": targets, "tnotes": tnotes, "record": rec,
                 "score": (bool(met and (g.passed or not gate)), met, n_ok, float(assess.margins.multiloop["alpha"]))}
 
     stages.mark("attempts")
@@ -370,8 +478,27 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
 
     limit_checks = _checks.limit_checks(limits, cl, gain, model)
     margins = _checks.margin_summary(assess.margins)
-    robustness, responses, manoeuvre = {}, {}, {}
-    if checks:
+    notes = list(tnotes) + list(cl.notes) + list(chosen["loop_notes"]) + _gain_sign_notes(ctl, model)
+    if chosen.get("robust_note"):
+        notes.append(chosen["robust_note"])
+    if method == "auto" and not accepted(chosen):
+        notes.append("auto: no method met the levels and passed the gate; kept the best (levels met, then most "
+                     f"gate checks passed, then simultaneous disk margin): {mth}")
+    if used_margin != margin:
+        notes.append(f"no method reached margin {margin} with the gate passed; designed with margin {used_margin}")
+    out = DesignResult(case=model.id, method=mth, target=target, target_met=target_met, model=model, gain=gain,
+                       A_cl=A_cl, A_cl_states=names, B_cl=B_cl, open_loop=ol, closed_loop=cl, reasons=reasons,
+                       margins=margins, robustness={}, responses={}, manoeuvre={},
+                       limits=limit_checks, attempts=attempts, architecture=architecture, gains_by_name=by_name,
+                       notes=notes, margin=used_margin, synthesis=res, levels_met=bool(met), gate=g,
+                       gate_applied=bool(gate), loop=loop, assessment=assess)
+    if not checks:
+        stages.mark(None)
+        return dataclasses.replace(out, timings=stages.rounded())
+    eight = tuple(model.states) == CANONICAL_STATES  # issue 12: command path + equivalent-system grading
+    # the command path reads none of the checks below: with `parallel`, a forked child computes it beside them
+    child = _Forked(_command_path_fields, out, model) if eight and parallel else None
+    try:
         stages.mark("step_responses")
         responses = _checks.step_responses(model, A_cl, B_cl, names)
         stages.mark("robustness")
@@ -387,35 +514,25 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
                         "same box; the fraction above is on fresh samples (another seed)"}
         stages.mark("manoeuvre")
         manoeuvre = _checks.manoeuvre(model, cg_partner, close, names, spec_obj, cls, cat, level)
-        stages.mark("assembly")
-    notes = list(tnotes) + list(cl.notes) + list(chosen["loop_notes"]) + _gain_sign_notes(ctl, model)
-    if chosen.get("robust_note"):
-        notes.append(chosen["robust_note"])
-    if method == "auto" and not accepted(chosen):
-        notes.append("auto: no method met the levels and passed the gate; kept the best (levels met, then most "
-                     f"gate checks passed, then simultaneous disk margin): {mth}")
-    if used_margin != margin:
-        notes.append(f"no method reached margin {margin} with the gate passed; designed with margin {used_margin}")
-    out = DesignResult(case=model.id, method=mth, target=target, target_met=target_met, model=model, gain=gain,
-                       A_cl=A_cl, A_cl_states=names, B_cl=B_cl, open_loop=ol, closed_loop=cl, reasons=reasons,
-                       margins=margins, robustness=robustness, responses=responses, manoeuvre=manoeuvre,
-                       limits=limit_checks, attempts=attempts, architecture=architecture, gains_by_name=by_name,
-                       notes=notes, margin=used_margin, synthesis=res, levels_met=bool(met), gate=g,
-                       gate_applied=bool(gate), loop=loop, assessment=assess)
-    if checks and tuple(model.states) != CANONICAL_STATES:  # issue 17: a 4-state pitch or yaw damper
-        stages.mark(None)
-        out = dataclasses.replace(out, timings=stages.rounded())
+        if eight:
+            stages.mark("command_path_wait" if child is not None else "command_path")
+            cp = child.result() if child is not None else _command_path_fields(out, model)
+    finally:
+        if child is not None:
+            child.close()
+    stages.mark(None)
+    if eight:
+        if child is not None:
+            stages.seconds["command_path"] = cp["seconds"]
+        out = dataclasses.replace(out, **cp["fields"])
+    out = dataclasses.replace(out, robustness=robustness, responses=responses, manoeuvre=manoeuvre,
+                              timings=stages.rounded())
+    if not eight:  # issue 17: a 4-state pitch or yaw damper
         why = ("command path and equivalent-system (LOES) grading not applied: they are built for the 8-state "
                f"model (pitch and roll stick), this is a 4-state {_axis(model)} model; target_met is the modal "
                "target and the gate")
         return dataclasses.replace(out, reasons=list(out.reasons) + [why], notes=list(out.notes) + [f"command path: {why}"])
-    if not checks:
-        stages.mark(None)
-        return dataclasses.replace(out, timings=stages.rounded())
-    stages.mark("command_path")
-    out = command_path_step(out, model)  # issue 12: command path + equivalent-system grading
-    stages.mark(None)
-    return dataclasses.replace(out, timings=stages.rounded())
+    return out
 
 
 def _axis(model) -> str:
