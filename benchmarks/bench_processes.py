@@ -1,10 +1,10 @@
 """Whole-process times of fbwhq commands against the time to import their dependencies (ratios, one run).
 
-    PYTHONPATH=src python benchmarks/bench_processes.py [analyse] [design] [campaign] [--repeat 5]
+    PYTHONPATH=src python benchmarks/bench_processes.py [analyse] [design] [campaign] [--repeat 5] [--case 2e]
 
 * ``analyse``: ``python -m fbwhq analyse 1a`` against ``python -c "import numpy, scipy.linalg"``
   (goal <= 1.5x);
-* ``design``: ``python -m fbwhq design 2e --target level1`` against
+* ``design``: ``python -m fbwhq design 2e --target level1`` (``--case``: another case) against
   ``python -c "import numpy, scipy.linalg, control, casadi, cvxpy, clarabel"`` (goal <= 2x);
 * ``campaign``: ``python -m fbwhq report --all --design --out DIR`` with a cold design cache (a new
   ``--cache`` folder) and then warm (the same folder), against the same dependency baseline
@@ -13,7 +13,9 @@
 
 Each command and its baseline run interleaved, ``--repeat`` times (the campaign once cold and once
 warm, its baseline ``--repeat`` times around them); the medians give the ratios. The load average
-is recorded: on a shared machine only the ratios are comparable. Writes
+is recorded (1, 5 and 15 minutes before and after each part, and the 1-minute one before every timed
+run): on a shared machine only the ratios are comparable. Each part can be run alone (give its name);
+the others' earlier results are kept. Where the time of one design goes: benchmarks/profile_design.py. Writes
 benchmarks/results/processes.md and processes.json (merged with earlier runs of other parts).
 Not a test.
 """
@@ -42,7 +44,12 @@ def _env():
     return env
 
 
+#: The 1-minute load average before every timed run of this process (recorded per part).
+LOADS: list = []
+
+
 def timed(cmd) -> float:
+    LOADS.append(round(os.getloadavg()[0], 2))
     t = time.perf_counter()
     r = subprocess.run(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     dt = time.perf_counter() - t
@@ -66,6 +73,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("parts", nargs="*", default=["analyse", "design", "campaign"])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--case", default="2e", help="the case of the design part (default 2e, the goal's case)")
     ap.add_argument("--table-only", action="store_true", help="rewrite processes.md from processes.json, run nothing")
     args = ap.parse_args(argv)
     path = HERE / "results" / "processes.json"
@@ -76,11 +84,12 @@ def main(argv=None) -> dict:
     fb = [PY, "-m", "fbwhq"]
     for part in args.parts:
         load0 = os.getloadavg()
+        LOADS.clear()
         if part == "analyse":
             r = pair(fb + ["analyse", "1a"], BASE_ANALYSE, args.repeat)
             r["goal"] = 1.5
         elif part == "design":
-            r = pair(fb + ["design", "2e", "--target", "level1"], BASE_DESIGN, max(3, args.repeat // 2))
+            r = pair(fb + ["design", args.case, "--target", "level1"], BASE_DESIGN, max(3, args.repeat // 2))
             r["goal"] = 2.0
         elif part == "campaign":
             with tempfile.TemporaryDirectory() as tmp:
@@ -99,8 +108,9 @@ def main(argv=None) -> dict:
         else:
             raise SystemExit(f"unknown part {part!r}: expected analyse, design or campaign")
         r["load_average_before"], r["load_average_after"] = load0, os.getloadavg()
+        r["load_average_per_run"] = list(LOADS)
         r["cpus"], r["date"] = os.cpu_count(), time.strftime("%Y-%m-%dT%H:%M:%S")
-        out[part] = r
+        out[part if part != "design" or args.case == "2e" else f"design:{args.case}"] = r
         print(part, json.dumps({k: v for k, v in r.items() if "ratio" in k or "median" in k or k.endswith("_seconds")
                                 and not isinstance(v, list)}, indent=None))
     write_results(out)
@@ -116,6 +126,8 @@ def write_results(out: dict, path: Path = HERE / "results" / "processes.json") -
              "|---|---|---|---|---|---|---|"]
     for part, r in out.items():
         la = f"{r['load_average_before'][0]:.1f}, {r['load_average_after'][0]:.1f}"
+        if r.get("load_average_per_run"):
+            la += f" (runs {min(r['load_average_per_run']):.1f}-{max(r['load_average_per_run']):.1f})"
         base = "python -c \"import " + r["baseline"][-1].removeprefix("import ") + "\""
         if part == "campaign":
             for kind in ("cold", "warm"):
