@@ -95,3 +95,65 @@ def test_forked_close_before_result_ends_the_child():
     f.close()
     with pytest.raises(ChildProcessError):
         os.waitpid(pid, 0)  # reaped
+
+
+def _orphan_child_pid(path):
+    """In a forked child of a throw-away parent: write the child's pid and wait far longer than the test."""
+    import os
+    import time
+
+    with open(path, "w") as f:
+        f.write(str(os.getpid()))
+    time.sleep(60)
+
+
+def _running(pid) -> bool:
+    """Alive and not a zombie (an orphan's exit is reaped by whoever adopted it, maybe late)."""
+    import os
+
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+    except OSError:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+
+def test_forked_child_ends_when_its_parent_is_killed(tmp_path):
+    """A child left by a killed command line (SIGTERM/SIGKILL of the parent alone) ends itself."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pidfile = tmp_path / "child.pid"
+    code = (f"import sys; sys.path.insert(0, {os.path.dirname(__file__)!r})\n"
+            "import test_design_orchestration as t\n"
+            "from fbwhq.design import orchestrate as orc\n"
+            f"f = orc._Forked(t._orphan_child_pid, {str(pidfile)!r})\n"
+            "import time; time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        for _ in range(600):
+            if pidfile.exists() and pidfile.read_text():
+                break
+            time.sleep(0.1)
+        child = int(pidfile.read_text())
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=30)
+        for _ in range(100):  # the watcher polls every 0.5 s
+            if not _running(child):
+                break
+            time.sleep(0.1)
+        else:
+            os.kill(child, signal.SIGKILL)
+            raise AssertionError("the forked child outlived its parent by 10 s")
+    finally:
+        if parent.poll() is None:
+            parent.kill()

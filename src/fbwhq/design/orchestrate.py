@@ -99,6 +99,19 @@ def _command_path_fields(out, model) -> dict:
 _COMMAND_PATH_FIELDS = ("target_met", "reasons", "notes", "command_path")
 
 
+def _end_with_parent(ppid) -> None:  # pragma: no cover  (in the child)
+    """A daemon thread ending this (child) process once its parent ``ppid`` is gone (e.g. killed by SIGTERM)."""
+    import os
+    import threading
+
+    def watch():
+        while os.getppid() == ppid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 class _Forked:
     """``fn(*args)`` in a forked child process (POSIX), its pickled answer read back by :meth:`result`; the
     warnings it raised are re-issued in this process. Where fork is not available, or the child fails for any
@@ -126,6 +139,8 @@ class _Forked:
 
                 os.close(r)
                 signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends the child; the parent reports it
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                _end_with_parent(os.getppid())
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     try:
