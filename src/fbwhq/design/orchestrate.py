@@ -512,9 +512,9 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
         return dataclasses.replace(out, timings=stages.rounded())
     eight = tuple(model.states) == CANONICAL_STATES  # issue 12: command path + equivalent-system grading
     # the command path reads none of the checks below: with `parallel`, a forked child computes it beside them
+    stages.mark("step_responses")  # (with the fork's own cost)
     child = _Forked(_command_path_fields, out, model) if eight and parallel else None
     try:
-        stages.mark("step_responses")
         responses = _checks.step_responses(model, A_cl, B_cl, names)
         stages.mark("robustness")
         robustness = _checks.robustness(model, ctl, limits, spec_obj, cls, cat, level,
