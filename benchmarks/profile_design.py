@@ -137,7 +137,7 @@ def stage_run(case: str) -> dict:
     body = str(res)
     t_text = time.perf_counter() - t0
     stages = dict(res.timings or {})
-    design_s = sum(stages.values())
+    design_s = sum(v for k, v in stages.items() if not ("command_path_wait" in stages and k == "command_path"))
     return {"case": case, "rc": rc, "method": res.method, "target_met": bool(res.target_met),
             "imports": t, "main_seconds": main_s, "load_model_seconds": load.get("s", 0.0), "stages": stages,
             "design_seconds": design_s, "attempts": [(a["method"], a.get("seconds")) for a in res.attempts],
@@ -158,9 +158,12 @@ def stage_table(r: dict) -> list:
         lines.append(f"| {k} | {v:.3f} | {v / total:.0%} |")
     lines.append(f"| load the case and its c.g. partner | {r['load_model_seconds']:.3f} | "
                  f"{r['load_model_seconds'] / total:.0%} |")
+    forked = "command_path_wait" in r["stages"]
     for k, v in r["stages"].items():
-        lines.append(f"| design: {k} | {v:.3f} | {v / total:.0%} |")
-    lines.append(f"| design() total | {r['design_seconds']:.3f} | {r['design_seconds'] / total:.0%} |")
+        what = " (in the forked child, beside the three checks above: not added)" if forked and k == "command_path" else ""
+        lines.append(f"| design: {k}{what} | {v:.3f} | {v / total:.0%} |")
+    design_s = sum(v for k, v in r["stages"].items() if not (forked and k == "command_path"))
+    lines.append(f"| design() total (wall) | {design_s:.3f} | {design_s / total:.0%} |")
     for k, v in r["output_seconds"].items():
         lines.append(f"| output: {k} | {v:.3f} | {v / total:.0%} |")
     lines += ["", "Attempts (each method's synthesis, loop, grades and gate; nominal first, then the robust "
