@@ -147,7 +147,8 @@ class _Forked:
                         msg = ("ok", fn(*args))
                     except FbwhqError as err:
                         msg = ("error", err)
-                msg = msg + ([(str(x.message), x.category, x.filename, x.lineno) for x in caught],)
+                seen = [(str(x.message), x.category, x.filename, x.lineno) for x in caught]
+                msg = msg + (list(dict.fromkeys(seen)),)  # once per text and place, as the default filter shows them
                 data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
                 with os.fdopen(w, "wb") as f:
                     f.write(data)
