@@ -55,3 +55,14 @@ def test_design_path_imports_no_report_or_unused_solver():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "0 True []", r.stdout
+
+
+def test_importing_fbwhq_design_imports_no_optimiser_or_solver():
+    """`import fbwhq.design` (reading a design file, a warm campaign) pays for no optimiser: scipy.optimize
+    comes with the manoeuvre points when they are computed or printed, the solvers with their methods."""
+    code = ("import sys\nimport fbwhq.design\nfrom fbwhq.design import read_design, DesignResult\n"
+            "print(sorted(m for m in ('scipy.optimize', 'control', 'casadi', 'cvxpy', 'clarabel', 'matplotlib',\n"
+            "                         'fbwhq.manoeuvre', 'fbwhq.report') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]", r.stdout

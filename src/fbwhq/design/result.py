@@ -9,7 +9,6 @@ import numpy as np
 from ..analysis import MODE_ORDER
 from ..core.text import gain_unit, input_unit, num, ratio_unit, roots, state_unit, table
 from ..grading import level_text
-from ..manoeuvre import describe_cg_range
 from ..model import LinearModel
 
 __all__ = ["DesignResult", "TARGETS", "DEFAULT_MARGIN", "design_file_dict", "save_design", "read_design"]
@@ -319,6 +318,8 @@ class DesignResult:
                         rows, "<>>>><", rule=False))
 
     def _manoeuvre_lines(self) -> list:
+        from ..manoeuvre import describe_cg_range  # noqa: PLC0415  (scipy.optimize: only when printed)
+
         mp = self.manoeuvre or {}
         if not mp:
             return []
