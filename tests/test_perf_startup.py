@@ -38,3 +38,31 @@ def test_analyse_path_imports_no_optimiser_or_solver():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "0 []", r.stdout
+
+
+def test_design_path_imports_no_report_or_unused_solver():
+    """Issue 16 (`fbwhq design 2e --target level1` <= 2x its dependency imports): the design command imports
+    no report code (its elapsed-time notice is fbwhq._io.elapsed_notice, not fbwhq.report.campaign's) and
+    neither CasADi nor cvxpy when no method that needs them runs (2e: structured, then LQR; docs/design.md)."""
+    code = ("import sys, io, contextlib; sys.argv = ['fbwhq', 'design', '2e']\n"
+            "from fbwhq import cli\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    rc = cli.main(['design', '2e', '--target', 'level1', '--json'])\n"
+            "unneeded = sorted(m for m in sys.modules if m.split('.')[0] in ('casadi', 'cvxpy')\n"
+            "                  or m == 'fbwhq.report' or m.startswith('fbwhq.report.') or m == 'fbwhq.plots')\n"
+            "print(rc, 'control' in sys.modules, unneeded)")
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "0 True []", r.stdout
+
+
+def test_importing_fbwhq_design_imports_no_optimiser_or_solver():
+    """`import fbwhq.design` (reading a design file, a warm campaign) pays for no optimiser: scipy.optimize
+    comes with the manoeuvre points when they are computed or printed, the solvers with their methods."""
+    code = ("import sys\nimport fbwhq.design\nfrom fbwhq.design import read_design, DesignResult\n"
+            "print(sorted(m for m in ('scipy.optimize', 'control', 'casadi', 'cvxpy', 'clarabel', 'matplotlib',\n"
+            "                         'fbwhq.manoeuvre', 'fbwhq.report') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]", r.stdout

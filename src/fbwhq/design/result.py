@@ -9,7 +9,6 @@ import numpy as np
 from ..analysis import MODE_ORDER
 from ..core.text import gain_unit, input_unit, num, ratio_unit, roots, state_unit, table
 from ..grading import level_text
-from ..manoeuvre import describe_cg_range
 from ..model import LinearModel
 
 __all__ = ["DesignResult", "TARGETS", "DEFAULT_MARGIN", "design_file_dict", "save_design", "read_design"]
@@ -52,6 +51,7 @@ class DesignResult:
     loop: object = None  # fbwhq.loops.LoopAtInputs of the real aircraft (A_cl = loop.closed_loop())
     assessment: object = None  # fbwhq.loops.gate.Assessment (margins, responses, limit records)
     command_path: dict | None = None  # fbwhq.synthesis.command.command_path_step (issue 12, helper cmdpath)
+    timings: dict | None = None  # wall seconds per stage of design() (fbwhq.design.orchestrate.STAGES); None: not timed
 
     def to_dict(self) -> dict:
         m = self.model
@@ -75,6 +75,8 @@ class DesignResult:
             "category": self.open_loop.category, "variant": m.variant, "notes": list(self.notes),
             "margin": self.margin,
         }
+        if self.timings is not None:  # issue 16: wall seconds per stage (like attempts' seconds: not reproducible)
+            d["timings"] = dict(self.timings)
         d.update(self.applicable_modes())  # issue 17: which modes were graded, which do not apply (4-state)
         d["cautions"] = self.cautions()
         d["gain_units"] = self.gain_units()
@@ -316,6 +318,8 @@ class DesignResult:
                         rows, "<>>>><", rule=False))
 
     def _manoeuvre_lines(self) -> list:
+        from ..manoeuvre import describe_cg_range  # noqa: PLC0415  (scipy.optimize: only when printed)
+
         mp = self.manoeuvre or {}
         if not mp:
             return []
