@@ -117,6 +117,21 @@ def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | Non
     return out
 
 
+def _care_gain(A, B, Q, R):
+    """``K = R^-1 B' X`` with ``X`` the stabilising solution of the continuous algebraic Riccati
+    equation, by ``scipy.linalg.solve_continuous_are`` and ``numpy.linalg.solve``.
+
+    This is the computation ``control.lqr(A, B, Q, R)`` performs when slycot is not installed
+    (python-control ``mateqn.care``, method "scipy": the same two calls on the same arrays, so the
+    same K to the bit); what it leaves out is python-control's per-call overhead (the attempted
+    slycot import, shape and symmetry checks, and the closed-loop ``eig`` it returns and the
+    search does not use), about 3 of its 4.9 ms on the 8x8 models. Used inside the weight
+    search only; the answer's K is computed by ``control.lqr`` (tests/test_synthesis_perf.py
+    checks that the two agree)."""
+    X = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ X)
+
+
 def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: dict | None = None,
                input_max: dict | float = math.radians(20), speed: float | None = None,
                rho_min: float = 1e-3, rho_floor: float = 1e-6, grow: float = 4.0, max_grow: int = 30,
@@ -142,7 +157,29 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
     -------
     LQRResult
         ``ok`` False with the violations when no weight set up to ``grow**max_grow`` met them.
+
+    Notes
+    -----
+    Each weight set is solved once: the bisection and the final solve revisit sets already
+    tried (the same multipliers, compared exactly), and those reuse the stored gain and verdict
+    (``history`` still lists every visit). Inside the search the Riccati gain comes from
+    :func:`_care_gain`; the returned K from ``control.lqr``.
     """
+    return _lqr_design(A, B, states, targets, inputs=inputs, state_max=state_max, input_max=input_max,
+                       speed=speed, rho_min=rho_min, rho_floor=rho_floor, grow=grow, max_grow=max_grow,
+                       bisect_steps=bisect_steps, demand=demand, fast=True)
+
+
+def _lqr_design_reference(A, B, states, targets: DesignTargets, **options) -> LQRResult:
+    """The search as it was before the fast path: ``control.lqr`` and ``satisfied`` for every
+    visit of every weight set (kept as the reference for tests/test_synthesis_perf.py)."""
+    return _lqr_design(A, B, states, targets, fast=False, **options)
+
+
+def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: dict | None = None,
+                input_max: dict | float = math.radians(20), speed: float | None = None,
+                rho_min: float = 1e-3, rho_floor: float = 1e-6, grow: float = 4.0, max_grow: int = 30,
+                bisect_steps: int = 8, demand: bool = True, fast: bool = True) -> LQRResult:
     import control  # noqa: PLC0415
 
     if hasattr(A, "A") and hasattr(A, "states"):
@@ -170,11 +207,26 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
     history = []
     notes = []
 
-    def solve(r):
+    solved = {}  # exact multipliers -> (K, Q, ok, violations) of the fast path
+
+    def solve(r, final=False):
+        key = tuple(r[k] for k in weighted)
+        if fast and key in solved and not final:
+            K, Q, ok, viol = solved[key]
+            history.append((dict(r), ok))
+            return K, Q, ok, list(viol)
         Q = sum(r[k] * blocks[k] for k in weighted)
-        K, _, _ = control.lqr(A, B, Q, R)
-        K = np.asarray(K, float)
-        ok, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
+        if fast and not final:
+            K = _care_gain(A, B, Q, R)
+        else:
+            K, _, _ = control.lqr(A, B, Q, R)
+            K = np.asarray(K, float)
+        if fast and final and key in solved and np.array_equal(K, solved[key][0]):
+            ok, viol = solved[key][2], list(solved[key][3])
+        else:
+            ok, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
+        if fast:
+            solved[key] = (K, Q, ok, tuple(viol))
         history.append((dict(r), ok))
         return K, Q, ok, viol
 
@@ -192,6 +244,8 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
         rounds += 1
     if not ok:
         notes.append(f"no weight set met the targets after {rounds} growth rounds")
+        if fast:  # the answer's K from control.lqr (the reference took it from the last solve)
+            K = np.asarray(control.lqr(A, B, Q, R)[0], float)
     else:
         for _ in range(2):
             for k in free:
@@ -209,10 +263,11 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
                     else:
                         lo = mid
                 rho[k] = 10 ** hi
-        K, Q, ok_m, _ = solve(rho)
+        K, Q, ok_m, _ = solve(rho, final=True)
     A_cl = A - B @ K
     ok_s, viol_s = satisfied(A_cl, states, targets)
-    ok_m, _ = satisfied(A_cl, states, targets, use_margin=True)
+    if not (fast and ok):  # with fast and ok, solve(rho, final=True) made this very call
+        ok_m, _ = satisfied(A_cl, states, targets, use_margin=True)
     effort = {"K_fro": float(np.linalg.norm(K))}
     if demand:
         effort["peak_demand"] = peak_demand(A, B, K, states, inputs, state_max)
