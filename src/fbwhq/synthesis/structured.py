@@ -80,6 +80,48 @@ __all__ = ["Architecture", "StructuredResult", "structured_design", "default_arc
 from ..core.constants import G0  # noqa: E402  [m/s^2], one spelling
 SIGNALS = ("q", "alpha", "nz", "theta", "beta", "r", "r_washout", "p", "phi", "u")
 
+# Full-state start gains (place_modes, lqr_design) by the exact content of what they are computed
+# from. They depend on the airframe (A, B, states, inputs, speed) and the targets only, not on the
+# washout, the actuator bandwidth or the effort scale, so a design that runs the structured SQP
+# with other washouts (robust design) or structured_multi (its nominal model's LQR start) would
+# otherwise repeat the same searches. Same inputs -> the same deterministic computation, so a hit
+# returns the same gains; a miss (any byte different) computes them. Bounded (least recently used).
+_START_CACHE: dict = {}
+START_CACHE_SIZE = 32
+
+
+def _targets_key(targets) -> tuple:
+    """Every field of a DesignTargets (and of each ModeTarget), as a hashable tuple."""
+    modes = tuple((k, tuple(getattr(v, f.name) for f in dataclasses.fields(v))) for k, v in targets.modes.items())
+    return (modes,) + tuple(getattr(targets, f.name) for f in dataclasses.fields(targets) if f.name != "modes")
+
+
+def _start_gain(method: str, A, B, states, targets, inputs, speed) -> np.ndarray:
+    """``place_modes(A, B, states, targets).K`` (method "place") or ``lqr_design(A, B, states, targets,
+    inputs=inputs, speed=speed, demand=False).K`` (method "lqr"), computed once per content (a copy is
+    returned; exceptions propagate and are not stored)."""
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    key = (method, A.shape, A.tobytes(), B.shape, B.tobytes(), tuple(states), tuple(inputs),
+           None if speed is None else float(speed), _targets_key(targets))
+    K = _START_CACHE.pop(key, None)
+    if K is None:
+        if method == "place":
+            from .place import place_modes  # noqa: PLC0415
+
+            K = np.array(place_modes(A, B, list(states), targets).K, dtype=float)
+        elif method == "lqr":
+            from .lqr import lqr_design  # noqa: PLC0415
+
+            K = np.array(lqr_design(A, B, list(states), targets, inputs=list(inputs), speed=speed, demand=False).K,
+                         dtype=float)
+        else:
+            raise ValueError(f"_start_gain: method = {method!r}, expected 'place' or 'lqr'")
+    _START_CACHE[key] = K  # (re)inserted last: the oldest entry is the first key
+    while len(_START_CACHE) > START_CACHE_SIZE:
+        del _START_CACHE[next(iter(_START_CACHE))]
+    return K.copy()
+
 
 @dataclass(frozen=True)
 class Architecture:
@@ -1116,14 +1158,12 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
     notes = []
     if initial is None:
         initial = {}
-        from .lqr import lqr_design  # noqa: PLC0415
-        from .place import place_modes  # noqa: PLC0415
         try:
-            initial["place"] = place_modes(A, B, states, targets).K
+            initial["place"] = _start_gain("place", A, B, states, targets, inputs, speed)
         except Exception as err:  # noqa: BLE001
             notes.append(f"place start unavailable: {err}")
         try:
-            initial["lqr"] = lqr_design(A, B, states, targets, inputs=inputs, speed=speed, demand=False).K
+            initial["lqr"] = _start_gain("lqr", A, B, states, targets, inputs, speed)
         except Exception as err:  # noqa: BLE001
             notes.append(f"lqr start unavailable: {err}")
     starts = {"zero": np.zeros(len(arch.gains))}
@@ -1155,7 +1195,7 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
         A_cl = loop.A_cl(k)
         ok, v = satisfied(A_cl, loop.names, targets)
         sg = signs_ok(k)
-        cand = (not ok, not (ok and sg), float(np.sum((k / s) ** 2)), key, k, status, it, hist)
+        cand = (not ok, not (ok and sg), float(np.sum((k / s) ** 2)), key, k, status, it, hist, (ok, list(v)))
         if best is None or cand[:3] < best[:3]:
             best = cand
         tried.append({"start": key, "ok": ok, "signs_consistent": sg, "J": cand[2], "status": status,
@@ -1179,9 +1219,8 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
         else:
             notes.append(f"sign-inconsistent local optimum rejected ({', '.join(chk['inconsistent'])} of the "
                          f"unexpected sign); kept {best[3]}")
-    _, _, J, key, k, status, it, hist = best
-    A_cl = loop.A_cl(k)
-    ok, viol = satisfied(A_cl, loop.names, targets)
+    _, _, J, key, k, status, it, hist, (ok, viol) = best
+    A_cl = loop.A_cl(k)  # ok, viol: satisfied(A_cl, loop.names, targets) as computed in attempt() for this k
     mok, _ = satisfied(A_cl, loop.names, targets, use_margin=True, tol=1e-6)
     modes, mnotes = closed_loop_modes(A_cl, loop.names, return_notes=True)
     return StructuredResult(

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .structured import _controller_of, _Loop, _LoopConstraints, _merit, _sqp, default_architecture, project_gains
+from .structured import (_controller_of, _Loop, _LoopConstraints, _merit, _sqp, _start_gain, default_architecture,
+                         project_gains)
 from .targets import closed_loop_modes, satisfied
 
 __all__ = ["MultiStructuredResult", "structured_multi_design", "run"]
@@ -147,12 +148,10 @@ def structured_multi_design(models, targets, *, states=None, inputs=None, speeds
     notes = []
     starts = {"zero": np.zeros(len(arch.gains))}
     if lqr_starts:
-        from .lqr import lqr_design  # noqa: PLC0415
-
         Ks = []
         for i, ((A, B), tg) in enumerate(zip(mats, tlist)):
             try:
-                K = lqr_design(A, B, states, tg, inputs=inputs, speed=spd[i], demand=False).K
+                K = _start_gain("lqr", A, B, states, tg, inputs, spd[i])  # = lqr_design(..., demand=False).K
                 Ks.append(K)
                 starts[f"lqr m{i}"] = project_gains(loops[i], K, inputs)
             except Exception as err:  # noqa: BLE001
