@@ -1114,7 +1114,8 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
         Yaw-rate washout time constant [s].
     initial : dict name -> ndarray (m, n), optional
         Full-state gains ``u = -K x`` to start from (projected by least squares). Default: the
-        answers of :func:`place_modes` and :func:`lqr_design`.
+        answers of :func:`place_modes` and :func:`lqr_design`, computed once per airframe and targets
+        (:func:`_start_gain`: the washout, actuator and effort scale do not enter them).
     input_max, signal_max :
         Bryson scales of the effort ``J = sum (k_i y_max,i / u_max)^2``.
     rho : float
