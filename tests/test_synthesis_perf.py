@@ -167,3 +167,17 @@ def test_targets_key_equal_exactly_when_targets_equal(a, b, ma, mb):
     ta, tb = make(a, ma), make(b, mb)
     assert (st._targets_key(ta) == st._targets_key(tb)) == (ta == tb)
     hash(st._targets_key(ta))
+
+
+def test_start_gains_memo_is_bounded_least_recently_used_first(monkeypatch):
+    m, tg = _problem("2e")
+    monkeypatch.setattr(st, "START_CACHE_SIZE", 2)
+    st._START_CACHE.clear()
+    args = (m.B, list(m.states), tg, list(m.inputs), m.condition.speed)
+    A1, A2, A3 = m.A, m.A * (1 + 1e-15), m.A * (1 - 1e-15)
+    st._start_gain("place", A1, *args)
+    st._start_gain("place", A2, *args)
+    st._start_gain("place", A1, *args)  # a hit: A1 becomes the most recently used
+    st._start_gain("place", A3, *args)  # evicts A2
+    keys = [k[2] for k in st._START_CACHE]
+    assert keys == [np.asarray(A1, float).tobytes(), np.asarray(A3, float).tobytes()]
