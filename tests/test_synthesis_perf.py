@@ -181,3 +181,23 @@ def test_start_gains_memo_is_bounded_least_recently_used_first(monkeypatch):
     st._start_gain("place", A3, *args)  # evicts A2
     keys = [k[2] for k in st._START_CACHE]
     assert keys == [np.asarray(A1, float).tobytes(), np.asarray(A3, float).tobytes()]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st_.integers(0, 2 ** 32 - 1), st_.integers(2, 6), st_.integers(1, 3))
+def test_care_gain_equals_control_lqr_on_random_systems(seed, n, m_in):
+    control = pytest.importorskip("control")
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    B = rng.normal(size=(n, m_in))
+    Q = np.diag(10.0 ** rng.uniform(-4, 2, n))
+    R = np.diag(10.0 ** rng.uniform(-2, 2, m_in))
+    try:
+        K_ref = np.asarray(control.lqr(A, B, Q, R)[0], float)
+    except Exception as err:  # noqa: BLE001 -- then the fast path must fail the same way
+        with pytest.raises(type(err)):
+            lq._care_gain(A, B, Q, R)
+        return
+    K = lq._care_gain(A, B, Q, R)
+    assert _rel(K, K_ref) <= 1e-9
+    assert np.max(np.linalg.eigvals(A - B @ K).real) < 0  # re-verified: the stabilising solution
