@@ -67,6 +67,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -87,6 +88,7 @@ SIGNALS = ("q", "alpha", "nz", "theta", "beta", "r", "r_washout", "p", "phi", "u
 # otherwise repeat the same searches. Same inputs -> the same deterministic computation, so a hit
 # returns the same gains; a miss (any byte different) computes them. Bounded (least recently used).
 _START_CACHE: dict = {}
+_START_LOCK = threading.Lock()  # the memo's bookkeeping (not the computation) under one lock
 START_CACHE_SIZE = 32
 
 
@@ -104,7 +106,8 @@ def _start_gain(method: str, A, B, states, targets, inputs, speed) -> np.ndarray
     B = np.asarray(B, float)
     key = (method, A.shape, A.tobytes(), B.shape, B.tobytes(), tuple(states), tuple(inputs),
            None if speed is None else float(speed), _targets_key(targets))
-    K = _START_CACHE.pop(key, None)
+    with _START_LOCK:
+        K = _START_CACHE.pop(key, None)
     if K is None:
         if method == "place":
             from .place import place_modes  # noqa: PLC0415
@@ -117,9 +120,10 @@ def _start_gain(method: str, A, B, states, targets, inputs, speed) -> np.ndarray
                          dtype=float)
         else:
             raise ValueError(f"_start_gain: method = {method!r}, expected 'place' or 'lqr'")
-    _START_CACHE[key] = K  # (re)inserted last: the oldest entry is the first key
-    while len(_START_CACHE) > START_CACHE_SIZE:
-        del _START_CACHE[next(iter(_START_CACHE))]
+    with _START_LOCK:
+        _START_CACHE[key] = K  # (re)inserted last: the least recently used entry is the first key
+        while len(_START_CACHE) > START_CACHE_SIZE:
+            del _START_CACHE[next(iter(_START_CACHE))]
     return K.copy()
 
 
