@@ -460,7 +460,33 @@ def _identify(w: np.ndarray, R: np.ndarray, A: np.ndarray):
     idx = {"phugoid": ph, "short_period": sp, "dutch_roll": dr,
            "roll": np.where(rs, -1, roll)[:, None], "spiral": np.where(rs, -1, spiral)[:, None],
            "roll_spiral": np.where(rs[:, None], rest, -1)}
-    return _sorted_indices(w, idx), q, bad, ambiguous
+    # the bound of _amplified, max_i sum_k |q_ik|, is at most the Frobenius product cond (Cauchy-Schwarz,
+    # row i of Q against column i of Rr); only rows where cond does not already clear the limit get it
+    amp = cond.copy()
+    hi = np.flatnonzero(~(cond <= 0.999 * _core_modes.AMPLIFICATION_LIMIT / 10))
+    if len(hi):
+        amp[hi] = np.einsum("nik->ni", np.abs(q[hi])).max(axis=1)
+    return _sorted_indices(w, idx), q, bad, ambiguous, amp
+
+
+def _amplified(q, idx, bound):
+    """Rows whose :func:`fbwhq.core.modes.max_group_amplification` exceeds ``AMPLIFICATION_LIMIT / 10``
+    (a mode cut out of a defective or repeated cluster), computed only where it can: that function
+    returns at most ``max_i sum_k |q_ik|`` (its own bound, the triangle inequality), so a row whose
+    ``bound`` (that quantity, computed by the caller; inf or NaN where unknown) is below the limit by a
+    margin far above round-off cannot exceed it. The others get the function itself.
+    (Reference: :func:`_amplified_reference`, the function on every row; tests compare them.)"""
+    limit = _core_modes.AMPLIFICATION_LIMIT / 10
+    out = np.zeros(len(q), bool)
+    sel = np.flatnonzero(~(bound <= limit * (1 - 1e-9)))
+    if len(sel):
+        out[sel] = _core_modes.max_group_amplification(q[sel], {k: v[sel] for k, v in idx.items()}) > limit
+    return out
+
+
+def _amplified_reference(q, idx):
+    """:func:`_amplified` the obvious way: the amplification of every row."""
+    return _core_modes.max_group_amplification(q, idx) > _core_modes.AMPLIFICATION_LIMIT / 10
 
 
 def _eig2(a, b, c, d):
@@ -906,7 +932,10 @@ def _block_rows(A, cand, n12, n21):
         r8 = np.where(den > 0, num / den, np.nan)                 # (root, k)
     ratio = np.concatenate([np.full((k, 4), np.nan), r8.T], axis=1)
     idx = _sorted_indices(w, idx)
-    return ci[keep], w, idx, q, ratio, ambiguous
+    # max_i sum_k |q_ik| (the bound of _amplified): q's rows are pf's, so sum_k |q_ik| is apf
+    amp = apf.max(axis=0)
+    amp = np.maximum(amp[:m], amp[m:]) if k == m else np.maximum(amp[keep], amp[lat])
+    return ci[keep], w, idx, q, ratio, ambiguous, amp
 
 
 # --------------------------------------------------------------------------- mode parameters
@@ -917,7 +946,6 @@ _mode_parameters = mode_parameters_array  # the one implementation, fbwhq.core.m
 
 def _modes_from_indices(w, idx):
     modes = {}
-    rows = np.arange(len(w))
     for name in MODE_NAMES:
         ix = idx[name]
         present = ix[:, 0] >= 0
@@ -930,7 +958,7 @@ def _modes_from_indices(w, idx):
             p["present"] = present
             modes[name] = p
             continue
-        lam = np.stack([w[rows, ix[:, j] if every else np.maximum(ix[:, j], 0)] for j in range(ix.shape[1])], axis=1)
+        lam = np.take_along_axis(w, ix if every else np.maximum(ix, 0), axis=1)
         if not every:
             lam[~present] = np.nan
         p = _mode_parameters(lam)
@@ -1054,6 +1082,12 @@ def _from_models(models, speed, aircraft_class, category, n_alpha):
 CHUNK = 2048
 
 
+def _empty_rows(N):
+    """Roots NaN, participation 0, |phi/beta| NaN and mode indices -1 for N rows (to be filled in)."""
+    return (np.full((N, _NSTATE), np.nan + 0j), np.zeros((N, _NSTATE, _NSTATE)), np.full((N, _NSTATE), np.nan),
+            {name: np.full((N, _SIZES[name]), -1, dtype=np.intp) for name in MODE_NAMES})
+
+
 def _in_chunks(func, n, *arrays):
     """``func(*chunks)`` over consecutive chunks of at most :data:`CHUNK` rows of ``arrays`` (each
     (n, ...)), the outputs joined: arrays and dicts of arrays are concatenated; the first output of
@@ -1133,13 +1167,11 @@ def grade_many(A, speed=None, *, spec="mil-f-8785c", aircraft_class=None, catego
     A, spd, reasons = _screen_rows(A, spd)
 
     finite = np.ones(N, bool)  # after the screen: its stand-ins replaced every non-finite row
-    w = np.full((N, _NSTATE), np.nan + 0j)
-    q = np.zeros((N, _NSTATE, _NSTATE))
-    phi_beta = np.full((N, _NSTATE), np.nan)
-    idx = {name: np.full((N, _SIZES[name]), -1, dtype=np.intp) for name in MODE_NAMES}
+    w = q = phi_beta = idx = None  # the whole-stack arrays, made (by _empty_rows) where rows are filled in
     bad = np.zeros(N, bool)
     ambiguous = np.zeros(N, bool)
     fast = np.zeros(N, bool)
+    amp_bound = np.full(N, np.inf)  # max_i sum_k |q_ik| per row (see _amplified); inf = not known
     todo = finite.copy()
     if structure and N:
         # symmetric flight: the longitudinal and lateral blocks decouple (exactly, or to a shift below
@@ -1148,12 +1180,14 @@ def grade_many(A, speed=None, *, spec="mil-f-8785c", aircraft_class=None, catego
             cand, n12, n21 = _coupling_candidates(A)
         cand &= finite
         if cand.any():
-            rws, wf, idxf, qf, ratio, ambf = _in_chunks(_block_rows, N, A, cand, n12, n21)
+            rws, wf, idxf, qf, ratio, ambf, bndf = _in_chunks(_block_rows, N, A, cand, n12, n21)
             if len(rws) == N:  # the whole stack (no copies)
                 w, q, ambiguous, idx = wf, qf, ambf, {k: v.astype(np.intp, copy=False) for k, v in idxf.items()}
                 phi_beta = ratio * spd[:, None]
+                amp_bound = bndf
             else:
-                w[rws], q[rws], ambiguous[rws] = wf, qf, ambf
+                w, q, phi_beta, idx = _empty_rows(N)
+                w[rws], q[rws], ambiguous[rws], amp_bound[rws] = wf, qf, ambf, bndf
                 for name in MODE_NAMES:
                     idx[name][rws] = idxf[name]
                 phi_beta[rws] = ratio * spd[rws, None]
@@ -1163,18 +1197,22 @@ def grade_many(A, speed=None, *, spec="mil-f-8785c", aircraft_class=None, catego
     if N and len(ex) == N:  # the 8x8 path on the whole stack (no copies)
         w, R = np.linalg.eig(A)
         w, R = np.asarray(w, dtype=complex), np.asarray(R, dtype=complex)
-        idx, q, bad, ambiguous = _in_chunks(_identify, N, w, R, A)
+        idx, q, bad, ambiguous, amp_bound = _in_chunks(_identify, N, w, R, A)
         phi_beta = _phi_beta_all(R, spd)
     elif len(ex):  # the 8x8 path: eigenvectors of the whole matrix
+        if w is None:
+            w, q, phi_beta, idx = _empty_rows(N)
         we, R = np.linalg.eig(A[ex])
         we, R = np.asarray(we, dtype=complex), np.asarray(R, dtype=complex)
-        idxe, qe, bade, ambe = _in_chunks(_identify, len(ex), we, R, A[ex])
-        w[ex], q[ex], bad[ex], ambiguous[ex] = we, qe, bade, ambe
+        idxe, qe, bade, ambe, bnde = _in_chunks(_identify, len(ex), we, R, A[ex])
+        w[ex], q[ex], bad[ex], ambiguous[ex], amp_bound[ex] = we, qe, bade, ambe, bnde
         for name in MODE_NAMES:
             idx[name][ex] = idxe[name]
         phi_beta[ex] = _phi_beta_all(R, spd[ex])
+    if w is None:  # no rows (N = 0)
+        w, q, phi_beta, idx = _empty_rows(N)
     # a mode cut out of a defective / repeated cluster: the single-model path decides (and says why)
-    bad |= _core_modes.max_group_amplification(q, idx) > _core_modes.AMPLIFICATION_LIMIT / 10
+    bad |= _amplified(q, idx, amp_bound)
     row_reasons = {int(n): "A has non-finite entries (NaN or inf): not graded" for n in np.flatnonzero(~finite)}
     n_alpha = (-spd * A[:, _W, _W] / G0 if n_alpha is None
                else np.broadcast_to(np.asarray(n_alpha, dtype=float), (A.shape[0],)).copy())
