@@ -12,7 +12,13 @@ times in the same process:
 * ``grade_many`` on two threads (the stack's halves, joined): does the second core help?
 * ``grade_many(structure=False)`` (every model by the 8x8 eigenvector path);
 * numpy batched ``eig`` 8x8 with vectors, batched ``eigvals`` 8x8, ``eigvals`` of the two 4x4 blocks;
-* python-control ``ss`` + ``damp`` per model (on the first ``--control-n`` models; rate scaled).
+* python-control ``ss`` + ``damp`` per model (on the first ``--control-n`` models; rate scaled);
+* with ``--before REV``: ``grade_many`` of ``src/fbwhq/batch.py`` at git revision REV (the speed-up
+  of the current code over it, in the same run).
+
+Each call's wall time (``perf_counter``) and the process's CPU time (``process_time``) are both
+recorded: on a loaded machine the CPU-time ratios of the one-thread paths move less than the wall
+ones (the two-thread path's CPU time is that of both threads: only its wall ratio means a speed-up).
 
 The medians give the ratios (each row: how many times the rate of grade_many the row's rate is, the
 issue's table), with the best times beside them. The machine's load average is recorded before
@@ -67,7 +73,25 @@ def _threads(A, V, cls, cat, pool):
     return GradeManyResult.concatenate(list(parts))
 
 
-def run(A, V, cls, cat, repeat, control_n):
+def load_before(rev: str):
+    """``fbwhq.batch`` as it was at git revision ``rev`` (its source from ``git show``), imported as
+    ``fbwhq._batch_before`` (its relative imports resolve against the current package)."""
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    src = subprocess.run(["git", "-C", str(HERE.parent), "show", f"{rev}:src/fbwhq/batch.py"], check=True,
+                         capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="batch_before_")) / "batch.py"
+    path.write_text(src, encoding="utf-8")
+    spec = importlib.util.spec_from_file_location("fbwhq._batch_before", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["fbwhq._batch_before"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def run(A, V, cls, cat, repeat, control_n, before=None):
     from concurrent.futures import ThreadPoolExecutor
 
     pool = ThreadPoolExecutor(2)
@@ -80,23 +104,29 @@ def run(A, V, cls, cat, repeat, control_n):
         "eigvals_two_4x4": lambda: (np.linalg.eigvals(A[:, :4, :4]), np.linalg.eigvals(A[:, 4:, 4:])),
         "control_loop": lambda: _control_loop(A[:control_n]),
     }
+    if before is not None:
+        paths["grade_many_before"] = lambda: before.grade_many(A, V, aircraft_class=cls, category=cat)
     for f in paths.values():  # warm-up (spec parsed, imports done)
         f() if f is not paths["control_loop"] else _control_loop(A[:10])
     times = {k: [] for k in paths}
+    cpu = {k: [] for k in paths}
     for _ in range(repeat):
         for k, f in paths.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             f()
             times[k].append(time.perf_counter() - t)
+            cpu[k].append(time.process_time() - c)
     n = len(A)
     count = {k: (control_n if k == "control_loop" else n) for k in paths}
     med = {k: statistics.median(v) for k, v in times.items()}
     rate = {k: count[k] / med[k] for k in paths}
     best_rate = {k: count[k] / min(v) for k, v in times.items()}
+    cpu_rate = {k: count[k] / statistics.median(v) for k, v in cpu.items()}
     res = grade_many(A, V, aircraft_class=cls, category=cat)
     pool.shutdown()
-    return {"rate_median": rate, "rate_best": best_rate, "seconds": times,
+    return {"rate_median": rate, "rate_best": best_rate, "seconds": times, "cpu_seconds": cpu,
             "relative_to_grade_many": {k: rate["grade_many"] / rate[k] for k in paths},
+            "relative_to_grade_many_cpu": {k: cpu_rate["grade_many"] / cpu_rate[k] for k in paths},
             "fast_rows": float(res.fast.mean()), "fallback_rows": float(res.fallback.mean())}
 
 
@@ -105,7 +135,8 @@ LABELS = {"grade_many": "`fbwhq.grade_many`",
           "grade_many_8x8": "`grade_many(structure=False)` (8×8 path)",
           "eig_vectors": "numpy batched `eig` 8×8 with vectors", "eigvals_8x8": "numpy batched `eigvals` 8×8",
           "eigvals_two_4x4": "numpy `eigvals` of the two 4×4 blocks",
-          "control_loop": "python-control `ss` + `damp` loop"}
+          "control_loop": "python-control `ss` + `damp` loop",
+          "grade_many_before": "`grade_many` of the `--before` revision"}
 
 
 def main(argv=None) -> dict:
@@ -115,7 +146,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--control-n", type=int, default=1000, help="models in the python-control loop")
     ap.add_argument("--case", default="1a")
     ap.add_argument("--out", default=str(HERE / "results" / "grade_many"))
+    ap.add_argument("--before", default=None, help="git revision whose src/fbwhq/batch.py is also timed")
     args = ap.parse_args(argv)
+    before = load_before(args.before) if args.before else None
 
     import control
 
@@ -128,7 +161,7 @@ def main(argv=None) -> dict:
                            "0.1 x row max x N(0,1)",
            "stacks": {}}
     for name, A in st.items():
-        out["stacks"][name] = run(A, m.condition.speed, cls, cat, args.repeat, args.control_n)
+        out["stacks"][name] = run(A, m.condition.speed, cls, cat, args.repeat, args.control_n, before)
     load1 = os.getloadavg()
     out["environment"] = {"python": sys.version.split()[0], "numpy": np.__version__, "control": control.__version__,
                           "machine": platform.machine(), "cpus": os.cpu_count(), "load_average_before": load0,
@@ -143,15 +176,19 @@ def main(argv=None) -> dict:
     for name, r in out["stacks"].items():
         lines += [f"## {name} stacks (fast path on {r['fast_rows']:.0%} of the models, single-model fallback "
                   f"on {r['fallback_rows']:.2%})", "",
-                  "| path | rate (median) | rate (best) | `grade_many` relative |", "|---|---|---|---|"]
+                  "| path | rate (median) | rate (best) | `grade_many` relative | relative, CPU time |",
+                  "|---|---|---|---|---|"]
         for k, lab in LABELS.items():
-            rel = r["relative_to_grade_many"][k]
+            if k not in r["relative_to_grade_many"]:
+                continue
+            rel, relc = r["relative_to_grade_many"][k], r["relative_to_grade_many_cpu"][k]
+            cpu_col = "—" if k == "grade_many_2_threads" else ("1.00×" if k == "grade_many" else f"{relc:.2f}×")
             lines.append(f"| {lab} | {r['rate_median'][k] / 1e3:.1f} k/s | {r['rate_best'][k] / 1e3:.1f} k/s | "
-                         f"{'1.00×' if k == 'grade_many' else f'{rel:.2f}×'} |")
+                         f"{'1.00×' if k == 'grade_many' else f'{rel:.2f}×'} | {cpu_col} |")
         for k, g in goals.get(name, {}).items():
-            rel = r["relative_to_grade_many"][k]
-            lines.append(f"\nGoal: grade_many ≥ {g}× {LABELS[k]}: measured {rel:.2f}× "
-                         f"({'met' if rel >= g else 'NOT met'}).")
+            rel, relc = r["relative_to_grade_many"][k], r["relative_to_grade_many_cpu"][k]
+            lines.append(f"\nGoal: grade_many ≥ {g}× {LABELS[k]}: measured {rel:.2f}× wall, {relc:.2f}× CPU time "
+                         f"({'met' if rel >= g else 'NOT met'} on the wall ratio).")
         lines.append("")
     text = "\n".join(lines) + "\n"
     print(text)

@@ -24,6 +24,10 @@ from pathlib import Path
 HERE = Path(__file__).parent
 GOALS = [("symmetric", "eig_vectors", 1.5), ("coupled", "eig_vectors", 0.6), ("symmetric", "control_loop", 5.0),
          ("symmetric", "grade_many_2_threads", None), ("coupled", "grade_many_2_threads", None)]
+#: session-4 aims above the goals (issue 16 follow-up): shown beside the goals, judged the same way
+AIMS = {("symmetric", "eig_vectors"): 1.8, ("coupled", "eig_vectors"): 0.75}
+#: with ``-- --before REV``: the current grade_many's speed-up over REV's, same run
+BEFORE = [("symmetric", "grade_many_before"), ("coupled", "grade_many_before")]
 
 
 def main(argv=None):
@@ -44,21 +48,33 @@ def main(argv=None):
             dirs.append(d)
     runs = [json.loads((d / "grade_many.json").read_text()) for d in dirs]
     rel = lambda r, s, k: r["stacks"][s]["relative_to_grade_many"][k]  # noqa: E731
+    relc = lambda r, s, k: r["stacks"][s].get("relative_to_grade_many_cpu", {}).get(k, float("nan"))  # noqa: E731
     lines = [f"# grade_many ratios over {len(runs)} runs (`benchmarks/bench_grade_runs.py`, {time.strftime('%Y-%m-%d')})",
              "", f"Each run: `benchmarks/bench_grade_many.py` ({runs[0]['n_models']} models of case {runs[0]['case']}, "
              f"every path interleaved {runs[0]['repeat']} times in one process, ratios of the median times). "
              "The machine (2 CPUs) was shared with other jobs: the load averages are beside each run.", "",
-             "| stack | grade_many against | goal | " + " | ".join(f"run {i + 1}" for i in range(len(runs))) + " | median |",
-             "|---|---|---|" + "---|" * (len(runs) + 1)]
+             "| stack | grade_many against | goal (aim) | " + " | ".join(f"run {i + 1}" for i in range(len(runs)))
+             + " | median | median, CPU time |",
+             "|---|---|---|" + "---|" * (len(runs) + 2)]
     for s, k, g in GOALS:
         # the threads row: speed-up of two threads over one (rate ratio), above 1 = the second core helped
         vals = [(1 / rel(r, s, k)) if g is None else rel(r, s, k) for r in runs]
         med = statistics.median(vals)
-        goal = "—" if g is None else f"≥ {g}×"
+        aim = AIMS.get((s, k))
+        goal = "—" if g is None else f"≥ {g}×" + (f" (≥ {aim}×)" if aim else "")
         verdict = "" if g is None else (" (met)" if med >= g else " (NOT met)")
+        if aim and g is not None:
+            verdict += "; aim met" if med >= aim else "; aim not met"
         what = "itself on two threads (speed-up)" if g is None else k.replace("_", " ")
+        cpu = "—" if g is None else f"{statistics.median([relc(r, s, k) for r in runs]):.2f}×"
         lines.append(f"| {s} | {what} | {goal} | " + " | ".join(f"{v:.2f}×" for v in vals)
-                     + f" | {med:.2f}×{verdict} |")
+                     + f" | {med:.2f}×{verdict} | {cpu} |")
+    for s, k in BEFORE:
+        if all(k in r["stacks"][s]["relative_to_grade_many"] for r in runs):
+            vals = [1 / rel(r, s, k) for r in runs]
+            cpu = statistics.median([1 / relc(r, s, k) for r in runs])
+            lines.append(f"| {s} | speed-up over the `--before` revision | — | " + " | ".join(f"{v:.2f}×" for v in vals)
+                         + f" | {statistics.median(vals):.2f}× | {cpu:.2f}× |")
     lines += ["", "Load average (1 min) before / after each run: " + "; ".join(
         f"run {i + 1}: {r['environment']['load_average_before'][0]:.1f} / {r['environment']['load_average_after'][0]:.1f}"
         for i, r in enumerate(runs)) + ".",
