@@ -71,8 +71,9 @@ def main(argv=None):
                      + f" | {med:.2f}×{verdict} | {cpu} |")
     for s, k in BEFORE:
         if all(k in r["stacks"][s]["relative_to_grade_many"] for r in runs):
-            vals = [1 / rel(r, s, k) for r in runs]
-            cpu = statistics.median([1 / relc(r, s, k) for r in runs])
+            # rel = rate of grade_many now / rate of the --before revision's: above 1, now is faster
+            vals = [rel(r, s, k) for r in runs]
+            cpu = statistics.median([relc(r, s, k) for r in runs])
             lines.append(f"| {s} | speed-up over the `--before` revision | — | " + " | ".join(f"{v:.2f}×" for v in vals)
                          + f" | {statistics.median(vals):.2f}× | {cpu:.2f}× |")
     lines += ["", "Load average (1 min) before / after each run: " + "; ".join(
