@@ -386,7 +386,9 @@ def _identify(w: np.ndarray, R: np.ndarray, A: np.ndarray):
     # without BLAS.)
     pi, pj = _PI, _PJ
     q2 = q.reshape(N * n, n)
-    qa = np.abs(q + np.take(q2, flat + partner, axis=0))   # (N, 8 roots, 8 states)
+    qa = np.take(q2, flat + partner, axis=0)              # (N, 8 roots, 8 states): |q + q_partner|
+    qa += q
+    np.abs(qa, out=qa)
     sa_ = np.einsum("nik->ni", qa)
     weight = np.where(sa_ > 0, np.einsum("nik->ni", qa[:, :, :4]) / np.where(sa_ > 0, sa_, 1.0), 0.0)
     weight = np.where(cplx, 0.5 * weight, weight)      # an atom's longitudinal share, spread over its roots
@@ -405,8 +407,9 @@ def _identify(w: np.ndarray, R: np.ndarray, A: np.ndarray):
     def pair_shares(S, state):
         """Share of ``state`` in the six pairs of the root sets ``S`` (N, 4), and whether each pair
         is a union of atoms (a conjugate pair or two real roots)."""
-        qs = np.take(q2, flat + S, axis=0)              # (N, 4, 8)
-        g = np.abs(qs[:, _BA] + qs[:, _BB])             # (N, 6, 8)
+        g = np.take(q2, flat + S[:, _BA], axis=0)       # (N, 6, 8): the pairs' first roots' rows ...
+        g += np.take(q2, flat + S[:, _BB], axis=0)      # ... plus their second roots'
+        np.abs(g, out=g)
         gs = np.einsum("npk->np", g)
         share = np.where(gs > 0, g[:, :, state] / np.where(gs > 0, gs, 1.0), g[:, :, state])
         return share
