@@ -1281,7 +1281,7 @@ def _screen_rows(A: np.ndarray, spd: np.ndarray):
     reasons: dict[int, str] = {}
     flat = A.reshape(len(A), _NSTATE * _NSTATE)
     with np.errstate(invalid="ignore"):
-        amax = np.abs(flat).max(axis=1)  # max |entry|, one pass; NaN stays NaN
+        amax = np.maximum(flat.max(axis=1, initial=-np.inf), -flat.min(axis=1, initial=np.inf))  # NaN stays NaN
     finite = np.isfinite(amax)
     for i in np.flatnonzero(~finite):
         reasons[int(i)] = "A holds non-finite entries (NaN or inf); expected finite numbers; not graded"
