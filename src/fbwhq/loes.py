@@ -364,6 +364,44 @@ FORMS: dict[str, _Form] = {
 }
 
 
+#: Each form's rational part and delay as factors, for the analytic Jacobian of the residual
+#: (d ln H / d p is one term per factor): ``("lin", p, e)`` = (s + p)^e, ``("quad", (p1, p0), e)`` =
+#: (s^2 + p1 s + p0)^e, ``("delay", p)`` = e^{-p s}; factors of s alone carry no parameter and are
+#: left out. tests/test_loes_perf.py checks that the product of the factors is each form's response.
+_FACTORS: dict[str, tuple] = {
+    "pitch": (("lin", "inv_T_theta2", 1), ("quad", ("a1_sp", "a0_sp"), -1), ("delay", "tau")),
+    "pitch_phugoid": (("lin", "inv_T_theta1", 1), ("lin", "inv_T_theta2", 1), ("quad", ("a1_p", "a0_p"), -1),
+                      ("quad", ("a1_sp", "a0_sp"), -1), ("delay", "tau")),
+    "nz": (("quad", ("a1_sp", "a0_sp"), -1), ("delay", "tau")),
+    "roll": (("lin", "inv_tau_R", -1), ("delay", "tau")),
+    "roll_spiral": (("lin", "inv_T_S", -1), ("lin", "inv_tau_R", -1), ("delay", "tau")),
+    "roll_dutch": (("quad", ("n1_phi", "n0_phi"), 1), ("lin", "inv_T_S", -1), ("lin", "inv_tau_R", -1),
+                   ("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+    "dutch_roll_full": (("lin", "inv_T_b1", 1), ("lin", "inv_T_b2", 1), ("lin", "inv_T_S", -1),
+                        ("lin", "inv_tau_R", -1), ("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+    "dutch_roll": (("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+    "dutch_roll_zero": (("lin", "inv_T_r", 1), ("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+}
+#: Forms whose response carries a bare factor s (no parameter): tests rebuild the response from _FACTORS.
+_S_FACTOR = {"pitch_phugoid": 1, "roll_spiral": 1, "roll_dutch": 1}
+
+
+def _dlog_response(form: str, p: Mapping[str, float], s) -> dict:
+    """d ln H(s) / d p for each parameter of ``form`` (without the gain): one term per factor."""
+    out = {}
+    for fac in _FACTORS[form]:
+        if fac[0] == "lin":
+            out[fac[1]] = fac[2] / (s + p[fac[1]])
+        elif fac[0] == "quad":
+            (k1, k0), e = fac[1], fac[2]
+            inv = e / (s * s + p[k1] * s + p[k0])
+            out[k1] = s * inv
+            out[k0] = inv
+        else:
+            out[fac[1]] = -s
+    return out
+
+
 def _pole_seeds(poles, form):
     """Starting denominators from the high-order system's poles: every complex pair and every
     pair of real poles as a quadratic candidate, every real pole as a first-order candidate."""
@@ -632,13 +670,9 @@ def _restrict(w, h, w_min, w_max):
     return w[keep], h[keep]
 
 
-def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
-    """Generic multi-start least squares.
-
-    models: list of (channel name, form, gain key, shared/own parameter mapping)
-    data: dict channel -> (omega, h)
-    Returns best (params dict, cost, n_starts).
-    """
+def _problem(models, data, fixed, phase_weight):
+    """The least-squares problem of :func:`_solve`: free parameter names and bounds, the residual
+    ``resid(x, signs)`` (gains eliminated in closed form) and its analytic Jacobian ``jac(x, signs)``."""
     # free parameter list (ordered, unique), their bounds
     names, bounds = [], []
     for _, form, _, pmap in models:
@@ -682,6 +716,49 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
             r.append(_residual(h, g[gk] * shp[ch], w.size, phase_weight) / math.sqrt(len(models)))
         return np.concatenate(r)
 
+    # analytic Jacobian: columns of the free parameters, rows as the residual (channel by channel)
+    col = {k: i for i, k in enumerate(names)}
+    jscale = [(math.sqrt(20.0 / data[ch][0].size) / math.sqrt(len(models)), data[ch][0].size)
+              for ch, _, _, _ in models]
+
+    def jac(x, signs):
+        vals = unpack(x)
+        blocks = []
+        for (ch, form, _, pmap), (scale, n) in zip(models, jscale):
+            J = np.zeros((2 * n, len(names)))
+            dl = _dlog_response(form, channel_params(vals, pmap, form), 1j * data[ch][0])
+            for pn, d in dl.items():
+                key = pmap.get(pn, pn)
+                if key not in col:
+                    continue
+                # gain eliminated: r_g = 20 log10|h/S| - mean(...), so d r_g = -(20/ln 10)(Re d ln S - mean);
+                # the phase unwrapping and branch are locally constant: d r_p = -sqrt(W_p) (180/pi) Im d ln S
+                J[:n, col[key]] -= scale * (20.0 / math.log(10.0)) * (d.real - np.mean(d.real))
+                J[n:, col[key]] -= scale * math.sqrt(phase_weight) * RAD2DEG * d.imag
+            blocks.append(J)
+        return np.concatenate(blocks)
+    return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
+                log_h=log_h, channel_params=channel_params)
+
+
+#: The fits use the analytic Jacobian of the residual and rank their starts in one batched evaluation;
+#: False = the reference path (2-point finite differences, one residual per start), kept for tests.
+_ANALYTIC = True
+
+
+def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None):
+    """Generic multi-start least squares.
+
+    models: list of (channel name, form, gain key, shared/own parameter mapping)
+    data: dict channel -> (omega, h)
+    analytic: analytic Jacobian and batched start ranking (default :data:`_ANALYTIC`); False = the
+    reference path (finite-difference Jacobian, starts ranked one residual at a time).
+    Returns best (params dict, cost, n_starts).
+    """
+    analytic = _ANALYTIC if analytic is None else analytic
+    prob = _problem(models, data, fixed, phase_weight)
+    names, lo, hi, unpack, shapes, gains, resid, jac, log_h = (
+        prob[k] for k in ("names", "lo", "hi", "unpack", "shapes", "gains", "resid", "jac", "log_h"))
     # starting points: product of each form's starts, merged (shared keys take the first)
     start_sets = []
     for _, form, _, pmap in models:
@@ -701,12 +778,17 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
                 starts.append(x0)
     sign_sets = list(itertools.product((1.0, -1.0), repeat=len(models)))
     # rank starts by their initial cost, optimise the most promising ones
-    ranked = []
-    for x0 in starts:
-        for signs in sign_sets:
-            r = resid(x0, signs)
-            ranked.append((float(r @ r), tuple(x0), signs))
+    if analytic and starts and names:
+        costs = _start_costs(models, data, log_h, fixed, names, np.array(starts), sign_sets, phase_weight)
+        ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts) for j, signs in enumerate(sign_sets)]
+    else:
+        ranked = []
+        for x0 in starts:
+            for signs in sign_sets:
+                r = resid(x0, signs)
+                ranked.append((float(r @ r), tuple(x0), signs))
     ranked.sort(key=lambda t: t[0])
+
     n_opt = max_starts or min(len(ranked), 24)
     best = None
     n_run = 0
@@ -717,8 +799,9 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
         else:
             from scipy import optimize  # lazily: `fbwhq analyse` does not fit LOES (issue 16 startup)
 
-            sol = optimize.least_squares(resid, np.array(x0), args=(signs,), bounds=(lo, hi),
-                                         x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000)
+            sol = optimize.least_squares(resid, np.array(x0), jac=jac if analytic else "2-point", args=(signs,),
+                                         bounds=(lo, hi), x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
+                                         max_nfev=2000)
             sol_x, cost = sol.x, float(sol.fun @ sol.fun)
         if best is None or cost < best[1]:
             best = (sol_x, cost, signs)
@@ -729,6 +812,39 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
     shp = shapes(vals)
     vals.update(gains(vals, shp, signs))
     return vals, cost, n_run
+
+
+def _start_costs(models, data, log_h, fixed, names, X0, sign_sets, phase_weight):
+    """Initial cost of every start (rows of ``X0``) and gain-sign set (columns), all starts at once:
+    the same operations as ``resid`` of :func:`_solve` on a stack (its reference loop; tests compare)."""
+    vals = dict(fixed)
+    vals.update({k: X0[:, i:i + 1] for i, k in enumerate(names)})
+    out = np.empty((X0.shape[0], len(sign_sets)))
+    shp, mag = {}, {}
+    for ch, form, gk, pmap in models:
+        prm = {pn: vals[pmap.get(pn, pn)] for pn in FORMS[form].params}
+        S = np.broadcast_to(FORMS[form].response(prm, 1j * data[ch][0][None, :]), (X0.shape[0], data[ch][0].size))
+        shp[ch] = S
+        mag[ch] = 10 ** (np.mean(log_h[ch][None, :] - np.log10(np.abs(S)), axis=1))
+    for j, signs in enumerate(sign_sets):
+        parts = []
+        for (ch, _, _, _), sg in zip(models, signs):
+            w, h = data[ch]
+            parts.append(_residual_rows(h, (sg * mag[ch])[:, None] * shp[ch], w.size, phase_weight)
+                         / math.sqrt(len(models)))
+        R = np.concatenate(parts, axis=1)
+        out[:, j] = [float(r @ r) for r in R]
+    return out
+
+
+def _residual_rows(h_hos, h_loes, n, phase_weight):
+    """:func:`_residual` of each row of a stack of low-order responses ``h_loes`` (rows, frequencies)."""
+    ratio = h_hos[None, :] / h_loes
+    rg = 20.0 * np.log10(np.abs(ratio))
+    d = np.unwrap(np.angle(h_hos[None, :] / h_loes), axis=1)
+    rp = (d - 2.0 * math.pi * np.round(np.mean(d, axis=1, keepdims=True) / (2.0 * math.pi))) * RAD2DEG
+    scale = math.sqrt(20.0 / n)
+    return np.concatenate([scale * rg, scale * math.sqrt(phase_weight) * rp], axis=1)
 
 
 def _check_fixed(fixed, allowed):

@@ -1,0 +1,186 @@
+"""Fast paths of the equivalent-system fits and the command path (issue 16) against their reference paths.
+
+* the factor table of each LOES form (``loes._FACTORS``) rebuilds the form's own response;
+* the analytic Jacobian of the LOES residual (``loes._problem(...)["jac"]``) against central finite
+  differences of the residual itself, for every form, a joint q + nz fit and a fit with a fixed parameter;
+* the batched start ranking (``loes._start_costs``) against one residual per start (the reference loop);
+* whole fits (``equivalent.equivalent_fits``) with the analytic path against the reference path
+  (``loes._ANALYTIC = False``: 2-point finite differences) on the pilot loops of cases 2e, 1a, 1d
+  (an LQR regulator, scipy Riccati, as tests/test_command_path.py, keeps the module cheap).
+
+No timings here: the speed is in benchmarks/results/command-path.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import linalg
+
+from fbwhq import equivalent, loes
+from fbwhq.model import load_model
+from fbwhq.synthesis.command import design_command_path
+from fbwhq.synthesis.contract import state_feedback
+
+CASES = ("2e", "1a", "1d")
+
+
+def _lqr_pilot_model(case):
+    m = load_model(case)
+    n = m.A.shape[0]
+    Q = np.diag([0.01, 0.01, 10.0, 10.0, 0.01, 10.0, 10.0, 10.0][:n])
+    P = linalg.solve_continuous_are(m.A, m.B, Q, np.eye(m.B.shape[1]))
+    ctl = state_feedback(m.B.T @ P, m.states, m.inputs)
+    cp = design_command_path(m, ctl)
+    return cp.pilot_model(m)
+
+
+@pytest.fixture(scope="module")
+def pilot_models():
+    return {c: _lqr_pilot_model(c) for c in CASES}
+
+
+def _random_params(form, rng):
+    f = loes.FORMS[form]
+    out = {}
+    for k, (lo, hi) in zip(f.params, f.bounds):
+        if k == "tau":
+            out[k] = rng.uniform(0.0, 0.15)
+        elif k.startswith("a0_") or k == "n0_phi":
+            out[k] = rng.uniform(0.2, 9.0)
+        elif k.startswith("a1_") or k == "n1_phi":
+            out[k] = rng.uniform(0.1, 4.0)
+        else:
+            out[k] = rng.uniform(max(lo, 0.05), min(hi, 5.0))
+    return out
+
+
+@pytest.mark.parametrize("form", sorted(loes.FORMS))
+def test_factor_table_rebuilds_each_form_response(form):
+    rng = np.random.default_rng(7)
+    s = 1j * loes.default_frequencies()
+    for _ in range(5):
+        p = _random_params(form, rng)
+        h = s ** loes._S_FACTOR.get(form, 0)
+        for fac in loes._FACTORS[form]:
+            if fac[0] == "lin":
+                h = h * (s + p[fac[1]]) ** fac[2]
+            elif fac[0] == "quad":
+                h = h * (s * s + p[fac[1][0]] * s + p[fac[1][1]]) ** fac[2]
+            else:
+                h = h * np.exp(-p[fac[1]] * s)
+        ref = loes.FORMS[form].response(p, s)
+        np.testing.assert_allclose(h, ref, rtol=1e-12, atol=0)
+        # every parameter of the form has its derivative term
+        assert set(loes._dlog_response(form, p, s)) == set(loes.FORMS[form].params)
+
+
+def _hos(form, rng, n=60):
+    """A 'high-order' response: the form at random parameters times a first-order lag and a little ripple
+    (not exactly of the form, so the residual is not zero)."""
+    w = loes.default_frequencies(n)
+    p = {**_random_params(form, rng), "K": 2.0}
+    h = loes.loes_response(form, p, w) / (1j * w / 25.0 + 1.0) * (1.0 + 0.05 * np.sin(3 * np.log(w)))
+    return w, h
+
+
+def _central_jacobian(resid, x, signs):
+    J = np.empty((resid(x, signs).size, x.size))
+    for k in range(x.size):
+        h = 1e-6 * max(1.0, abs(x[k]))
+        xp, xm = x.copy(), x.copy()
+        xp[k] += h
+        xm[k] -= h
+        J[:, k] = (resid(xp, signs) - resid(xm, signs)) / (2 * h)
+    return J
+
+
+def _check_jacobian(models, data, fixed, x, signs):
+    prob = loes._problem(models, data, fixed, loes.PHASE_WEIGHT)
+    Ja = prob["jac"](x, signs)
+    Jn = _central_jacobian(prob["resid"], x, signs)
+    assert Ja.shape == Jn.shape
+    # central differences with h = 1e-6: truncation O(h^2) and round-off ~1e-16/1e-6 relative to the column
+    for k in range(x.size):
+        scale = max(np.abs(Jn[:, k]).max(), 1e-3)
+        assert np.abs(Ja[:, k] - Jn[:, k]).max() <= 1e-6 * scale, (prob["names"][k], np.abs(Ja[:, k] - Jn[:, k]).max(), scale)
+
+
+@pytest.mark.parametrize("form", sorted(loes.FORMS))
+def test_analytic_jacobian_matches_central_differences(form):
+    rng = np.random.default_rng(11)
+    for signs in ((1.0,), (-1.0,)):
+        w, h = _hos(form, rng)
+        prob = loes._problem([("y", form, "K", {})], {"y": (w, h)}, {}, loes.PHASE_WEIGHT)
+        x = np.array([_random_params(form, rng)[k] for k in prob["names"]])
+        _check_jacobian([("y", form, "K", {})], {"y": (w, h)}, {}, x, signs)
+
+
+def test_analytic_jacobian_joint_pitch_nz_and_fixed_parameter():
+    rng = np.random.default_rng(3)
+    wq, hq = _hos("pitch", rng)
+    wn, hn = _hos("nz", rng)
+    models = [("q", "pitch", "K", {}), ("nz", "nz", "K_n", {"tau": "tau_n"})]
+    data = {"q": (wq, hq), "nz": (wn, hn)}
+    # free: inv_T_theta2, a1_sp, a0_sp, tau, tau_n (shared short period over two channels)
+    _check_jacobian(models, data, {}, np.array([1.1, 2.3, 4.2, 0.05, 0.08]), (1.0, -1.0))
+    # 1/T_theta2 held (as equivalent_fits does when the free zero runs to its bound)
+    _check_jacobian(models, data, {"inv_T_theta2": 0.9}, np.array([2.3, 4.2, 0.05, 0.08]), (1.0, 1.0))
+
+
+def test_batched_start_costs_equal_the_reference_loop(pilot_models):
+    for case, pm in pilot_models.items():
+        ch = equivalent.pilot_channels(pm)
+        for axis, form in (("pitch", "pitch"), ("roll", "roll_dutch"), ("dutch_roll", "dutch_roll_full")):
+            w, h = loes.frequency_response(ch[axis]["system"], loes.default_frequencies())
+            models, data = [("y", form, "K", {})], {"y": (w, h)}
+            prob = loes._problem(models, data, {}, loes.PHASE_WEIGHT)
+            rng = np.random.default_rng(5)
+            lo, hi = prob["lo"], prob["hi"]
+            X0 = np.array([np.clip(list(_random_params(form, rng).values()), lo + 1e-9, hi - 1e-9)
+                           for _ in range(40)])
+            X0 = X0[:, [loes.FORMS[form].params.index(k) for k in prob["names"]]]
+            signs = [(1.0,), (-1.0,)]
+            fast = loes._start_costs(models, data, prob["log_h"], {}, prob["names"], X0, signs, loes.PHASE_WEIGHT)
+            ref = np.array([[float(r @ r) for r in (prob["resid"](x, sg) for sg in signs)] for x in X0])
+            # the same elementwise operations on a stack: equal to round-off, and the same ranking
+            np.testing.assert_allclose(fast, ref, rtol=1e-13, atol=0)
+            assert np.array_equal(np.argsort(fast.ravel(), kind="stable"), np.argsort(ref.ravel(), kind="stable")), case
+
+
+def _rel(a, b):
+    if a == b:
+        return 0.0
+    return abs(a - b) / max(abs(a), abs(b))
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_fast_fits_match_the_finite_difference_reference(case, pilot_models, monkeypatch):
+    pm = pilot_models[case]
+    out = {}
+    for analytic in (False, True):
+        monkeypatch.setattr(loes, "_ANALYTIC", analytic)
+        equivalent._CACHE.clear()
+        out[analytic] = equivalent.equivalent_fits(pm)
+    equivalent._CACHE.clear()
+    ref, fast = out[False], out[True]
+    worst = 0.0
+    for k in ("pitch", "roll", "dutch_roll"):
+        a, b = ref[k], fast[k]
+        assert type(a) is type(b)
+        if not isinstance(a, loes.LoesFit):
+            assert a == b
+            continue
+        assert (a.form, a.starts) == (b.form, b.starts), k
+        # the optimiser stops at its tolerance from a different path: the mismatch agrees to 1e-9 relative,
+        # the parameters to 1e-6 (the optimum is flat along some directions; seen: <= 6e-8)
+        assert _rel(a.mismatch, b.mismatch) <= 1e-9, (k, a.mismatch, b.mismatch)
+        assert a.within_guidance == b.within_guidance
+        for p, v in a.params.items():
+            if math.isfinite(v):
+                assert abs(v - b.params[p]) <= 1e-6 * max(abs(v), 1e-6), (k, p, v, b.params[p])
+                worst = max(worst, _rel(v, b.params[p]))
+    for k in ("bandwidth", "dropback"):
+        assert type(ref[k]) is type(fast[k])
