@@ -184,3 +184,45 @@ def test_fast_fits_match_the_finite_difference_reference(case, pilot_models, mon
                 worst = max(worst, _rel(v, b.params[p]))
     for k in ("bandwidth", "dropback"):
         assert type(ref[k]) is type(fast[k])
+
+
+# ----------------------------------------------------------------------------- bandwidth grid (eigen-decomposition)
+
+def _bw_dict(r):
+    return r.to_dict()
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_bandwidth_eig_grid_matches_the_solves(case, pilot_models):
+    s = equivalent.pilot_channels(pilot_models[case])["theta"]["system"]
+    A, b, c, d = loes._abcd(s)
+    w = np.logspace(-2, 2, 4000)
+    f = loes._eig_response(A, b.ravel(), c.ravel(), d, (0.01, 1.0, 10.0, 100.0))
+    assert f is not None          # balanced eigenvectors are well conditioned on these loops (~1e4)
+    ref = loes._ss_response_loop(A, b.ravel(), c.ravel(), float(d), w)
+    # seen: <= 2.3e-10 relative over the grid (the grid only brackets the crossings)
+    assert np.max(np.abs(f(w) - ref) / np.abs(ref)) <= 1e-9
+    fast, slow = _bw_dict(loes.pitch_bandwidth(s)), _bw_dict(loes.pitch_bandwidth(s, eig=False))
+    assert fast.keys() == slow.keys()
+    for k, v in slow.items():
+        if isinstance(v, float) and v and math.isfinite(v):
+            # the crossings are solved on LAPACK values; the grid enters only as exp(i angle) cancelling: seen 3e-15
+            assert _rel(v, fast[k]) <= 1e-12, (k, v, fast[k])
+        else:
+            assert v == fast[k], k
+
+
+def test_bandwidth_falls_back_to_the_solves_near_a_target(pilot_models, monkeypatch):
+    s = equivalent.pilot_channels(pilot_models["1a"])["theta"]["system"]
+    monkeypatch.setattr(loes, "EIG_GRID_MARGIN", 1e9)          # every grid value 'near' a target
+    assert loes.pitch_bandwidth(s).to_dict() == loes.pitch_bandwidth(s, eig=False).to_dict()
+
+
+def test_eig_response_refuses_a_defective_matrix():
+    # a Jordan block: eigenvectors parallel, no diagonalisation
+    A = np.array([[-1.0, 1.0, 0.0], [0.0, -1.0, 1.0], [0.0, 0.0, -1.0]])
+    assert loes._eig_response(A, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), 0.0, (0.1, 1.0, 10.0)) is None
+    bw = loes.pitch_bandwidth((A, np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1))))
+    ref = loes.pitch_bandwidth((A, np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1))),
+                               eig=False)
+    assert bw.to_dict() == ref.to_dict()

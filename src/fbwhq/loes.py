@@ -1033,21 +1033,70 @@ class BandwidthResult:
         return dataclasses.asdict(self)
 
 
-def _callable(system, input, output, delay, rate):
+#: Largest eigenvector condition number (after balancing) for which :func:`_eig_response` is used.
+EIG_COND_MAX = 1.0e6
+#: Largest relative difference from the LAPACK solves at the check frequencies for :func:`_eig_response` [-].
+EIG_CHECK_RTOL = 1.0e-9
+#: Grid values of the bandwidth closer than this to a target (deg or dB) send the grid to the solves.
+EIG_GRID_MARGIN = 1.0e-6
+#: The bandwidth's dense grid goes through the eigen-decomposition (False: the LAPACK solves, the reference).
+_EIG = True
+
+
+def _eig_response(A, b, c, d, check):
+    """``w -> c (j w I - A)^-1 b + d`` through ``A = V diag(lambda) V^-1`` (O(n) per frequency: a sum of
+    first-order terms ``(c V)_k (V^-1 b)_k / (j w - lambda_k)``, after a diagonal balancing similarity), or
+    None where it cannot be trusted: an eigenvector matrix of condition number above :data:`EIG_COND_MAX`
+    (near-defective ``A``), or a response that differs from the LAPACK solves (:func:`_ss_response`) by more
+    than :data:`EIG_CHECK_RTOL` relative at the frequencies ``check`` [rad/s]."""
+    n = A.shape[0]
+    if not n or not (np.all(np.isfinite(A)) and np.all(np.isfinite(b)) and np.all(np.isfinite(c))):
+        return None
+    # a diagonal similarity (powers of 2, exact) balances the states' scales first: the pilot loops mix
+    # m/s, rad and filter states: eigenvector condition numbers ~1e8 unbalanced, ~1e4 balanced
+    Ab, (sc, _) = linalg.matrix_balance(A, permute=False, separate=True)
+    lam, V = np.linalg.eig(Ab)
+    kappa = np.linalg.cond(V)
+    if not np.isfinite(kappa) or kappa > EIG_COND_MAX:
+        return None
+    bb = np.asarray(b, dtype=complex).reshape(-1) / sc
+    r = ((np.asarray(c, dtype=float).reshape(-1) * sc) @ V) * np.linalg.solve(V, bb)
+    d0 = complex(np.asarray(d).reshape(-1)[0])
+
+    def h(w):
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return (1.0 / (1j * w[:, None] - lam[None, :])) @ r + d0
+
+    check = np.asarray(check, dtype=float)
+    ref = _ss_response(A, b, c, d, check)
+    if not np.all(np.abs(h(check) - ref) <= EIG_CHECK_RTOL * np.abs(ref)):
+        return None
+    return h
+
+
+def _callable(system, input, output, delay, rate, check=None):
+    """``h(w)`` of the channel by LAPACK solves, and (``check`` given) ``h_grid(w)`` for dense grids by the
+    eigen-decomposition where :func:`_eig_response` trusts it (else None)."""
     if _is_data(system):
         raise LoesError("bandwidth needs a system that can be evaluated at any frequency, not (omega, response) data")
     A, b, c, d = _abcd(system, input, output)
 
-    def h(w):
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        r = _ss_response(A, b, c, d, w) * np.exp(-1j * w * delay)
-        return r / (1j * w) if rate else r
-    return h
+    def wrap(resp):
+        def h(w):
+            w = np.atleast_1d(np.asarray(w, dtype=float))
+            r = resp(w) * np.exp(-1j * w * delay)
+            return r / (1j * w) if rate else r
+        return h
+    h = wrap(lambda w: _ss_response(A, b, c, d, w))
+    if check is None:
+        return h
+    fast = _eig_response(A, b, c, d, check)
+    return h, (wrap(fast) if fast is not None else None)
 
 
 def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool = False,
                     sign: float | str = "auto", w_min: float = 0.01, w_max: float = 100.0,
-                    n_grid: int = 4000) -> BandwidthResult:
+                    n_grid: int = 4000, eig: bool | None = None) -> BandwidthResult:
     """Pitch-attitude bandwidth and phase delay of theta/F (or q/F with ``rate=True``).
 
     ``sign="auto"`` flips the response so a positive pilot input gives a positive attitude
@@ -1056,7 +1105,7 @@ def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool
     at 1 rad/s (for rate=False; the attitude phase of a conventional aircraft is near -90..-180
     there). Crossings are located on a dense log grid and refined with Brent's method.
     """
-    h0 = _callable(system, input, output, delay, rate)
+    h0, h0_grid = _callable(system, input, output, delay, rate, check=(w_min, 1.0, math.sqrt(w_min * w_max), w_max))
     if sign == "auto":
         ph1 = math.degrees(np.angle(h0(1.0)[0]))
         sg = 1.0 if (ph1 <= 0.0 or ph1 >= 180.0 - 1e-9) else -1.0   # (-180, 0], -180 included
@@ -1069,12 +1118,14 @@ def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool
         return sg * h0(w)
 
     grid = np.logspace(math.log10(w_min), math.log10(w_max), n_grid)
-    hg = h(grid)
-    ph = np.unwrap(np.angle(hg)) * RAD2DEG
+    # the dense grid only brackets the crossings (every value at a crossing, the phase at any frequency and
+    # the gains come from the LAPACK solves; phase_at adds the grid's exact angle back): the eigen-
+    # decomposition response there, unless a grid value lies within EIG_GRID_MARGIN of a target (a bracket
+    # its error could move) or it is not trusted; then the solves (the reference, eig=False)
+    use_fast = bool((eig if eig is not None else _EIG) and h0_grid is not None)
     k1 = np.searchsorted(grid, 1.0)
     ref = math.degrees(np.angle(h(grid[k1])[0]))
     ref = ref - 360.0 if ref > 1e-9 else ref
-    ph = ph + 360.0 * np.round((ref - ph[k1]) / 360.0)
 
     def phase_at(w):
         j = int(np.clip(np.searchsorted(grid, w), 1, len(grid) - 1))
@@ -1091,27 +1142,41 @@ def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool
 
         return float(optimize.brentq(lambda w: fun(w) - target, grid[j], grid[j + 1], xtol=1e-14, rtol=1e-14))
 
-    reasons = []
-    w135 = crossing(ph, -135.0, phase_at)
-    if w135 is None:
-        reasons.append(f"phase never reaches -135 deg between {w_min} and {w_max} rad/s")
-    w180 = crossing(ph, -180.0, phase_at)
-    wgain = g180 = taup = None
-    if w180 is None:
-        reasons.append(f"phase never reaches -180 deg between {w_min} and {w_max} rad/s: "
-                       "no gain-margin bandwidth, no phase delay")
-    else:
-        g180 = 20 * math.log10(abs(h(w180)[0]))
-        gdb = 20 * np.log10(np.abs(hg))
-        below = grid <= w180
-        wgain = crossing(np.where(below, gdb, -np.inf), g180 + 6.0,
-                         lambda w: 20 * math.log10(abs(h(w)[0])))
-        if wgain is None:
-            reasons.append("gain never 6 dB above its value at omega_180 below omega_180")
-        if 2 * w180 <= w_max:
-            taup = -(phase_at(2 * w180) + 180.0) / (57.3 * 2 * w180)
+    def near(values, target):
+        return bool(np.any(np.abs(values - target) < EIG_GRID_MARGIN))
+
+    while True:
+        hg = sg * h0_grid(grid) if use_fast else h(grid)
+        ph = np.unwrap(np.angle(hg)) * RAD2DEG
+        ph = ph + 360.0 * np.round((ref - ph[k1]) / 360.0)
+        if use_fast and (near(ph, -135.0) or near(ph, -180.0)):
+            use_fast = False
+            continue
+        reasons = []
+        w135 = crossing(ph, -135.0, phase_at)
+        if w135 is None:
+            reasons.append(f"phase never reaches -135 deg between {w_min} and {w_max} rad/s")
+        w180 = crossing(ph, -180.0, phase_at)
+        wgain = g180 = taup = None
+        if w180 is None:
+            reasons.append(f"phase never reaches -180 deg between {w_min} and {w_max} rad/s: "
+                           "no gain-margin bandwidth, no phase delay")
         else:
-            reasons.append(f"2 omega_180 = {2 * w180:.4g} rad/s beyond the grid ({w_max} rad/s)")
+            g180 = 20 * math.log10(abs(h(w180)[0]))
+            gdb = 20 * np.log10(np.abs(hg))
+            below = grid <= w180
+            if use_fast and near(gdb[below], g180 + 6.0):
+                use_fast = False
+                continue
+            wgain = crossing(np.where(below, gdb, -np.inf), g180 + 6.0,
+                             lambda w: 20 * math.log10(abs(h(w)[0])))
+            if wgain is None:
+                reasons.append("gain never 6 dB above its value at omega_180 below omega_180")
+            if 2 * w180 <= w_max:
+                taup = -(phase_at(2 * w180) + 180.0) / (57.3 * 2 * w180)
+            else:
+                reasons.append(f"2 omega_180 = {2 * w180:.4g} rad/s beyond the grid ({w_max} rad/s)")
+        break
     cands = [(v, n) for v, n in ((wgain, "gain"), (w135, "phase")) if v is not None]
     if cands:
         wbw, lim = min(cands)
