@@ -21,7 +21,7 @@ from scipy import linalg
 
 from fbwhq import equivalent, loes
 from fbwhq.model import load_model
-from fbwhq.synthesis.command import design_command_path
+from fbwhq.synthesis.command import _pilot_step_responses_loop, design_command_path, pilot_step_responses
 from fbwhq.synthesis.contract import state_feedback
 
 CASES = ("2e", "1a", "1d")
@@ -226,3 +226,75 @@ def test_eig_response_refuses_a_defective_matrix():
     ref = loes.pitch_bandwidth((A, np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1))),
                                eig=False)
     assert bw.to_dict() == ref.to_dict()
+
+
+# ----------------------------------------------------------------------------- pilot steps (linear RK4 steps)
+
+def _lqr_command_path(case):
+    m = load_model(case)
+    n = m.A.shape[0]
+    Q = np.diag([0.01, 0.01, 10.0, 10.0, 0.01, 10.0, 10.0, 10.0][:n])
+    P = linalg.solve_continuous_are(m.A, m.B, Q, np.eye(m.B.shape[1]))
+    return m, design_command_path(m, state_feedback(m.B.T @ P, m.states, m.inputs))
+
+
+def test_linear_rk4_step_is_the_rk4_polynomial():
+    from fbwhq.synthesis.command import _rk4_linear
+
+    m, cp = _lqr_command_path("1a")
+    A, dt = cp.A, 0.002
+    BU = cp.B[:, :3]
+    Phi, c0, *_ = _rk4_linear(A, BU, dt, np.array([], dtype=int), np.zeros((0, 1)), np.zeros((0, 1)))
+    E = dt * A
+    I = np.eye(A.shape[0])
+    # RK4 on x' = A x + u: Phi = I + E + E^2/2 + E^3/6 + E^4/24, Gamma = dt (I + E/2 + E^2/6 + E^3/24)
+    aE = np.abs(E)
+    P_ref = I + E + E @ E / 2 + E @ E @ E / 6 + E @ E @ E @ E / 24
+    P_abs = I + aE + aE @ aE / 2 + aE @ aE @ aE / 6 + aE @ aE @ aE @ aE / 24   # entrywise round-off scale
+    assert np.all(np.abs(Phi - P_ref) <= 1e-13 * P_abs)
+    G_ref = dt * (I + E / 2 + E @ E / 6 + E @ E @ E / 24) @ BU
+    G_abs = dt * (I + aE / 2 + aE @ aE / 6 + aE @ aE @ aE / 24) @ np.abs(BU)
+    assert np.all(np.abs(c0 - G_ref) <= 1e-13 * G_abs)
+
+
+def _compare_steps(fast, ref, atol_rel=1e-9):
+    assert set(fast) == set(ref)
+    worst = 0.0
+    for ax in ref:
+        assert fast[ax]["t"] == ref[ax]["t"]
+        assert fast[ax]["limits_reached"] == ref[ax]["limits_reached"]
+        for o, y in ref[ax]["outputs"].items():
+            scale = max(1e-12, max(abs(v) for v in y))
+            d = np.max(np.abs(np.array(fast[ax]["outputs"][o]) - y)) / scale
+            worst = max(worst, d)
+            assert d <= atol_rel, (ax, o, d)
+        for a, y in ref[ax]["actuators"].items():
+            assert np.allclose(fast[ax]["actuators"][a], y, rtol=0, atol=1e-12)
+    return worst
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_linear_pilot_steps_equal_the_clipped_stages(case):
+    m, cp = _lqr_command_path(case)
+    fast = pilot_step_responses(cp, m)
+    ref = pilot_step_responses(cp, m, linear=False)
+    # seen: <= 5e-13 of each output's peak (round-off of one product against four stages, over 5000 steps)
+    _compare_steps(fast, ref)
+    assert any(v["rate"] for ax in ref for v in ref[ax]["limits_reached"].values())   # the clipped branch ran
+
+
+def test_linear_pilot_steps_equal_the_one_input_loop_with_tight_limits():
+    m, cp = _lqr_command_path("1d")
+    tight = dataclasses_replace_limits(m, deflection=math.radians(2.0), rate=math.radians(10.0))
+    fast = pilot_step_responses(cp, tight, t_end=3.0)
+    ref = _pilot_step_responses_loop(cp, tight, t_end=3.0)
+    _compare_steps(fast, ref)
+    assert any(v["position"] for ax in ref for v in ref[ax]["limits_reached"].values())
+
+
+def dataclasses_replace_limits(m, *, deflection, rate):
+    import dataclasses
+
+    extra = dict(m.extra)
+    extra["input_limits"] = {k: {"deflection": deflection, "rate": rate} for k in m.inputs}
+    return dataclasses.replace(m, extra=extra)

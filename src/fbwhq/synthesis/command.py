@@ -592,8 +592,42 @@ def _pilot_step_responses_loop(cp: CommandPath, plant=None, *, steps: dict | Non
     return res
 
 
+#: Below the limits the pilot-step RK4 step is one linear map (:func:`_rk4_linear`); False = every step by
+#: its four clipped stages (the reference of that shortcut, kept for tests).
+_LINEAR_STEPS = True
+#: A step is taken as linear only where every stage's actuator rate and position stay below (1 - this) of
+#: their limits [-]: far enough that round-off cannot move a stage across a limit.
+LINEAR_MARGIN = 1.0e-6
+
+
+def _rk4_linear(A, BU, dt, ia, rv, pv):
+    """The RK4 step of ``x' = A x + BU`` with no limit active, as ``X_new = Phi X + c0``, and the actuator
+    rows of the four stages' derivatives and states as ``Mx X + m0``, with their bounds ``lim`` (rate, then
+    position, each reduced by :data:`LINEAR_MARGIN`): built by running the stage recursion of
+    :func:`pilot_step_responses` (k = A s + u; s2 = x + dt/2 k1, s3 = x + dt/2 k2, s4 = x + dt k3) on the
+    identity (the x part) and on the unit input (the u part)."""
+    n = A.shape[0]
+    eye = np.eye(n)
+    h = 0.5 * dt
+    Sx, Su = [eye], [np.zeros((n, n))]                   # stage states (x part, u part)
+    Kx, Ku = [], []
+    for step in (h, h, dt, None):
+        Kx.append(A @ Sx[-1])
+        Ku.append(A @ Su[-1] + eye)
+        if step is not None:
+            Sx.append(eye + step * Kx[-1])
+            Su.append(step * Ku[-1])
+    Phi = eye + dt * (Kx[0] + 2 * Kx[1] + 2 * Kx[2] + Kx[3]) / 6.0
+    c0 = dt * ((Ku[0] + 2 * Ku[1] + 2 * Ku[2] + Ku[3]) / 6.0) @ BU
+    rows_x = [K[ia] for K in Kx] + [S[ia] for S in Sx]
+    rows_u = [(K @ BU)[ia] for K in Ku] + [(S @ BU)[ia] for S in Su]
+    Mx, m0 = np.vstack(rows_x), np.vstack(rows_u)
+    lim = np.vstack([rv * (1 - LINEAR_MARGIN)] * 4 + [pv * (1 - LINEAR_MARGIN)] * 4)
+    return Phi, c0, Mx, m0, lim
+
+
 def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = None, t_end: float = 10.0,
-                         dt: float = 0.002) -> dict:
+                         dt: float = 0.002, linear: bool | None = None) -> dict:
     """Responses to a step of each pilot input, with actuator position and rate limits applied.
 
     Fixed-step RK4 of ``x' = A x + B c``; the derivative of each first-order ``actuator:<input>``
@@ -639,14 +673,24 @@ def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = No
     hit_pos = np.zeros((n_act, len(axes)), dtype=bool)
     hit_rate = np.zeros((n_act, len(axes)), dtype=bool)
     crow = [(np.asarray(rows[o][0]), np.asarray(rows[o][1])) for o in outs]
+    lin = _rk4_linear(A, BU, dt, ia, rv, pv) if (_LINEAR_STEPS if linear is None else linear) else None
+    if lin is not None:
+        Phi, c0, Mx, m0, lim = lin
     for i in range(1, nt + 1):
-        k1 = f(X); k2 = f(X + 0.5 * dt * k1); k3 = f(X + 0.5 * dt * k2); k4 = f(X + dt * k3)
-        dX = (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
-        X = X + dt * dX
+        # where no column (pilot input) has a stage within LINEAR_MARGIN of a rate or position limit, f is
+        # linear in all four stages: the RK4 step is Phi X + c0, the same step in one product; otherwise
+        # (a limit near or active in any column) the four clipped stages, as the reference
+        if lin is not None and (not n_act or bool(np.all(np.abs(Mx @ X + m0) <= lim))):
+            X = Phi @ X + c0
+        else:
+            k1 = f(X); k2 = f(X + 0.5 * dt * k1); k3 = f(X + 0.5 * dt * k2); k4 = f(X + dt * k3)
+            dX = (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+            X = X + dt * dX
+            if n_act:
+                hit_rate |= np.abs(k1[ia]) >= rv * (1 - 1e-9)
         if n_act:
             X[ia] = np.minimum(np.maximum(X[ia], -pv), pv)
             hit_pos |= np.abs(X[ia]) >= pv * (1 - 1e-9)
-            hit_rate |= np.abs(k1[ia]) >= rv * (1 - 1e-9)
         if i % every == 0:
             T.append(i * dt)
             for y, (c, d) in zip(Ys, crow):
