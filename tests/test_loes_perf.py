@@ -298,3 +298,31 @@ def dataclasses_replace_limits(m, *, deflection, rate):
     extra = dict(m.extra)
     extra["input_limits"] = {k: {"deflection": deflection, "rate": rate} for k in m.inputs}
     return dataclasses.replace(m, extra=extra)
+
+
+# ----------------------------------------------------------------------------- dropback (two-state recursion)
+
+def _dropback_pair(fit, monkeypatch):
+    monkeypatch.setattr(loes, "_SCALAR_PULSE", False)
+    ref = loes.dropback_from_loes(fit).to_dict()
+    monkeypatch.setattr(loes, "_SCALAR_PULSE", True)
+    return loes.dropback_from_loes(fit).to_dict(), ref
+
+
+def test_two_state_dropback_equals_the_numpy_recursion(pilot_models, monkeypatch):
+    rng = np.random.default_rng(2)
+    fits = [equivalent.equivalent_fits(pm)["pitch"] for pm in pilot_models.values()]
+    w = loes.default_frequencies()
+    for zeta in (0.3, 0.7, 1.0, 1.6):          # 1.0: a repeated root, where eigen-decompositions fail
+        p = {"K": 1.0, "inv_T_theta2": rng.uniform(0.5, 2.0), "a1_sp": 2 * zeta * 2.5, "a0_sp": 6.25, "tau": 0.0}
+        fits.append(loes.fit_loes((w, loes.loes_response("pitch", p, w)), "pitch", fixed={"tau": 0.0}))
+    n = 0
+    for fit in fits:
+        if not (isinstance(fit, loes.LoesFit) and fit.form == "pitch"):
+            continue
+        fast, ref = _dropback_pair(fit, monkeypatch)
+        n += 1
+        for k, v in ref.items():
+            # the same recursion on Python floats: round-off only (dropback is a difference of attitudes ~20x it)
+            assert abs(fast[k] - v) <= 1e-11 * max(abs(v), 1.0), (k, v, fast[k])
+    assert n >= 4

@@ -1216,6 +1216,25 @@ class DropbackResult:
         return {k: float(v) for k, v in dataclasses.asdict(self).items()}
 
 
+#: Two-state pulses (the pitch LOES) by the recursion on Python floats; False = numpy per sample (reference).
+_SCALAR_PULSE = True
+
+
+def _pulse_2(Ad, bd, c, d, u):
+    """q[k] = c x_k + d u_k, x_{k+1} = Ad x_k + bd u_k for two states, on Python floats (the same recursion
+    as the numpy loop of :func:`_simulate_pulse`, without a numpy call per sample; equal to round-off)."""
+    a00, a01, a10, a11 = (float(v) for v in np.asarray(Ad, dtype=float).ravel())
+    b0, b1 = (float(v) for v in np.asarray(bd, dtype=float).ravel())
+    c0, c1 = (float(v) for v in np.asarray(c, dtype=float).ravel())
+    d = float(d)
+    x0 = x1 = 0.0
+    out = []
+    for uk in u.tolist():
+        out.append(c0 * x0 + c1 * x1 + d * uk)
+        x0, x1 = a00 * x0 + a01 * x1 + b0 * uk, a10 * x0 + a11 * x1 + b1 * uk
+    return np.array(out)
+
+
 def _simulate_pulse(A, b, c, d, t_hold, t_after, dt, delay=0.0):
     """Exact ZOH simulation of q(t) for a unit input held for t_hold, released, + theta = int q."""
     n = A.shape[0]
@@ -1227,11 +1246,14 @@ def _simulate_pulse(A, b, c, d, t_hold, t_after, dt, delay=0.0):
     nt = int(round((t_hold + t_after + delay) / dt)) + 1
     t = np.arange(nt) * dt
     u = ((t >= delay - 1e-12) & (t < t_hold + delay - 1e-12)).astype(float)
-    x = np.zeros(n)
-    q = np.empty(nt)
-    for k in range(nt):
-        q[k] = c @ x + d * u[k]
-        x = Ad @ x + bd * u[k]
+    if n == 2 and _SCALAR_PULSE:
+        q = _pulse_2(Ad, bd, c, d, u)
+    else:
+        x = np.zeros(n)
+        q = np.empty(nt)
+        for k in range(nt):
+            q[k] = c @ x + d * u[k]
+            x = Ad @ x + bd * u[k]
     # attitude: trapezoid on the exact samples (refined dt keeps the error O(dt^2))
     theta = np.concatenate([[0.0], np.cumsum(0.5 * (q[1:] + q[:-1]) * dt)])
     return t, u, q, theta
