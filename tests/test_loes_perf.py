@@ -326,3 +326,23 @@ def test_two_state_dropback_equals_the_numpy_recursion(pilot_models, monkeypatch
             # the same recursion on Python floats: round-off only (dropback is a difference of attitudes ~20x it)
             assert abs(fast[k] - v) <= 1e-11 * max(abs(v), 1.0), (k, v, fast[k])
     assert n >= 4
+
+
+def test_batched_start_points_equal_the_reference_loop(pilot_models):
+    pm = pilot_models["1a"]
+    ch = equivalent.pilot_channels(pm)
+    poles = np.linalg.eigvals(ch["pitch"]["system"][0])
+    n_max = 0
+    for form in sorted(loes.FORMS):
+        f = loes.FORMS[form]
+        for fixed in ({}, {f.params[0]: 0.5}):
+            models = [("y", form, "K", {})]
+            prob = loes._problem(models, {"y": (np.ones(5), np.ones(5, complex))}, fixed, loes.PHASE_WEIGHT)
+            seeds = loes._pole_seeds(poles, f)
+            args = (models, prob["names"], prob["lo"], prob["hi"], seeds)
+            fast, ref = loes._start_points(*args, batched=True), loes._start_points(*args, batched=False)
+            assert len(fast) == len(ref) >= 1, form
+            n_max = max(n_max, len(ref))
+            for a, b in zip(fast, ref):
+                assert np.array_equal(a, b), form
+    assert n_max > 1000          # the pole seeds of a ~30-state loop multiply the starts

@@ -721,21 +721,22 @@ def _problem(models, data, fixed, phase_weight):
     jscale = [(math.sqrt(20.0 / data[ch][0].size) / math.sqrt(len(models)), data[ch][0].size)
               for ch, _, _, _ in models]
 
+    kg = 20.0 / math.log(10.0)
+    kp = math.sqrt(phase_weight) * RAD2DEG
+
     def jac(x, signs):
         vals = unpack(x)
         blocks = []
         for (ch, form, _, pmap), (scale, n) in zip(models, jscale):
-            J = np.zeros((2 * n, len(names)))
-            dl = _dlog_response(form, channel_params(vals, pmap, form), 1j * data[ch][0])
-            for pn, d in dl.items():
+            D = np.zeros((n, len(names)), dtype=complex)      # d ln S / d p, one column per free parameter
+            for pn, d in _dlog_response(form, channel_params(vals, pmap, form), 1j * data[ch][0]).items():
                 key = pmap.get(pn, pn)
-                if key not in col:
-                    continue
-                # gain eliminated: r_g = 20 log10|h/S| - mean(...), so d r_g = -(20/ln 10)(Re d ln S - mean);
-                # the phase unwrapping and branch are locally constant: d r_p = -sqrt(W_p) (180/pi) Im d ln S
-                J[:n, col[key]] -= scale * (20.0 / math.log(10.0)) * (d.real - np.mean(d.real))
-                J[n:, col[key]] -= scale * math.sqrt(phase_weight) * RAD2DEG * d.imag
-            blocks.append(J)
+                if key in col:
+                    D[:, col[key]] += d
+            # gain eliminated: r_g = 20 log10|h/S| - mean(...), so d r_g = -(20/ln 10)(Re d ln S - mean);
+            # the phase unwrapping and branch are locally constant: d r_p = -sqrt(W_p) (180/pi) Im d ln S
+            Dr = D.real
+            blocks.append(np.concatenate([(-scale * kg) * (Dr - Dr.mean(axis=0)), (-scale * kp) * D.imag]))
         return np.concatenate(blocks)
     return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
                 log_h=log_h, channel_params=channel_params)
@@ -759,23 +760,7 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
     prob = _problem(models, data, fixed, phase_weight)
     names, lo, hi, unpack, shapes, gains, resid, jac, log_h = (
         prob[k] for k in ("names", "lo", "hi", "unpack", "shapes", "gains", "resid", "jac", "log_h"))
-    # starting points: product of each form's starts, merged (shared keys take the first)
-    start_sets = []
-    for _, form, _, pmap in models:
-        start_sets.append([{pmap.get(k, k): v for k, v in st.items()} for st in FORMS[form].starts()])
-    starts, seen = [], set()
-    for combo in itertools.product(*start_sets):
-        st = {}
-        for d in combo:
-            for k, v in d.items():
-                st.setdefault(k, v)
-        for seed in [{}] + list(seeds):
-            full = {**st, **seed}
-            x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
-            key = tuple(np.round(x0, 9))
-            if key not in seen:
-                seen.add(key)
-                starts.append(x0)
+    starts = _start_points(models, names, lo, hi, seeds, batched=analytic)
     sign_sets = list(itertools.product((1.0, -1.0), repeat=len(models)))
     # rank starts by their initial cost, optimise the most promising ones
     if analytic and starts and names:
@@ -812,6 +797,48 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
     shp = shapes(vals)
     vals.update(gains(vals, shp, signs))
     return vals, cost, n_run
+
+
+def _start_points(models, names, lo, hi, seeds, batched=True):
+    """Starting points of :func:`_solve`: the product of each form's starts, merged (shared keys take the
+    first), each with every pole seed, clipped into the bounds, de-duplicated (rounded to 1e-9) in order.
+    ``batched=False``: one candidate at a time (the reference; tests compare the lists)."""
+    # starting points: product of each form's starts, merged (shared keys take the first)
+    start_sets = []
+    for _, form, _, pmap in models:
+        start_sets.append([{pmap.get(k, k): v for k, v in st.items()} for st in FORMS[form].starts()])
+    starts, seen = [], set()
+    if batched and names:
+        # the same candidates, clipped and rounded as one array (elementwise: the same values), de-duplicated
+        # in the same order as the reference loop below
+        cand = []
+        for combo in itertools.product(*start_sets):
+            st = {}
+            for d in combo:
+                for k, v in d.items():
+                    st.setdefault(k, v)
+            for seed in [{}] + list(seeds):
+                full = {**st, **seed}
+                cand.append([full[k] for k in names])
+        C = np.clip(np.array(cand, dtype=float), lo + 1e-9, hi - 1e-9)
+        for x0, key in zip(C, map(tuple, np.round(C, 9).tolist())):
+            if key not in seen:
+                seen.add(key)
+                starts.append(x0)
+    else:
+        for combo in itertools.product(*start_sets):
+            st = {}
+            for d in combo:
+                for k, v in d.items():
+                    st.setdefault(k, v)
+            for seed in [{}] + list(seeds):
+                full = {**st, **seed}
+                x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
+                key = tuple(np.round(x0, 9))
+                if key not in seen:
+                    seen.add(key)
+                    starts.append(x0)
+    return starts
 
 
 def _start_costs(models, data, log_h, fixed, names, X0, sign_sets, phase_weight):
