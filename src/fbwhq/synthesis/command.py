@@ -619,10 +619,12 @@ def _rk4_linear(A, BU, dt, ia, rv, pv):
             Su.append(step * Ku[-1])
     Phi = eye + dt * (Kx[0] + 2 * Kx[1] + 2 * Kx[2] + Kx[3]) / 6.0
     c0 = dt * ((Ku[0] + 2 * Ku[1] + 2 * Ku[2] + Ku[3]) / 6.0) @ BU
-    rows_x = [K[ia] for K in Kx] + [S[ia] for S in Sx]
-    rows_u = [(K @ BU)[ia] for K in Ku] + [(S @ BU)[ia] for S in Su]
+    # the new state's actuator rows are checked too (against the position limit): then the position clip
+    # after the step changes nothing and no limit flag can be set by it
+    rows_x = [K[ia] for K in Kx] + [S[ia] for S in Sx] + [Phi[ia]]
+    rows_u = [(K @ BU)[ia] for K in Ku] + [(S @ BU)[ia] for S in Su] + [c0[ia]]
     Mx, m0 = np.vstack(rows_x), np.vstack(rows_u)
-    lim = np.vstack([rv * (1 - LINEAR_MARGIN)] * 4 + [pv * (1 - LINEAR_MARGIN)] * 4)
+    lim = np.vstack([rv * (1 - LINEAR_MARGIN)] * 4 + [pv * (1 - LINEAR_MARGIN)] * 5)
     return Phi, c0, Mx, m0, lim
 
 
@@ -674,23 +676,30 @@ def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = No
     hit_rate = np.zeros((n_act, len(axes)), dtype=bool)
     crow = [(np.asarray(rows[o][0]), np.asarray(rows[o][1])) for o in outs]
     lin = _rk4_linear(A, BU, dt, ia, rv, pv) if (_LINEAR_STEPS if linear is None else linear) else None
+    n = len(st)
     if lin is not None:
         Phi, c0, Mx, m0, lim = lin
+        Mfull, mfull = np.vstack([Phi, Mx]), np.vstack([c0, m0])     # the step and its checks in one product
     for i in range(1, nt + 1):
-        # where no column (pilot input) has a stage within LINEAR_MARGIN of a rate or position limit, f is
-        # linear in all four stages: the RK4 step is Phi X + c0, the same step in one product; otherwise
-        # (a limit near or active in any column) the four clipped stages, as the reference
-        if lin is not None and (not n_act or bool(np.all(np.abs(Mx @ X + m0) <= lim))):
-            X = Phi @ X + c0
+        # where no column (pilot input) has a stage (or the new state) within LINEAR_MARGIN of a rate or
+        # position limit, f is linear in all four stages: the RK4 step is Phi X + c0, the same step in one
+        # product, and the position clip after it is the identity; otherwise (a limit near or active in any
+        # column) the four clipped stages, as the reference
+        linear_step = False
+        if lin is not None:
+            Y = Mfull @ X
+            Y += mfull
+            linear_step = bool((np.abs(Y[n:]) <= lim).all())
+        if linear_step:
+            X = Y[:n]
         else:
             k1 = f(X); k2 = f(X + 0.5 * dt * k1); k3 = f(X + 0.5 * dt * k2); k4 = f(X + dt * k3)
             dX = (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
             X = X + dt * dX
             if n_act:
+                X[ia] = np.minimum(np.maximum(X[ia], -pv), pv)
+                hit_pos |= np.abs(X[ia]) >= pv * (1 - 1e-9)
                 hit_rate |= np.abs(k1[ia]) >= rv * (1 - 1e-9)
-        if n_act:
-            X[ia] = np.minimum(np.maximum(X[ia], -pv), pv)
-            hit_pos |= np.abs(X[ia]) >= pv * (1 - 1e-9)
         if i % every == 0:
             T.append(i * dt)
             for y, (c, d) in zip(Ys, crow):
