@@ -346,3 +346,38 @@ def test_batched_start_points_equal_the_reference_loop(pilot_models):
             for a, b in zip(fast, ref):
                 assert np.array_equal(a, b), form
     assert n_max > 1000          # the pole seeds of a ~30-state loop multiply the starts
+
+
+def test_unwrap_equals_numpy_unwrap():
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        p = np.cumsum(rng.uniform(-4.0, 4.0, 60))
+        p = np.angle(np.exp(1j * p))
+        p[rng.integers(0, 60, 3)] = rng.choice([math.pi, -math.pi], 3)       # the boundary cases
+        assert np.array_equal(loes._unwrap(p), np.unwrap(p))
+
+
+@pytest.mark.parametrize("form", sorted(loes.FORMS))
+def test_fast_residual_equals_the_reference_residual(form):
+    rng = np.random.default_rng(13)
+    w, h = _hos(form, rng)
+    models, data = [("y", form, "K", {})], {"y": (w, h)}
+    prob = loes._problem(models, data, {}, loes.PHASE_WEIGHT)
+    for signs in ((1.0,), (-1.0,)):
+        for _ in range(5):
+            x = np.array([_random_params(form, rng)[k] for k in prob["names"]])
+            a, b = prob["resid_fast"](x, signs), prob["resid"](x, signs)
+            # the same residual with the ratio formed once: round-off only
+            assert np.abs(a - b).max() <= 1e-12 * max(np.abs(b).max(), 1.0)
+
+
+def test_fast_residual_joint_fit():
+    rng = np.random.default_rng(4)
+    wq, hq = _hos("pitch", rng)
+    wn, hn = _hos("nz", rng)
+    models = [("q", "pitch", "K", {}), ("nz", "nz", "K_n", {"tau": "tau_n"})]
+    prob = loes._problem(models, {"q": (wq, hq), "nz": (wn, hn)}, {"inv_T_theta2": 0.9}, loes.PHASE_WEIGHT)
+    x = np.array([2.3, 4.2, 0.05, 0.08])
+    for signs in ((1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)):
+        a, b = prob["resid_fast"](x, signs), prob["resid"](x, signs)
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()

@@ -738,8 +738,38 @@ def _problem(models, data, fixed, phase_weight):
             Dr = D.real
             blocks.append(np.concatenate([(-scale * kg) * (Dr - Dr.mean(axis=0)), (-scale * kp) * D.imag]))
         return np.concatenate(blocks)
+    sdat = [(FORMS[form].response, [(pn, pmap.get(pn, pn)) for pn in FORMS[form].params], 1j * data[ch][0],
+             data[ch][1], log_h[ch], 20.0 * sc, sc * math.sqrt(phase_weight) * RAD2DEG)
+            for (ch, form, _, pmap), (sc, _) in zip(models, jscale)]
+
+    def resid_fast(x, signs):
+        """``resid`` with each channel's ratio H_hos / H_loes formed once (equal to round-off; tests compare)."""
+        vals = unpack(x)
+        parts = []
+        for (response, keys, s, h, lh, kgain, kphase), sg in zip(sdat, signs):
+            S = response({pn: vals[key] for pn, key in keys}, s)
+            g = sg * 10 ** np.mean(lh - np.log10(np.abs(S)))
+            ratio = h / (g * S)
+            d = _unwrap(np.angle(ratio))
+            parts.append(kgain * np.log10(np.abs(ratio)))
+            parts.append(kphase * (d - 2.0 * math.pi * np.round(np.mean(d) / (2.0 * math.pi))))
+        return np.concatenate(parts)
+
     return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
-                log_h=log_h, channel_params=channel_params)
+                log_h=log_h, channel_params=channel_params, resid_fast=resid_fast)
+
+
+def _unwrap(p):
+    """``numpy.unwrap`` of a 1-D phase [rad] (period 2 pi, discont pi): the same operations, without its
+    generic argument handling (called once per residual)."""
+    dd = p[1:] - p[:-1]
+    ddmod = np.mod(dd + math.pi, 2.0 * math.pi) - math.pi
+    ddmod[(ddmod == -math.pi) & (dd > 0)] = math.pi
+    corr = ddmod - dd
+    corr[np.abs(dd) < math.pi] = 0.0
+    up = p.copy()
+    up[1:] = p[1:] + np.cumsum(corr)
+    return up
 
 
 #: The fits use the analytic Jacobian of the residual and rank their starts in one batched evaluation;
@@ -784,7 +814,8 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
         else:
             from scipy import optimize  # lazily: `fbwhq analyse` does not fit LOES (issue 16 startup)
 
-            sol = optimize.least_squares(resid, np.array(x0), jac=jac if analytic else "2-point", args=(signs,),
+            sol = optimize.least_squares(prob["resid_fast"] if analytic else resid, np.array(x0),
+                                         jac=jac if analytic else "2-point", args=(signs,),
                                          bounds=(lo, hi), x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
                                          max_nfev=2000)
             sol_x, cost = sol.x, float(sol.fun @ sol.fun)
