@@ -636,6 +636,10 @@ def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = No
     state is clipped to the case's rate limit and held at its position limit (``[input_limits]``,
     else 20 deg / 40 deg/s), so a saturating actuator shows. Returns per pilot input: times,
     the main outputs, actuator positions, whether a limit was reached, and the commanded value.
+
+    A step none of whose four stages (nor the new state) comes within :data:`LINEAR_MARGIN` of a limit is
+    taken as the one linear map the four unclipped stages make (:func:`_rk4_linear`; the same RK4 step, equal
+    to round-off); ``linear=False`` takes every step by its clipped stages (the reference).
     """
     limits, acts, pos, rate, outs, rows, steps = _step_setup(cp, plant, steps)
     st = list(cp.states)
