@@ -171,14 +171,18 @@ def main(argv=None):
     for case, med in rows:
         for k, v in med.items():
             lines.append(f"| {case} | {label[k]} | {v[False]:.3f} | {v[True]:.3f} | {v[False] / v[True]:.2f}x |")
-    lines += ["", "## Same answers", "",
+    lines += ["", "Reference = the code before this work, kept as the switchable reference paths; fast = the default. "
+              "The fits' optimiser evaluations on the 2e pilot loop (one `equivalent_fits`): reference 9355 residuals "
+              "(2-point Jacobians and the one-by-one start ranking), fast 981 residuals + 882 analytic Jacobians, "
+              "the same 52 least-squares starts.", "", "## Same answers", "",
               "Largest differences between the two `command_path` results (fast vs reference) per kind of number; "
               "series (pilot-step outputs, Bode curves) relative to their largest value, `tau at its bound 0` "
               "absolute [s], others relative. Strings and booleans (forms, levels, verdicts, limit flags) must be "
               "identical; `target_met` and the reasons are asserted identical.", ""]
     for case, n_other, ex, worst in diffs:
         lines.append(f"- **{case}**: strings/booleans differing: {n_other}{(' ' + str(ex)) if ex else ''}")
-        shown = worst[:14] + [kv for kv in worst[14:] if "mismatch" in kv[0] or "bandwidth" in kv[1][1]]
+        shown = worst[:10] + [kv for kv in worst[10:] if any(w in kv[0] + kv[1][1] for w in
+                                                            ("mismatch", "bandwidth", "pilot_steps", "tau", "dropback"))]
         for key, (d, p) in shown:
             lines.append(f"  - {key}: {d:.2e} (`{p}`)")
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
