@@ -72,6 +72,36 @@ def parts(result, model):
     return cp, pm, equivalent.pilot_channels(pm)
 
 
+def count_evaluations(pm, fast):
+    """Residual / Jacobian evaluations and least-squares starts of one ``equivalent_fits(pm)``."""
+    from collections import Counter
+
+    from scipy import optimize
+
+    cnt = Counter(resid=0, resid_fast=0, jac=0, starts=0)
+    real_problem, real_ls = loes._problem, optimize.least_squares
+
+    def problem(*a, **k):
+        p = real_problem(*a, **k)
+        for key in ("resid", "resid_fast", "jac"):
+            def g(*x, _f=p[key], _k=key):
+                cnt[_k] += 1
+                return _f(*x)
+            p[key] = g
+        return p
+
+    def ls(*a, **k):
+        cnt["starts"] += 1
+        return real_ls(*a, **k)
+    loes._problem, optimize.least_squares = problem, ls
+    try:
+        with paths(fast):
+            equivalent.equivalent_fits(pm)
+    finally:
+        loes._problem, optimize.least_squares = real_problem, real_ls
+    return dict(cnt)
+
+
 def timed(f):
     t0 = time.perf_counter()
     out = f()
@@ -116,10 +146,11 @@ def main(argv=None):
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "command-path.md"))
     a = ap.parse_args(argv)
     load0 = os.getloadavg()
-    rows, diffs = [], []
+    rows, diffs, counts = [], [], []
     for case in a.cases:
         result, model, kw = capture(case)
         cp, pm, ch = parts(result, model)
+        counts.append((case, {fast: count_evaluations(pm, fast) for fast in (False, True)}))
         fit = None
         t = {k: {False: [], True: []} for k in ("step", "fits", "bandwidth", "pilot", "dropback")}
         outs = {}
@@ -172,9 +203,11 @@ def main(argv=None):
         for k, v in med.items():
             lines.append(f"| {case} | {label[k]} | {v[False]:.3f} | {v[True]:.3f} | {v[False] / v[True]:.2f}x |")
     lines += ["", "Reference = the code before this work, kept as the switchable reference paths; fast = the default. "
-              "The fits' optimiser evaluations on the 2e pilot loop (one `equivalent_fits`): reference 9355 residuals "
-              "(2-point Jacobians and the one-by-one start ranking), fast 981 residuals + 882 analytic Jacobians, "
-              "the same 52 least-squares starts.", "", "## Same answers", "",
+              "Evaluations in one `equivalent_fits` of each pilot loop (residuals include the start ranking's):", ""]
+    lines += [f"- {case}: reference {c[False]['resid']} residuals, {c[False]['starts']} least-squares starts; fast "
+              f"{c[True]['resid_fast'] + c[True]['resid']} residuals + {c[True]['jac']} analytic Jacobians, "
+              f"{c[True]['starts']} starts" for case, c in counts]
+    lines += ["", "## Same answers", "",
               "Largest differences between the two `command_path` results (fast vs reference) per kind of number; "
               "series (pilot-step outputs, Bode curves) relative to their largest value, `tau at its bound 0` "
               "absolute [s], others relative. Strings and booleans (forms, levels, verdicts, limit flags) must be "
