@@ -41,6 +41,11 @@ on average. That is the difference of the two unwrapped phase curves, independen
 curve's unwrapping started (a lightly damped mode that turns the phase by nearly 180 deg between
 two grid points cannot be resolved by any grid that coarse: use more points).
 
+The fit minimises that cost with scipy's bounded least squares from several starts (the ones of lowest
+initial cost), with the gain eliminated in closed form (mean dB difference) and the analytic Jacobian
+of the residual (d ln H / d p is one term per pole, zero or delay factor, ``_FACTORS``); ``_ANALYTIC =
+False`` is the reference path (2-point finite differences), kept for tests and benchmarks.
+
 The standard's number of points was not found in any source available to this work: ``n`` is a
 parameter (default 60). A published *bound* on the mismatch was not found either: the value 10
 (``MISMATCH_GUIDANCE``) comes from the task brief and is reported as unverified guidance.
@@ -364,6 +369,44 @@ FORMS: dict[str, _Form] = {
 }
 
 
+#: Each form's rational part and delay as factors, for the analytic Jacobian of the residual
+#: (d ln H / d p is one term per factor): ``("lin", p, e)`` = (s + p)^e, ``("quad", (p1, p0), e)`` =
+#: (s^2 + p1 s + p0)^e, ``("delay", p)`` = e^{-p s}; factors of s alone carry no parameter and are
+#: left out. tests/test_loes_perf.py checks that the product of the factors is each form's response.
+_FACTORS: dict[str, tuple] = {
+    "pitch": (("lin", "inv_T_theta2", 1), ("quad", ("a1_sp", "a0_sp"), -1), ("delay", "tau")),
+    "pitch_phugoid": (("lin", "inv_T_theta1", 1), ("lin", "inv_T_theta2", 1), ("quad", ("a1_p", "a0_p"), -1),
+                      ("quad", ("a1_sp", "a0_sp"), -1), ("delay", "tau")),
+    "nz": (("quad", ("a1_sp", "a0_sp"), -1), ("delay", "tau")),
+    "roll": (("lin", "inv_tau_R", -1), ("delay", "tau")),
+    "roll_spiral": (("lin", "inv_T_S", -1), ("lin", "inv_tau_R", -1), ("delay", "tau")),
+    "roll_dutch": (("quad", ("n1_phi", "n0_phi"), 1), ("lin", "inv_T_S", -1), ("lin", "inv_tau_R", -1),
+                   ("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+    "dutch_roll_full": (("lin", "inv_T_b1", 1), ("lin", "inv_T_b2", 1), ("lin", "inv_T_S", -1),
+                        ("lin", "inv_tau_R", -1), ("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+    "dutch_roll": (("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+    "dutch_roll_zero": (("lin", "inv_T_r", 1), ("quad", ("a1_d", "a0_d"), -1), ("delay", "tau")),
+}
+#: Forms whose response carries a bare factor s (no parameter): tests rebuild the response from _FACTORS.
+_S_FACTOR = {"pitch_phugoid": 1, "roll_spiral": 1, "roll_dutch": 1}
+
+
+def _dlog_response(form: str, p: Mapping[str, float], s) -> dict:
+    """d ln H(s) / d p for each parameter of ``form`` (without the gain): one term per factor."""
+    out = {}
+    for fac in _FACTORS[form]:
+        if fac[0] == "lin":
+            out[fac[1]] = fac[2] / (s + p[fac[1]])
+        elif fac[0] == "quad":
+            (k1, k0), e = fac[1], fac[2]
+            inv = e / (s * s + p[k1] * s + p[k0])
+            out[k1] = s * inv
+            out[k0] = inv
+        else:
+            out[fac[1]] = -s
+    return out
+
+
 def _pole_seeds(poles, form):
     """Starting denominators from the high-order system's poles: every complex pair and every
     pair of real poles as a quadratic candidate, every real pole as a first-order candidate."""
@@ -632,13 +675,9 @@ def _restrict(w, h, w_min, w_max):
     return w[keep], h[keep]
 
 
-def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
-    """Generic multi-start least squares.
-
-    models: list of (channel name, form, gain key, shared/own parameter mapping)
-    data: dict channel -> (omega, h)
-    Returns best (params dict, cost, n_starts).
-    """
+def _problem(models, data, fixed, phase_weight):
+    """The least-squares problem of :func:`_solve`: free parameter names and bounds, the residual
+    ``resid(x, signs)`` (gains eliminated in closed form) and its analytic Jacobian ``jac(x, signs)``."""
     # free parameter list (ordered, unique), their bounds
     names, bounds = [], []
     for _, form, _, pmap in models:
@@ -682,31 +721,94 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
             r.append(_residual(h, g[gk] * shp[ch], w.size, phase_weight) / math.sqrt(len(models)))
         return np.concatenate(r)
 
-    # starting points: product of each form's starts, merged (shared keys take the first)
-    start_sets = []
-    for _, form, _, pmap in models:
-        start_sets.append([{pmap.get(k, k): v for k, v in st.items()} for st in FORMS[form].starts()])
-    starts, seen = [], set()
-    for combo in itertools.product(*start_sets):
-        st = {}
-        for d in combo:
-            for k, v in d.items():
-                st.setdefault(k, v)
-        for seed in [{}] + list(seeds):
-            full = {**st, **seed}
-            x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
-            key = tuple(np.round(x0, 9))
-            if key not in seen:
-                seen.add(key)
-                starts.append(x0)
+    # analytic Jacobian: columns of the free parameters, rows as the residual (channel by channel)
+    col = {k: i for i, k in enumerate(names)}
+    jscale = [(math.sqrt(20.0 / data[ch][0].size) / math.sqrt(len(models)), data[ch][0].size)
+              for ch, _, _, _ in models]
+
+    kg = 20.0 / math.log(10.0)
+    kp = math.sqrt(phase_weight) * RAD2DEG
+
+    def jac(x, signs):
+        vals = unpack(x)
+        blocks = []
+        for (ch, form, _, pmap), (scale, n) in zip(models, jscale):
+            D = np.zeros((n, len(names)), dtype=complex)      # d ln S / d p, one column per free parameter
+            for pn, d in _dlog_response(form, channel_params(vals, pmap, form), 1j * data[ch][0]).items():
+                key = pmap.get(pn, pn)
+                if key in col:
+                    D[:, col[key]] += d
+            # gain eliminated: r_g = 20 log10|h/S| - mean(...), so d r_g = -(20/ln 10)(Re d ln S - mean);
+            # the phase unwrapping and branch are locally constant: d r_p = -sqrt(W_p) (180/pi) Im d ln S
+            Dr = D.real
+            blocks.append(np.concatenate([(-scale * kg) * (Dr - Dr.mean(axis=0)), (-scale * kp) * D.imag]))
+        return np.concatenate(blocks)
+    sdat = [(FORMS[form].response, [(pn, pmap.get(pn, pn)) for pn in FORMS[form].params], 1j * data[ch][0],
+             data[ch][1], log_h[ch], 20.0 * sc, sc * math.sqrt(phase_weight) * RAD2DEG)
+            for (ch, form, _, pmap), (sc, _) in zip(models, jscale)]
+
+    def resid_fast(x, signs):
+        """``resid`` with each channel's ratio H_hos / H_loes formed once (equal to round-off; tests compare)."""
+        vals = unpack(x)
+        parts = []
+        for (response, keys, s, h, lh, kgain, kphase), sg in zip(sdat, signs):
+            S = response({pn: vals[key] for pn, key in keys}, s)
+            g = sg * 10 ** np.mean(lh - np.log10(np.abs(S)))
+            ratio = h / (g * S)
+            d = _unwrap(np.angle(ratio))
+            parts.append(kgain * np.log10(np.abs(ratio)))
+            parts.append(kphase * (d - 2.0 * math.pi * np.round(np.mean(d) / (2.0 * math.pi))))
+        return np.concatenate(parts)
+
+    return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
+                log_h=log_h, channel_params=channel_params, resid_fast=resid_fast)
+
+
+def _unwrap(p):
+    """``numpy.unwrap`` of a 1-D phase [rad] (period 2 pi, discont pi): the same operations, without its
+    generic argument handling (called once per residual)."""
+    dd = p[1:] - p[:-1]
+    ddmod = np.mod(dd + math.pi, 2.0 * math.pi) - math.pi
+    ddmod[(ddmod == -math.pi) & (dd > 0)] = math.pi
+    corr = ddmod - dd
+    corr[np.abs(dd) < math.pi] = 0.0
+    up = p.copy()
+    up[1:] = p[1:] + np.cumsum(corr)
+    return up
+
+
+#: The fits use the analytic Jacobian of the residual and rank their starts in one batched evaluation;
+#: False = the reference path (2-point finite differences, one residual per start), kept for tests.
+_ANALYTIC = True
+
+
+def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None):
+    """Generic multi-start least squares.
+
+    models: list of (channel name, form, gain key, shared/own parameter mapping)
+    data: dict channel -> (omega, h)
+    analytic: analytic Jacobian and batched start ranking (default :data:`_ANALYTIC`); False = the
+    reference path (finite-difference Jacobian, starts ranked one residual at a time).
+    Returns best (params dict, cost, n_starts).
+    """
+    analytic = _ANALYTIC if analytic is None else analytic
+    prob = _problem(models, data, fixed, phase_weight)
+    names, lo, hi, unpack, shapes, gains, resid, jac, log_h = (
+        prob[k] for k in ("names", "lo", "hi", "unpack", "shapes", "gains", "resid", "jac", "log_h"))
+    starts = _start_points(models, names, lo, hi, seeds, batched=analytic)
     sign_sets = list(itertools.product((1.0, -1.0), repeat=len(models)))
     # rank starts by their initial cost, optimise the most promising ones
-    ranked = []
-    for x0 in starts:
-        for signs in sign_sets:
-            r = resid(x0, signs)
-            ranked.append((float(r @ r), tuple(x0), signs))
+    if analytic and starts and names:
+        costs = _start_costs(models, data, log_h, fixed, names, np.array(starts), sign_sets, phase_weight)
+        ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts) for j, signs in enumerate(sign_sets)]
+    else:
+        ranked = []
+        for x0 in starts:
+            for signs in sign_sets:
+                r = resid(x0, signs)
+                ranked.append((float(r @ r), tuple(x0), signs))
     ranked.sort(key=lambda t: t[0])
+
     n_opt = max_starts or min(len(ranked), 24)
     best = None
     n_run = 0
@@ -717,8 +819,10 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
         else:
             from scipy import optimize  # lazily: `fbwhq analyse` does not fit LOES (issue 16 startup)
 
-            sol = optimize.least_squares(resid, np.array(x0), args=(signs,), bounds=(lo, hi),
-                                         x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=2000)
+            sol = optimize.least_squares(prob["resid_fast"] if analytic else resid, np.array(x0),
+                                         jac=jac if analytic else "2-point", args=(signs,),
+                                         bounds=(lo, hi), x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
+                                         max_nfev=2000)
             sol_x, cost = sol.x, float(sol.fun @ sol.fun)
         if best is None or cost < best[1]:
             best = (sol_x, cost, signs)
@@ -729,6 +833,81 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=()):
     shp = shapes(vals)
     vals.update(gains(vals, shp, signs))
     return vals, cost, n_run
+
+
+def _start_points(models, names, lo, hi, seeds, batched=True):
+    """Starting points of :func:`_solve`: the product of each form's starts, merged (shared keys take the
+    first), each with every pole seed, clipped into the bounds, de-duplicated (rounded to 1e-9) in order.
+    ``batched=False``: one candidate at a time (the reference; tests compare the lists)."""
+    # starting points: product of each form's starts, merged (shared keys take the first)
+    start_sets = []
+    for _, form, _, pmap in models:
+        start_sets.append([{pmap.get(k, k): v for k, v in st.items()} for st in FORMS[form].starts()])
+    starts, seen = [], set()
+    if batched and names:
+        # the same candidates, clipped and rounded as one array (elementwise: the same values), de-duplicated
+        # in the same order as the reference loop below
+        cand = []
+        for combo in itertools.product(*start_sets):
+            st = {}
+            for d in combo:
+                for k, v in d.items():
+                    st.setdefault(k, v)
+            for seed in [{}] + list(seeds):
+                full = {**st, **seed}
+                cand.append([full[k] for k in names])
+        C = np.clip(np.array(cand, dtype=float), lo + 1e-9, hi - 1e-9)
+        for x0, key in zip(C, map(tuple, np.round(C, 9).tolist())):
+            if key not in seen:
+                seen.add(key)
+                starts.append(x0)
+    else:
+        for combo in itertools.product(*start_sets):
+            st = {}
+            for d in combo:
+                for k, v in d.items():
+                    st.setdefault(k, v)
+            for seed in [{}] + list(seeds):
+                full = {**st, **seed}
+                x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
+                key = tuple(np.round(x0, 9))
+                if key not in seen:
+                    seen.add(key)
+                    starts.append(x0)
+    return starts
+
+
+def _start_costs(models, data, log_h, fixed, names, X0, sign_sets, phase_weight):
+    """Initial cost of every start (rows of ``X0``) and gain-sign set (columns), all starts at once:
+    the same operations as ``resid`` of :func:`_solve` on a stack (its reference loop; tests compare)."""
+    vals = dict(fixed)
+    vals.update({k: X0[:, i:i + 1] for i, k in enumerate(names)})
+    out = np.empty((X0.shape[0], len(sign_sets)))
+    shp, mag = {}, {}
+    for ch, form, gk, pmap in models:
+        prm = {pn: vals[pmap.get(pn, pn)] for pn in FORMS[form].params}
+        S = np.broadcast_to(FORMS[form].response(prm, 1j * data[ch][0][None, :]), (X0.shape[0], data[ch][0].size))
+        shp[ch] = S
+        mag[ch] = 10 ** (np.mean(log_h[ch][None, :] - np.log10(np.abs(S)), axis=1))
+    for j, signs in enumerate(sign_sets):
+        parts = []
+        for (ch, _, _, _), sg in zip(models, signs):
+            w, h = data[ch]
+            parts.append(_residual_rows(h, (sg * mag[ch])[:, None] * shp[ch], w.size, phase_weight)
+                         / math.sqrt(len(models)))
+        R = np.concatenate(parts, axis=1)
+        out[:, j] = [float(r @ r) for r in R]
+    return out
+
+
+def _residual_rows(h_hos, h_loes, n, phase_weight):
+    """:func:`_residual` of each row of a stack of low-order responses ``h_loes`` (rows, frequencies)."""
+    ratio = h_hos[None, :] / h_loes
+    rg = 20.0 * np.log10(np.abs(ratio))
+    d = np.unwrap(np.angle(h_hos[None, :] / h_loes), axis=1)
+    rp = (d - 2.0 * math.pi * np.round(np.mean(d, axis=1, keepdims=True) / (2.0 * math.pi))) * RAD2DEG
+    scale = math.sqrt(20.0 / n)
+    return np.concatenate([scale * rg, scale * math.sqrt(phase_weight) * rp], axis=1)
 
 
 def _check_fixed(fixed, allowed):
@@ -917,21 +1096,70 @@ class BandwidthResult:
         return dataclasses.asdict(self)
 
 
-def _callable(system, input, output, delay, rate):
+#: Largest eigenvector condition number (after balancing) for which :func:`_eig_response` is used.
+EIG_COND_MAX = 1.0e6
+#: Largest relative difference from the LAPACK solves at the check frequencies for :func:`_eig_response` [-].
+EIG_CHECK_RTOL = 1.0e-9
+#: Grid values of the bandwidth closer than this to a target (deg or dB) send the grid to the solves.
+EIG_GRID_MARGIN = 1.0e-6
+#: The bandwidth's dense grid goes through the eigen-decomposition (False: the LAPACK solves, the reference).
+_EIG = True
+
+
+def _eig_response(A, b, c, d, check):
+    """``w -> c (j w I - A)^-1 b + d`` through ``A = V diag(lambda) V^-1`` (O(n) per frequency: a sum of
+    first-order terms ``(c V)_k (V^-1 b)_k / (j w - lambda_k)``, after a diagonal balancing similarity), or
+    None where it cannot be trusted: an eigenvector matrix of condition number above :data:`EIG_COND_MAX`
+    (near-defective ``A``), or a response that differs from the LAPACK solves (:func:`_ss_response`) by more
+    than :data:`EIG_CHECK_RTOL` relative at the frequencies ``check`` [rad/s]."""
+    n = A.shape[0]
+    if not n or not (np.all(np.isfinite(A)) and np.all(np.isfinite(b)) and np.all(np.isfinite(c))):
+        return None
+    # a diagonal similarity (powers of 2, exact) balances the states' scales first: the pilot loops mix
+    # m/s, rad and filter states: eigenvector condition numbers ~1e8 unbalanced, ~1e4 balanced
+    Ab, (sc, _) = linalg.matrix_balance(A, permute=False, separate=True)
+    lam, V = np.linalg.eig(Ab)
+    kappa = np.linalg.cond(V)
+    if not np.isfinite(kappa) or kappa > EIG_COND_MAX:
+        return None
+    bb = np.asarray(b, dtype=complex).reshape(-1) / sc
+    r = ((np.asarray(c, dtype=float).reshape(-1) * sc) @ V) * np.linalg.solve(V, bb)
+    d0 = complex(np.asarray(d).reshape(-1)[0])
+
+    def h(w):
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        return (1.0 / (1j * w[:, None] - lam[None, :])) @ r + d0
+
+    check = np.asarray(check, dtype=float)
+    ref = _ss_response(A, b, c, d, check)
+    if not np.all(np.abs(h(check) - ref) <= EIG_CHECK_RTOL * np.abs(ref)):
+        return None
+    return h
+
+
+def _callable(system, input, output, delay, rate, check=None):
+    """``h(w)`` of the channel by LAPACK solves, and (``check`` given) ``h_grid(w)`` for dense grids by the
+    eigen-decomposition where :func:`_eig_response` trusts it (else None)."""
     if _is_data(system):
         raise LoesError("bandwidth needs a system that can be evaluated at any frequency, not (omega, response) data")
     A, b, c, d = _abcd(system, input, output)
 
-    def h(w):
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        r = _ss_response(A, b, c, d, w) * np.exp(-1j * w * delay)
-        return r / (1j * w) if rate else r
-    return h
+    def wrap(resp):
+        def h(w):
+            w = np.atleast_1d(np.asarray(w, dtype=float))
+            r = resp(w) * np.exp(-1j * w * delay)
+            return r / (1j * w) if rate else r
+        return h
+    h = wrap(lambda w: _ss_response(A, b, c, d, w))
+    if check is None:
+        return h
+    fast = _eig_response(A, b, c, d, check)
+    return h, (wrap(fast) if fast is not None else None)
 
 
 def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool = False,
                     sign: float | str = "auto", w_min: float = 0.01, w_max: float = 100.0,
-                    n_grid: int = 4000) -> BandwidthResult:
+                    n_grid: int = 4000, eig: bool | None = None) -> BandwidthResult:
     """Pitch-attitude bandwidth and phase delay of theta/F (or q/F with ``rate=True``).
 
     ``sign="auto"`` flips the response so a positive pilot input gives a positive attitude
@@ -940,7 +1168,7 @@ def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool
     at 1 rad/s (for rate=False; the attitude phase of a conventional aircraft is near -90..-180
     there). Crossings are located on a dense log grid and refined with Brent's method.
     """
-    h0 = _callable(system, input, output, delay, rate)
+    h0, h0_grid = _callable(system, input, output, delay, rate, check=(w_min, 1.0, math.sqrt(w_min * w_max), w_max))
     if sign == "auto":
         ph1 = math.degrees(np.angle(h0(1.0)[0]))
         sg = 1.0 if (ph1 <= 0.0 or ph1 >= 180.0 - 1e-9) else -1.0   # (-180, 0], -180 included
@@ -953,12 +1181,14 @@ def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool
         return sg * h0(w)
 
     grid = np.logspace(math.log10(w_min), math.log10(w_max), n_grid)
-    hg = h(grid)
-    ph = np.unwrap(np.angle(hg)) * RAD2DEG
+    # the dense grid only brackets the crossings (every value at a crossing, the phase at any frequency and
+    # the gains come from the LAPACK solves; phase_at adds the grid's exact angle back): the eigen-
+    # decomposition response there, unless a grid value lies within EIG_GRID_MARGIN of a target (a bracket
+    # its error could move) or it is not trusted; then the solves (the reference, eig=False)
+    use_fast = bool((eig if eig is not None else _EIG) and h0_grid is not None)
     k1 = np.searchsorted(grid, 1.0)
     ref = math.degrees(np.angle(h(grid[k1])[0]))
     ref = ref - 360.0 if ref > 1e-9 else ref
-    ph = ph + 360.0 * np.round((ref - ph[k1]) / 360.0)
 
     def phase_at(w):
         j = int(np.clip(np.searchsorted(grid, w), 1, len(grid) - 1))
@@ -975,27 +1205,41 @@ def pitch_bandwidth(system, *, input=0, output=0, delay: float = 0.0, rate: bool
 
         return float(optimize.brentq(lambda w: fun(w) - target, grid[j], grid[j + 1], xtol=1e-14, rtol=1e-14))
 
-    reasons = []
-    w135 = crossing(ph, -135.0, phase_at)
-    if w135 is None:
-        reasons.append(f"phase never reaches -135 deg between {w_min} and {w_max} rad/s")
-    w180 = crossing(ph, -180.0, phase_at)
-    wgain = g180 = taup = None
-    if w180 is None:
-        reasons.append(f"phase never reaches -180 deg between {w_min} and {w_max} rad/s: "
-                       "no gain-margin bandwidth, no phase delay")
-    else:
-        g180 = 20 * math.log10(abs(h(w180)[0]))
-        gdb = 20 * np.log10(np.abs(hg))
-        below = grid <= w180
-        wgain = crossing(np.where(below, gdb, -np.inf), g180 + 6.0,
-                         lambda w: 20 * math.log10(abs(h(w)[0])))
-        if wgain is None:
-            reasons.append("gain never 6 dB above its value at omega_180 below omega_180")
-        if 2 * w180 <= w_max:
-            taup = -(phase_at(2 * w180) + 180.0) / (57.3 * 2 * w180)
+    def near(values, target):
+        return bool(np.any(np.abs(values - target) < EIG_GRID_MARGIN))
+
+    while True:
+        hg = sg * h0_grid(grid) if use_fast else h(grid)
+        ph = np.unwrap(np.angle(hg)) * RAD2DEG
+        ph = ph + 360.0 * np.round((ref - ph[k1]) / 360.0)
+        if use_fast and (near(ph, -135.0) or near(ph, -180.0)):
+            use_fast = False
+            continue
+        reasons = []
+        w135 = crossing(ph, -135.0, phase_at)
+        if w135 is None:
+            reasons.append(f"phase never reaches -135 deg between {w_min} and {w_max} rad/s")
+        w180 = crossing(ph, -180.0, phase_at)
+        wgain = g180 = taup = None
+        if w180 is None:
+            reasons.append(f"phase never reaches -180 deg between {w_min} and {w_max} rad/s: "
+                           "no gain-margin bandwidth, no phase delay")
         else:
-            reasons.append(f"2 omega_180 = {2 * w180:.4g} rad/s beyond the grid ({w_max} rad/s)")
+            g180 = 20 * math.log10(abs(h(w180)[0]))
+            gdb = 20 * np.log10(np.abs(hg))
+            below = grid <= w180
+            if use_fast and near(gdb[below], g180 + 6.0):
+                use_fast = False
+                continue
+            wgain = crossing(np.where(below, gdb, -np.inf), g180 + 6.0,
+                             lambda w: 20 * math.log10(abs(h(w)[0])))
+            if wgain is None:
+                reasons.append("gain never 6 dB above its value at omega_180 below omega_180")
+            if 2 * w180 <= w_max:
+                taup = -(phase_at(2 * w180) + 180.0) / (57.3 * 2 * w180)
+            else:
+                reasons.append(f"2 omega_180 = {2 * w180:.4g} rad/s beyond the grid ({w_max} rad/s)")
+        break
     cands = [(v, n) for v, n in ((wgain, "gain"), (w135, "phase")) if v is not None]
     if cands:
         wbw, lim = min(cands)
@@ -1035,6 +1279,25 @@ class DropbackResult:
         return {k: float(v) for k, v in dataclasses.asdict(self).items()}
 
 
+#: Two-state pulses (the pitch LOES) by the recursion on Python floats; False = numpy per sample (reference).
+_SCALAR_PULSE = True
+
+
+def _pulse_2(Ad, bd, c, d, u):
+    """q[k] = c x_k + d u_k, x_{k+1} = Ad x_k + bd u_k for two states, on Python floats (the same recursion
+    as the numpy loop of :func:`_simulate_pulse`, without a numpy call per sample; equal to round-off)."""
+    a00, a01, a10, a11 = (float(v) for v in np.asarray(Ad, dtype=float).ravel())
+    b0, b1 = (float(v) for v in np.asarray(bd, dtype=float).ravel())
+    c0, c1 = (float(v) for v in np.asarray(c, dtype=float).ravel())
+    d = float(d)
+    x0 = x1 = 0.0
+    out = []
+    for uk in u.tolist():
+        out.append(c0 * x0 + c1 * x1 + d * uk)
+        x0, x1 = a00 * x0 + a01 * x1 + b0 * uk, a10 * x0 + a11 * x1 + b1 * uk
+    return np.array(out)
+
+
 def _simulate_pulse(A, b, c, d, t_hold, t_after, dt, delay=0.0):
     """Exact ZOH simulation of q(t) for a unit input held for t_hold, released, + theta = int q."""
     n = A.shape[0]
@@ -1046,11 +1309,14 @@ def _simulate_pulse(A, b, c, d, t_hold, t_after, dt, delay=0.0):
     nt = int(round((t_hold + t_after + delay) / dt)) + 1
     t = np.arange(nt) * dt
     u = ((t >= delay - 1e-12) & (t < t_hold + delay - 1e-12)).astype(float)
-    x = np.zeros(n)
-    q = np.empty(nt)
-    for k in range(nt):
-        q[k] = c @ x + d * u[k]
-        x = Ad @ x + bd * u[k]
+    if n == 2 and _SCALAR_PULSE:
+        q = _pulse_2(Ad, bd, c, d, u)
+    else:
+        x = np.zeros(n)
+        q = np.empty(nt)
+        for k in range(nt):
+            q[k] = c @ x + d * u[k]
+            x = Ad @ x + bd * u[k]
     # attitude: trapezoid on the exact samples (refined dt keeps the error O(dt^2))
     theta = np.concatenate([[0.0], np.cumsum(0.5 * (q[1:] + q[:-1]) * dt)])
     return t, u, q, theta
