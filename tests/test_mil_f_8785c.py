@@ -454,6 +454,23 @@ def test_spec_validation_good(tmp_path):
     assert s.criteria[0].classes == ("I",) and s.criteria[0].max == 1.0
 
 
+def test_load_spec_parses_a_changed_file_again(tmp_path):
+    """load_spec keeps parsed specs keyed on the file's bytes (issue 16): the same bytes give the same
+    spec as a fresh parse, an edited file is parsed again, a bad edit is refused."""
+    from fbwhq.criteria.spec import parse_spec
+    from fbwhq._io import parse_toml
+
+    p = _write(tmp_path, GOOD.format(**DEFAULTS))
+    a, b = load_spec(p), load_spec(p)
+    assert a is b and a == parse_spec(parse_toml(p.read_text(), str(p)), str(p))
+    p.write_text(GOOD.format(**{**DEFAULTS, "max": 2.0}))
+    assert load_spec(p).criteria[0].max == 2.0
+    p.write_text(GOOD.format(**{**DEFAULTS, "min": 3.0}))
+    with pytest.raises(SpecError):
+        load_spec(p)
+    assert load_spec("mil-f-8785c") is load_spec("mil-f-8785c")
+
+
 @pytest.mark.parametrize("key, value, needle", [
     ("mode", "wobble", "'wobble'"),
     ("quantity", "colour", "'colour'"),

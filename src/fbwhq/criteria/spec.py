@@ -388,9 +388,24 @@ def load_spec(name_or_path: str | os.PathLike[str]) -> Spec:
             raise SpecError(f"{s!r}: no bundled spec of that name; expected one of "
                             f"{', '.join(list_specs())} or a path to a .toml file")
         text = res.read_bytes()
+    key = (fname, bytes(text))
+    hit = _PARSED.get(key)
+    if hit is not None:
+        return hit
     try:
         decoded = text.decode("utf-8")
     except UnicodeDecodeError as e:
         raise SpecError(f"{fname}: malformed TOML: {e}") from e
     data = parse_toml(decoded, fname, error=SpecError)   # bounded: no RecursionError/OverflowError
-    return parse_spec(data, fname)
+    spec = parse_spec(data, fname)
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.pop(next(iter(_PARSED)))
+    _PARSED[key] = spec
+    return spec
+
+
+#: Specs already parsed in this process, keyed on (file name, the file's bytes): a design loads its spec several
+#: times (grading, targets, the command path), and parsing + validating the TOML is the cost. The file is read
+#: every time, so an edited file is parsed again; a Spec is frozen (its ``units`` mapping is shared: read only).
+_PARSED: dict = {}
+_PARSED_MAX = 16
