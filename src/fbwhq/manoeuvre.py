@@ -211,8 +211,42 @@ def _hurwitz_minor(coeffs: np.ndarray) -> float:
     return float(np.linalg.det(H))
 
 
+def _poly_stack(M: np.ndarray) -> np.ndarray:
+    """Real characteristic-polynomial coefficients ``[1, a1, .., an]`` of each matrix of the stack ``M``
+    (K, n, n): :func:`numpy.poly` vectorised (batched eigenvalues, the same product of ``(s - lambda)``
+    factors in the same order), equal to ``np.real(np.poly(M[k]))`` to round-off."""
+    w = np.linalg.eigvals(M)
+    K, n = w.shape
+    c = np.zeros((K, n + 1), complex)
+    c[:, 0] = 1.0
+    for j in range(n):
+        c[:, 1:j + 2] = c[:, 1:j + 2] - w[:, j:j + 1] * c[:, 0:j + 1]
+    return c.real
+
+
+def _hurwitz_minor_stack(coeffs: np.ndarray) -> np.ndarray:
+    """:func:`_hurwitz_minor` of each row of ``coeffs`` (K, n + 1): the matrices built at once, one batched det."""
+    K, n1 = coeffs.shape
+    n = n1 - 1
+    if n < 2:
+        return np.ones(K)
+    i = np.arange(n - 1)[:, None]
+    j = np.arange(n - 1)[None, :]
+    k = 2 * (j + 1) - (i + 1)
+    ok = (k >= 0) & (k <= n)
+    H = np.where(ok[None], coeffs[:, np.clip(k, 0, n)], 0.0)
+    return np.linalg.det(H)
+
+
+def _grid_tests(A1: np.ndarray, dA: np.ndarray, dx: np.ndarray) -> dict:
+    """The two crossing tests of :func:`exact_points` on the whole grid ``A1 + dx dA``: kind 2 the constant
+    term ``an``, kind 1 the Hurwitz determinant (``{2: (K,), 1: (K,)}``)."""
+    c = _poly_stack(A1[None, :, :] + dx[:, None, None] * dA[None, :, :])
+    return {2: c[:, -1], 1: _hurwitz_minor_stack(c)}
+
+
 def exact_points(model_a: LinearModel, model_b: LinearModel, cg_range=(-0.5, 1.5),
-                 n_grid: int = 401) -> list[ManoeuvrePoint]:
+                 n_grid: int = 401, *, grid_batched: bool = True) -> list[ManoeuvrePoint]:
     """c.g. positions where a root of the interpolated matrix ``A(x)`` reaches the imaginary axis.
 
     For each half of the model (longitudinal and lateral blocks; the whole matrix if it has only
@@ -234,6 +268,9 @@ def exact_points(model_a: LinearModel, model_b: LinearModel, cg_range=(-0.5, 1.5
         c.g. interval searched [fraction of m.a.c.].
     n_grid : int
         Grid points before refinement [-].
+    grid_batched : bool
+        Evaluate the grid for all points at once (default; :func:`_grid_tests`); False: one
+        :func:`numpy.poly` per point (the reference path, tests/test_checks_perf.py).
     """
     a, b = _pair(model_a, model_b)
     x1, x2 = a.condition.cg, b.condition.cg
@@ -253,8 +290,10 @@ def exact_points(model_a: LinearModel, model_b: LinearModel, cg_range=(-0.5, 1.5
             return np.real(np.poly(A_at(x)[np.ix_(idx, idx)]))
 
         tests = {2: lambda x: poly(x)[-1], 1: lambda x: _hurwitz_minor(poly(x))}
+        grid = _grid_tests(a.A[np.ix_(idx, idx)], dA[np.ix_(idx, idx)], xs - x1) if grid_batched else None
         for kind, f in tests.items():
-            vals = np.array([f(x) for x in xs])
+            # the signs on the grid bracket the zeros; brentq refines them with the scalar f
+            vals = grid[kind] if grid is not None else np.array([f(x) for x in xs])
             for i in np.nonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0)[0]:
                 x = scipy.optimize.brentq(f, xs[i], xs[i + 1], xtol=1e-12)
                 w = np.linalg.eigvals(A_at(x))

@@ -186,12 +186,7 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
     else:
         res["closed_loop_note"] = "exact points need canonical states; the range below covers the augmented loop"
     xs = np.unique(np.concatenate([np.round(np.linspace(x1 - 0.25, x2 + 0.25, 41), 6), [x1, x2]]))
-    ok = []
-    for x in xs:
-        A_x = a.A + (x - x1) * dA
-        cl = closed_loop_assessment(closed_fn(A_x), names, a.replace(A=A_x), spec, cls, cat)
-        ok.append(all(v is not None and v <= level for v in cl.assessment.levels.values()))
-    ok = np.array(ok)
+    ok = np.array(_target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level))
     if ok.any():
         idx = np.nonzero(ok)[0]
         res["target_cg_range"] = [float(xs[idx[0]]), float(xs[idx[-1]])]
@@ -201,6 +196,36 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
     res["cg_grid"] = {"from": float(x1 - 0.25), "to": float(x2 + 0.25), "points": int(len(xs)),
                       "note": "A(x) interpolated/extrapolated linearly between the pair, gains held fixed"}
     return res
+
+
+def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True) -> list:
+    """Per c.g. ``x`` of ``xs``: every graded mode of the closed loop ``closed_fn(A(x))``, ``A(x) = a.A + (x - x1)
+    dA``, at ``level`` or better. The modes are named point by point (:func:`closed_loop_modes`, the namer of
+    :func:`closed_loop_assessment`), the grading batched over the grid (:func:`_batched_levels`); ``batched``
+    False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference)."""
+    from ..grading import _load_spec
+
+    spec_obj = _load_spec(spec)
+
+    def exact(k):
+        A_x = a.A + (xs[k] - x1) * dA
+        cl = closed_loop_assessment(closed_fn(A_x), names, a.replace(A=A_x), spec_obj, cls, cat)
+        return all(v is not None and v <= level for v in cl.assessment.levels.values())
+
+    if not batched:
+        return [exact(k) for k in range(len(xs))]
+    rows, ok = [], {}
+    for k, x in enumerate(xs):
+        A_x = a.A + (x - x1) * dA
+        try:
+            _, vals, arr = _mode_rows(np.asarray(closed_fn(A_x), float), list(names), a.replace(A=A_x), spec_obj)
+            rows.append((k, vals, arr))
+        except Exception:  # noqa: BLE001 -- this point on the exact path (which raises or not)
+            ok[k] = exact(k)
+    levels, failed = _batched_levels(spec_obj, cls, cat, rows)
+    for k, _, _ in rows:
+        ok[k] = exact(k) if k in failed else all(v is not None and v <= level for v in levels[k].values())
+    return [ok[k] for k in range(len(xs))]
 
 
 def deflection_check(model, K, limits):
@@ -396,55 +421,44 @@ def _verdict_of(w, levels: dict, level: int, expected=None):
         c is not True for c in checks.values())))
 
 
-def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
-                    loop_options=None) -> list:
-    """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
-    (:func:`closed_loop_modes`, participation from eigenvectors) and criterion inputs
-    (:func:`fbwhq.grading.mode_values`) are built one by one, then every graded mode is graded once for all
-    samples by :func:`fbwhq.core.hq.grade_mode_arrays` (the rules :func:`fbwhq.grading.grade_modes` applies to
-    one model: a mode without values is not graded, ``roll_spiral`` only where the coupled oscillation exists,
-    a mode without criteria not graded). A sample whose batched path raises is judged by :func:`robust_verdict`
-    alone (the same exception handling as :func:`fbwhq.loops.pass_fraction`). The per-sample verdicts are the
-    exact path's (tested on the seed cases)."""
+def _mode_rows(A_cl, names, model: LinearModel, spec_obj, eig=None):
+    """``(eigenvalues, values, arrays)`` of one closed loop for :func:`_batched_levels`: the closed-loop modes
+    (:func:`closed_loop_modes`; participation from the eigenvectors ``eig`` when given), the criterion inputs
+    (:func:`fbwhq.grading.mode_values`, with the n/alpha :func:`closed_loop_assessment` uses) and their arrays."""
     from ..analysis import MODE_ORDER as _ORDER
     from ..core.cap import n_alpha
-    from ..core.hq import _arrays, grade_mode_arrays
+    from ..core.hq import _arrays
     from ..core.quantities import graded_modes
-    from ..grading import _load_spec, mode_values
-    from ..loops.robustness import sample_verdict
+    from ..grading import mode_values
     from ..synthesis.targets import closed_loop_modes
 
-    spec_obj = _load_spec(spec)
-    opts = dict(loop_options or {})
-    exact = robust_verdict(model, controller, limits, spec, cls, cat, level, loop_options)
-    n = len(A_stack)
-    out: list = [None] * n
-    rows = []  # (sample, eigenvalues, values)
-    for i in range(n):
-        Bp = None if B_stack is None else np.asarray(B_stack[i], float)
-        try:
-            pm = model.replace(A=np.asarray(A_stack[i], float), B=Bp)
-            lp, _ = aircraft_loop(pm, controller, limits, **opts)
-            A_cl = lp.closed_loop()
-            names = list(lp.states)
-            eig = _eig_vectors(A_cl)
-            w = np.linalg.eigvals(A_cl) if eig is None else eig[0]
-            modes = closed_loop_modes(A_cl, names, eig=eig)
-            air = {k: v for k, v in modes.items() if k in _ORDER}
-            na = pm.condition.n_alpha
-            if na is None and pm.condition.speed is not None:
-                na = n_alpha(float(pm.A[pm.index("w"), pm.index("w")]), pm.condition.speed)
-            vals = mode_values(air, A=A_cl, states=names, speed=pm.condition.speed,
-                               cap_convention=spec_obj.cap_convention, n_alpha_=na)
-            rows.append((i, w, vals, {name: _arrays(name, vals[name]) for name in graded_modes() if name in vals}))
-        except Exception:  # noqa: BLE001 -- this sample on the exact path (which raises or counts the error)
-            out[i] = sample_verdict(exact, A_stack[i], Bp)
+    w = (np.linalg.eigvals(A_cl) if eig is None else eig[0])
+    modes = closed_loop_modes(A_cl, names, eig=eig)
+    air = {k: v for k, v in modes.items() if k in _ORDER}
+    na = model.condition.n_alpha
+    if na is None and model.condition.speed is not None and "w" in model.states:
+        na = n_alpha(float(model.A[model.index("w"), model.index("w")]), model.condition.speed)
+    vals = mode_values(air, A=A_cl, states=names, speed=model.condition.speed,
+                       cap_convention=spec_obj.cap_convention, n_alpha_=na)
+    return w, vals, {name: _arrays(name, vals[name]) for name in graded_modes() if name in vals}
+
+
+def _batched_levels(spec_obj, cls, cat, rows) -> tuple[dict, set]:
+    """Levels of many closed loops with every graded mode graded once for all of them by
+    :func:`fbwhq.core.hq.grade_mode_arrays`, the rules :func:`fbwhq.grading.grade_modes` applies to one model:
+    a mode without values is not graded, ``roll_spiral`` only where the coupled oscillation exists, a mode
+    without criteria not graded. ``rows``: ``[(key, values, arrays)]`` (:func:`_mode_rows`). Returns
+    ``(key -> {mode: level}, keys whose grading raised)``: the levels are those of ``grade_modes`` (the keys of
+    its ``levels``, the same values; tests/test_robust_batch.py, tests/test_checks_perf.py)."""
+    from ..core.hq import grade_mode_arrays
+    from ..core.quantities import graded_modes
+
     levels = {r[0]: {} for r in rows}
-    by_i = {r[0]: r[3] for r in rows}
+    by_i = {r[0]: r[2] for r in rows}
     failed = set()
     for name in graded_modes():
         groups: dict = {}
-        for i, _, vals, arr in rows:
+        for i, vals, arr in rows:
             if name not in vals or (name == "roll_spiral" and not vals[name].get("present")):
                 continue
             groups.setdefault(tuple(sorted(arr[name])), []).append(i)
@@ -459,11 +473,81 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
                 continue  # no criterion for this class and category: not graded
             for j, i in enumerate(idx):
                 levels[i][name] = int(g.level[j])
-    for i, w, _, _ in rows:
+    return levels, failed
+
+
+def _eig_stack(A_stack):
+    """:func:`_eig_vectors` of every matrix of the stack ``A_stack`` (K, N, N) with one batched ``eig`` and one
+    batched ``inv`` (numpy runs the same LAPACK routines matrix by matrix); a matrix whose vectors are singular
+    or give non-finite left vectors: None, as :func:`_eig_vectors`; a matrix ``eig`` raises on: the exception."""
+    A_stack = np.asarray(A_stack, float)
+    try:
+        w, vr = np.linalg.eig(A_stack)
+        vlh = np.linalg.inv(vr)
+    except np.linalg.LinAlgError:
+        out = []
+        for A in A_stack:  # one by one; a matrix eig cannot decompose: the exception, raised by the caller
+            try:
+                out.append(_eig_vectors(A))
+            except Exception as err:  # noqa: BLE001
+                out.append(err)
+        return out
+    out = []
+    for k in range(len(A_stack)):
+        out.append((w[k], vlh[k].conj().T, vr[k]) if np.all(np.isfinite(vlh[k])) else None)
+    return out
+
+
+def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
+                    loop_options=None) -> list:
+    """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
+    (:func:`closed_loop_modes`, participation from eigenvectors) and criterion inputs
+    (:func:`fbwhq.grading.mode_values`) are built one by one (:func:`_mode_rows`), then every graded mode is
+    graded once for all samples (:func:`_batched_levels`). A sample whose batched path raises is judged by
+    :func:`robust_verdict` alone (the same exception handling as :func:`fbwhq.loops.pass_fraction`). The
+    per-sample verdicts are the exact path's (tested on the seed cases)."""
+    from ..grading import _load_spec
+    from ..loops.robustness import sample_verdict
+
+    spec_obj = _load_spec(spec)
+    opts = dict(loop_options or {})
+    exact = robust_verdict(model, controller, limits, spec, cls, cat, level, loop_options)
+    expected = expected_modes(model.states)
+    n = len(A_stack)
+    out: list = [None] * n
+    loops = {}
+    for i in range(n):
+        Bp = None if B_stack is None else np.asarray(B_stack[i], float)
+        try:
+            pm = model.replace(A=np.asarray(A_stack[i], float), B=Bp)
+            lp, _ = aircraft_loop(pm, controller, limits, **opts)
+            loops[i] = (pm, lp, lp.closed_loop())
+        except Exception:  # noqa: BLE001 -- this sample on the exact path (which raises or counts the error)
+            out[i] = sample_verdict(exact, A_stack[i], Bp)
+    # the eigen-decompositions of all closed loops of one size at once
+    eigs = {}
+    by_size: dict = {}
+    for i, (_, _, A_cl) in loops.items():
+        by_size.setdefault(A_cl.shape, []).append(i)
+    for idx in by_size.values():
+        for i, e in zip(idx, _eig_stack(np.array([loops[i][2] for i in idx]))):
+            eigs[i] = e
+    rows, ws = [], {}
+    for i, (pm, lp, A_cl) in loops.items():
+        try:
+            if isinstance(eigs[i], Exception):
+                raise eigs[i]
+            w, vals, arr = _mode_rows(A_cl, list(lp.states), pm, spec_obj, eig=eigs[i])
+            rows.append((i, vals, arr))
+            ws[i] = w
+        except Exception:  # noqa: BLE001 -- this sample on the exact path
+            out[i] = sample_verdict(exact, A_stack[i], None if B_stack is None else B_stack[i])
+    levels, failed = _batched_levels(spec_obj, cls, cat, rows)
+    for i, _, _ in rows:
         if i in failed:
             out[i] = sample_verdict(exact, A_stack[i], None if B_stack is None else B_stack[i])
         else:
-            out[i] = _verdict_of(w, levels[i], level, expected_modes(model.states))
+            out[i] = _verdict_of(ws[i], levels[i], level, expected)
     return out
 
 

@@ -22,14 +22,14 @@ from .gate import (Assessment, Gate, GateCheck, acceptance_gate, bandwidth_check
                    graded_checks, limit_check_list, margin_checks, stability_check)
 from .margins import (LoopMargins, MarginReport, disk_margin_siso, frequency_range, loop_margins,
                       margins_at_inputs, multiloop_disk_margin, siso_margins)
-from .responses import Response, Scenario, default_scenarios, limit_checks, simulate, step_metrics
+from .responses import Response, Scenario, default_scenarios, limit_checks, simulate, simulate_many, step_metrics
 from .robustness import (RobustnessResult, UncertaintyModel, Verdict, pass_fraction, uncertainty_from_model,
                          uncertainty_model, wilson_interval)
 
 __all__ = ["LoopAtInputs", "pade_ss",
            "LoopMargins", "MarginReport", "siso_margins", "loop_margins", "margins_at_inputs", "disk_margin_siso",
            "multiloop_disk_margin", "frequency_range",
-           "Scenario", "Response", "default_scenarios", "simulate", "step_metrics", "limit_checks",
+           "Scenario", "Response", "default_scenarios", "simulate", "simulate_many", "step_metrics", "limit_checks",
            "UncertaintyModel", "uncertainty_model", "uncertainty_from_model", "Verdict", "RobustnessResult",
            "pass_fraction", "wilson_interval",
            "GateCheck", "Gate", "Assessment", "acceptance_gate", "margin_checks", "disk_margin_check",

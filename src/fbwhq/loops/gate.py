@@ -198,9 +198,10 @@ def root_owners(A_cl, names) -> list:
     return [(lam[k], names[int(np.argmax(P[:, k]))]) for k in range(len(lam))]
 
 
-def stability_check(A_cl, names) -> GateCheck:
-    """Every closed-loop root in the open left half plane (strictly)."""
-    owners = root_owners(A_cl, names)
+def stability_check(A_cl, names, *, owners=None) -> GateCheck:
+    """Every closed-loop root in the open left half plane (strictly). ``owners``: :func:`root_owners` of
+    ``A_cl`` when already computed."""
+    owners = root_owners(A_cl, names) if owners is None else owners
     z, who = max(owners, key=lambda o: o[0].real)
     ok = bool(z.real < 0)
     return GateCheck(name="stability:all_roots", value=float(z.real), floor=0.0, unit="1/s", sense="<",
@@ -210,10 +211,11 @@ def stability_check(A_cl, names) -> GateCheck:
                      source="Re(lambda) < 0 for all eigenvalues of A_cl (numpy.linalg.eig)")
 
 
-def bandwidth_check(A_cl, names, bandwidth: float | None, plant_states=None) -> GateCheck:
-    """The fastest closed-loop root owned by an airframe state within the actuator ``bandwidth`` [rad/s]."""
+def bandwidth_check(A_cl, names, bandwidth: float | None, plant_states=None, *, owners=None) -> GateCheck:
+    """The fastest closed-loop root owned by an airframe state within the actuator ``bandwidth`` [rad/s].
+    ``owners``: :func:`root_owners` of ``A_cl`` when already computed."""
     plant = set(plant_states) if plant_states is not None else {s for s in names if ":" not in s}
-    air = [z for z, who in root_owners(A_cl, names) if who in plant]
+    air = [z for z, who in (root_owners(A_cl, names) if owners is None else owners) if who in plant]
     fast = max((abs(z) for z in air), default=0.0)
     if bandwidth is None:
         return GateCheck(name="bandwidth", value=float(fast), floor=None, unit="rad/s", sense="<=", passed=False,
@@ -307,20 +309,22 @@ def acceptance_gate(loop, *, levels: dict, level_reasons: dict | None = None, ta
         gusts in w and v over 2 s).
     """
     from .margins import margins_at_inputs
-    from .responses import DEFAULT_T_END, default_scenarios, limit_checks, simulate
+    from .responses import DEFAULT_T_END, default_scenarios, limit_checks, simulate_many
 
     rep = margins_at_inputs(loop)
     ps = loop.elements.get("plant_states") or [s for s in loop.states if ":" not in s]
     if scenarios is None:
         scenarios = default_scenarios(loop.inputs, plant_states=ps if plant_A is not None else ())
-    resp = [simulate(loop, s, plant_A=plant_A, speed=speed, t_end=t_end or DEFAULT_T_END) for s in scenarios]
+    # all scenarios with one discretisation (simulate_many = [simulate(loop, s, ...) for s in scenarios])
+    resp = simulate_many(loop, scenarios, plant_A=plant_A, speed=speed, t_end=t_end or DEFAULT_T_END)
     recs = limit_checks(resp, deflection_limits, rate_limits)
     missing = [u for u in loop.inputs if (deflection_limits or {}).get(u) is None or (rate_limits or {}).get(u) is None]
     A_cl = loop.closed_loop()
-    gate = Gate.of(stability_check(A_cl, list(loop.states)),
+    owners = root_owners(A_cl, list(loop.states))   # one eigen-decomposition for both root checks
+    gate = Gate.of(stability_check(A_cl, list(loop.states), owners=owners),
                    graded_checks(levels, level_reasons, target=target, expected=expected_modes),
                    margin_checks(rep, gm_floor_db=gm_floor_db, pm_floor_deg=pm_floor_deg),
                    disk_margin_check(rep, floor=disk_floor),
                    limit_check_list(recs, missing_limits=missing),
-                   bandwidth_check(A_cl, list(loop.states), bandwidth, plant_states=ps))
+                   bandwidth_check(A_cl, list(loop.states), bandwidth, plant_states=ps, owners=owners))
     return Assessment(gate=gate, margins=rep, responses=resp, limit_records=recs)

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..errors import FbwhqError
 
-__all__ = ["Scenario", "Response", "default_scenarios", "simulate", "step_metrics", "limit_checks",
+__all__ = ["Scenario", "Response", "default_scenarios", "simulate", "simulate_many", "step_metrics", "limit_checks",
            "DEFAULT_PILOT_STEP", "DEFAULT_GUST", "DEFAULT_GUST_DURATION", "DEFAULT_T_END"]
 
 #: Pilot step at each actuator input [rad] (5 deg of surface command; our choice, not a spec value).
@@ -182,28 +182,29 @@ def step_metrics(t, y, y_ss) -> dict:
                         "steady_state": float(y_ss)}, "reason": None}
 
 
-def simulate(loop, scenario: Scenario, *, plant_A=None, speed: float | None = None, t_end: float = DEFAULT_T_END,
-             n: int = DEFAULT_N) -> Response:
-    """Closed-loop response of ``loop`` to one :class:`Scenario` (module docstring).
-
-    ``plant_A`` (the airframe ``A`` over the plant states) is needed for gusts; ``speed`` [m/s] adds the
-    outputs ``alpha`` and ``beta``.
-    """
-    import control  # noqa: PLC0415
-
+def _common(loop, speed):
+    """What every scenario of ``loop`` shares: ``(A_cl, B_r, Cd, Dd, plant states, output rows, Cy)``."""
     p = loop.n_inputs
     N = len(loop.states)
     A_cl, B_r = loop.closed_loop_with_commands()
     M = np.linalg.inv(np.eye(p) + loop.D)
     Cd = loop.deflection_C - (loop.deflection_D[:, None] * (M @ loop.C))
     Dd = loop.deflection_D[:, None] * M
-    ps = _plant_states(loop)
+    rows = _output_rows(loop, speed)
+    Cy = np.array(list(rows.values())) if rows else np.zeros((0, N))
+    return A_cl, B_r, Cd, Dd, _plant_states(loop), rows, Cy
+
+
+def _input_of(loop, scenario, B_r, Dd, ps, plant_A):
+    """``(E, Dg)`` of one scenario: where its signal enters the closed loop and the deflections."""
+    p = loop.n_inputs
+    N = len(loop.states)
     if scenario.kind == "pilot_step":
         if scenario.axis not in loop.inputs:
             raise FbwhqError(f"scenario {scenario.name!r}: input {scenario.axis!r} is not one of {list(loop.inputs)}")
         j = loop.inputs.index(scenario.axis)
-        E, Dg = B_r[:, [j]], Dd[:, [j]]
-    elif scenario.kind == "gust":
+        return B_r[:, [j]], Dd[:, [j]]
+    if scenario.kind == "gust":
         if plant_A is None:
             raise FbwhqError(f"scenario {scenario.name!r}: a gust needs plant_A (the airframe A over {ps})")
         if scenario.axis not in ps:
@@ -218,21 +219,21 @@ def simulate(loop, scenario: Scenario, *, plant_A=None, speed: float | None = No
         E = np.zeros((N, 1))
         for i, s in enumerate(ps):
             E[loop.states.index(s), 0] = -col[i]
-        Dg = np.zeros((p, 1))
-    else:
-        raise FbwhqError(f"scenario {scenario.name!r}: kind {scenario.kind!r}, expected 'pilot_step' or 'gust'")
+        return E, np.zeros((p, 1))
+    raise FbwhqError(f"scenario {scenario.name!r}: kind {scenario.kind!r}, expected 'pilot_step' or 'gust'")
+
+
+def _time(t_end, n):
     if not (t_end > 0 and n >= 10):
         raise FbwhqError(f"t_end = {t_end!r} s, n = {n!r}: expected t_end > 0 and n >= 10")
-    t = np.linspace(0.0, float(t_end), int(n))
-    g = scenario.signal(t)
-    rows = _output_rows(loop, speed)
-    Cy = np.array(list(rows.values())) if rows else np.zeros((0, N))
-    C_all = np.vstack([Cy, Cd, Cd @ A_cl])
-    D_all = np.vstack([np.zeros((Cy.shape[0], 1)), Dg, Cd @ E])
-    sys = control.ss(A_cl, E, C_all, D_all)
-    res = control.forced_response(sys, T=t, U=g[None, :])
-    Y = np.atleast_2d(res.outputs)
-    ny = Cy.shape[0]
+    return np.linspace(0.0, float(t_end), int(n))
+
+
+def _response(loop, scenario, t, A_cl, E, Dg, rows, Y, ystep) -> Response:
+    """The :class:`Response` from the outputs ``Y`` (rows: outputs, deflections, deflection rates without the
+    direct term) of the scenario's input and, for a ramp-step pilot input, the true step's outputs ``ystep``."""
+    p = loop.n_inputs
+    ny = len(rows)
     outs = {k: Y[i] for i, k in enumerate(rows)}
     defl = {u: Y[ny + i] for i, u in enumerate(loop.inputs)}
     gdot = scenario.derivative(t)
@@ -251,11 +252,6 @@ def simulate(loop, scenario: Scenario, *, plant_A=None, speed: float | None = No
         stable = bool(np.all(np.linalg.eigvals(A_cl).real < 0))
         if scenario.shape == "step":
             ystep = outs
-        else:  # metrics are those of the true step of the same size
-            rs = control.forced_response(control.ss(A_cl, E, Cy, np.zeros((Cy.shape[0], 1))), T=t,
-                                         U=np.full((1, len(t)), scenario.size))
-            Ys = np.atleast_2d(rs.outputs)
-            ystep = {k: Ys[i] for i, k in enumerate(rows)}
         for k, c in rows.items():
             y_ss = None
             if stable:
@@ -265,6 +261,121 @@ def simulate(loop, scenario: Scenario, *, plant_A=None, speed: float | None = No
                     peak_deflection={u: float(np.max(np.abs(v))) for u, v in defl.items()},
                     peak_rate={u: float(np.max(np.abs(v))) for u, v in rate.items()},
                     rate_unbounded_at_step=unbounded, notes=tuple(notes))
+
+
+def simulate(loop, scenario: Scenario, *, plant_A=None, speed: float | None = None, t_end: float = DEFAULT_T_END,
+             n: int = DEFAULT_N) -> Response:
+    """Closed-loop response of ``loop`` to one :class:`Scenario` (module docstring), by
+    :func:`control.forced_response` (the reference of :func:`simulate_many`).
+
+    ``plant_A`` (the airframe ``A`` over the plant states) is needed for gusts; ``speed`` [m/s] adds the
+    outputs ``alpha`` and ``beta``.
+    """
+    import control  # noqa: PLC0415
+
+    A_cl, B_r, Cd, Dd, ps, rows, Cy = _common(loop, speed)
+    E, Dg = _input_of(loop, scenario, B_r, Dd, ps, plant_A)
+    t = _time(t_end, n)
+    g = scenario.signal(t)
+    C_all = np.vstack([Cy, Cd, Cd @ A_cl])
+    D_all = np.vstack([np.zeros((Cy.shape[0], 1)), Dg, Cd @ E])
+    sys = control.ss(A_cl, E, C_all, D_all)
+    res = control.forced_response(sys, T=t, U=g[None, :])
+    Y = np.atleast_2d(res.outputs)
+    ystep = None
+    if scenario.kind == "pilot_step" and scenario.shape != "step":  # metrics are those of the true step
+        rs = control.forced_response(control.ss(A_cl, E, Cy, np.zeros((Cy.shape[0], 1))), T=t,
+                                     U=np.full((1, len(t)), scenario.size))
+        Ys = np.atleast_2d(rs.outputs)
+        ystep = {k: Ys[i] for i, k in enumerate(rows)}
+    return _response(loop, scenario, t, A_cl, E, Dg, rows, Y, ystep)
+
+
+#: Steps per block of :func:`_lti_foh` (about the square root of :data:`DEFAULT_N`).
+_BLOCK = 56
+
+
+def _lti_foh(A, E, U, dt):
+    """States ``X`` (n_steps, N, S) of ``x' = A x + E[:, s] u_s(t)``, ``x(0) = 0``, for the S inputs ``U`` (S, n_steps)
+    interpolated linearly between the samples: the discretisation of :func:`control.forced_response` (one
+    matrix exponential of ``[[A dt, E dt, 0], [0, 0, I], [0, 0, 0]]``, ``x_i = Ad x_(i-1) + Bd0 u_(i-1) + Bd1 u_i``)
+    for all inputs at once, the recursion evaluated in blocks of :data:`_BLOCK` steps (zero-start responses of
+    every block together, then the block starts, then ``Ad^j`` times them) instead of one step at a time."""
+    from scipy.linalg import expm  # noqa: PLC0415
+
+    N, S = E.shape
+    n = U.shape[1]
+    Mx = np.zeros((N + 2 * S, N + 2 * S))
+    Mx[:N, :N] = A * dt
+    Mx[:N, N:N + S] = E * dt
+    Mx[N:N + S, N + S:] = np.eye(S)
+    eM = expm(Mx)
+    Ad = eM[:N, :N]
+    Bd1 = eM[:N, N + S:]
+    Bd0 = eM[:N, N:N + S] - Bd1
+    # forcing of step i (1..n-1), one column per input: F[i-1] = Bd0[:, s] u_s[i-1] + Bd1[:, s] u_s[i]
+    F = Bd0[None, :, :] * U.T[:-1, None, :] + Bd1[None, :, :] * U.T[1:, None, :]
+    m = n - 1
+    b = max(1, min(_BLOCK, m))
+    nb = -(-m // b)
+    Fp = np.zeros((nb * b, N, S))
+    Fp[:m] = F
+    Fb = Fp.reshape(nb, b, N, S)
+    # zero-start response inside every block at once: Y[k, j] = sum_(l <= j) Ad^(j-l) F[k, l]
+    Y = np.empty_like(Fb)
+    y = np.zeros((nb, N, S))
+    for j in range(b):
+        y = np.matmul(Ad, y) + Fb[:, j]
+        Y[:, j] = y
+    P = np.empty((b, N, N))   # P[j] = Ad^(j+1)
+    P[0] = Ad
+    for j in range(1, b):
+        P[j] = Ad @ P[j - 1]
+    starts = np.zeros((nb, N, S))   # the state before each block
+    for k in range(1, nb):
+        starts[k] = P[b - 1] @ starts[k - 1] + Y[k - 1, b - 1]
+    Xb = Y + np.einsum("jab,kbs->kjas", P, starts)
+    X = np.zeros((n, N, S))
+    X[1:] = Xb.reshape(nb * b, N, S)[:m]
+    return X
+
+
+def simulate_many(loop, scenarios, *, plant_A=None, speed: float | None = None, t_end: float = DEFAULT_T_END,
+                  n: int = DEFAULT_N) -> list:
+    """``[simulate(loop, s, ...) for s in scenarios]`` with one discretisation for all of them (and the true
+    steps behind the ramp-step metrics): the same exact first-order-hold discretisation as
+    :func:`control.forced_response`, the recursion over all inputs at once in blocks (:func:`_lti_foh`).
+    Equal to :func:`simulate` to round-off (tests/test_checks_perf.py)."""
+    scenarios = list(scenarios)
+    if not scenarios:
+        return []
+    A_cl, B_r, Cd, Dd, ps, rows, Cy = _common(loop, speed)
+    t = _time(t_end, n)
+    cols, sigs, parts = [], [], []
+    for sc in scenarios:
+        E, Dg = _input_of(loop, sc, B_r, Dd, ps, plant_A)
+        k = len(cols)
+        cols.append(E[:, 0])
+        sigs.append(sc.signal(t))
+        ks = None
+        if sc.kind == "pilot_step" and sc.shape != "step":
+            ks = len(cols)
+            cols.append(E[:, 0])
+            sigs.append(np.full(len(t), sc.size))
+        parts.append((sc, E, Dg, k, ks))
+    U = np.array(sigs)
+    X = _lti_foh(A_cl, np.array(cols).T, U, t[1] - t[0])
+    C_all = np.vstack([Cy, Cd, Cd @ A_cl])
+    out = []
+    for sc, E, Dg, k, ks in parts:
+        D_all = np.vstack([np.zeros((Cy.shape[0], 1)), Dg, Cd @ E])
+        Y = C_all @ X[:, :, k].T + D_all @ U[[k]]
+        ystep = None
+        if ks is not None:
+            Ys = Cy @ X[:, :, ks].T
+            ystep = {name: Ys[i] for i, name in enumerate(rows)}
+        out.append(_response(loop, sc, t, A_cl, E, Dg, rows, Y, ystep))
+    return out
 
 
 def limit_checks(responses, deflection_limits: dict | None, rate_limits: dict | None) -> list:
