@@ -1,0 +1,197 @@
+"""Issue 16: the design checks' fast paths give the values of their reference paths.
+
+* the gate's responses of all scenarios from one first-order-hold discretisation evaluated in blocks
+  (``loops.responses.simulate_many``) against one ``control.forced_response`` per scenario (``simulate``):
+  every trace to 1e-9 of its largest value, the same metrics (None or values to 1e-9), limits and notes;
+* the manoeuvre points' grid tests for all c.g. at once (``manoeuvre._grid_tests``) against one
+  ``numpy.poly`` per point: the same points on every bundled c.g. pair;
+* the c.g. range of the target with the grades batched over the grid (``checks._target_on_grid``) against
+  ``closed_loop_assessment`` per point: the same booleans;
+* the batched eigen-decompositions of the robustness samples (``checks._eig_stack``) bit for bit equal to
+  ``_eig_vectors`` per sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fbwhq import load_model
+from fbwhq.criteria import load_spec
+from fbwhq.design import checks
+from fbwhq.grading import resolve_class_category
+from fbwhq.loops import responses as rs
+from fbwhq.loops.robustness import uncertainty_from_model
+from fbwhq.manoeuvre import _grid_tests, _hurwitz_minor, _hurwitz_minor_stack, _poly_stack, exact_points
+from fbwhq.synthesis.contract import input_limits
+from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
+from fbwhq.synthesis.registry import get_method
+
+
+def _setup(case, method, **opts):
+    m = load_model(case)
+    spec = load_spec("mil-f-8785c")
+    cls, cat = resolve_class_category(m, None, None)
+    _, oli = open_loop_inputs(m, spec, cls, cat)
+    tg, _ = targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
+    lim = input_limits(m)
+    return m, spec, cls, cat, lim, get_method(method)(m, tg, lim, **opts).controller
+
+
+@pytest.fixture(scope="module")
+def designs():
+    return {"2e-lqr": _setup("2e", "lqr"), "1d-structured": _setup("1d", "structured", variants=((True, True),))}
+
+
+def _assert_same_responses(ref, fast):
+    assert len(ref) == len(fast)
+    for r, f in zip(ref, fast):
+        assert r.scenario == f.scenario
+        assert np.array_equal(r.t, f.t)
+        for attr in ("deflection", "rate", "outputs"):
+            a, b = getattr(r, attr), getattr(f, attr)
+            assert a.keys() == b.keys()
+            for k in a:
+                scale = max(np.max(np.abs(a[k])), 1e-300)
+                assert np.max(np.abs(a[k] - b[k])) <= 1e-9 * scale, (r.scenario.name, attr, k)
+        for attr in ("peak_deflection", "peak_rate"):
+            for k, v in getattr(r, attr).items():
+                assert getattr(f, attr)[k] == pytest.approx(v, rel=1e-9, abs=1e-300)
+        assert r.rate_unbounded_at_step == f.rate_unbounded_at_step and r.notes == f.notes
+        assert r.metrics.keys() == f.metrics.keys()
+        for k, m in r.metrics.items():
+            mf = f.metrics[k]
+            assert (m["metrics"] is None) == (mf["metrics"] is None), (r.scenario.name, k, m, mf)
+            if m["metrics"] is not None:
+                for q, v in m["metrics"].items():
+                    assert mf["metrics"][q] == pytest.approx(v, rel=1e-9, abs=1e-12), (r.scenario.name, k, q)
+
+
+@pytest.mark.parametrize("name", ["2e-lqr", "1d-structured"])
+def test_simulate_many_equals_simulate_on_the_gate_scenarios(designs, name):
+    m, spec, cls, cat, lim, ctl = designs[name]
+    loop, _ = checks.aircraft_loop(m, ctl, lim)
+    ps = loop.elements.get("plant_states")
+    scen = rs.default_scenarios(loop.inputs, plant_states=ps)
+    scen += [rs.Scenario("true step", "pilot_step", loop.inputs[0], 0.05),
+             rs.Scenario("step gust", "gust", "w", 3.0, shape="step")]
+    ref = [rs.simulate(loop, s, plant_A=m.A, speed=m.condition.speed) for s in scen]
+    fast = rs.simulate_many(loop, scen, plant_A=m.A, speed=m.condition.speed)
+    _assert_same_responses(ref, fast)
+    assert all(max(r.peak_deflection.values()) > 1e-4 for r in ref)   # every scenario moves the surfaces
+
+
+def test_simulate_many_without_actuators_and_an_unstable_loop():
+    """A loop with no actuator (the deflection jumps at a true step: rate unbounded) and an unstable one
+    (no steady state: metrics None): the same as simulate."""
+    from fbwhq.loops import LoopAtInputs
+
+    A = np.array([[-1.0, 2.0], [-2.0, -1.0]])
+    B = np.array([[1.0], [0.5]])
+    for K in (np.array([[0.3, 0.1]]), np.array([[-3.0, 0.0]])):
+        loop = LoopAtInputs(A=A, B=B, C=K, D=np.zeros((1, 1)), inputs=("e",), states=("u", "q"))
+        scen = [rs.Scenario("s", "pilot_step", "e", 0.1), rs.Scenario("r", "pilot_step", "e", 0.1, "ramp-step", 0.5)]
+        ref = [rs.simulate(loop, s, t_end=8.0, n=801) for s in scen]
+        _assert_same_responses(ref, rs.simulate_many(loop, scen, t_end=8.0, n=801))
+        stable = K[0, 0] > 0
+        assert any(v["metrics"] is not None for r in ref for v in r.metrics.values()) == stable
+        assert ref[0].rate_unbounded_at_step == {"e": True}
+    assert rs.simulate_many(loop, []) == []
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 6), st.integers(0, 2 ** 31 - 1), st.integers(10, 400))
+def test_lti_foh_equals_forced_response(n, seed, steps):
+    """Property: the blocked recursion equals control.forced_response's step-by-step recursion on random
+    stable systems, any number of steps (including fewer than one block)."""
+    import control
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
+    E = rng.normal(size=(n, 2))
+    t = np.linspace(0.0, 3.0, steps)
+    U = np.vstack([np.sin(3 * t), np.clip(t, 0, 1)])
+    X = rs._lti_foh(A, E, U, t[1] - t[0])
+    for s in range(2):
+        ref = control.forced_response(control.ss(A, E[:, [s]], np.eye(n), 0.0), T=t, U=U[[s]]).outputs
+        assert np.max(np.abs(X[:, :, s].T - ref)) <= 1e-10 * max(np.max(np.abs(ref)), 1e-300)
+
+
+def _pairs():
+    from fbwhq.model import list_cases
+    from fbwhq.seed.cases import cg_partner
+
+    out = []
+    for r in list_cases(None):
+        m = load_model(r["id"])
+        p = cg_partner(m)
+        if p is not None:
+            out.append((m, load_model(p) if isinstance(p, str) else p))
+    return out
+
+
+def test_grid_batched_manoeuvre_points_equal_the_loop_on_every_bundled_pair():
+    pairs = _pairs()
+    assert len(pairs) >= 16
+    for a, b in pairs:
+        ref = exact_points(a, b, grid_batched=False)
+        fast = exact_points(a, b)
+        assert [p.to_dict() for p in fast] == [p.to_dict() for p in ref], a.id
+        assert ref   # not vacuous: every pair has points
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 8), st.integers(0, 2 ** 31 - 1))
+def test_poly_stack_and_hurwitz_equal_numpy_poly(n, seed):
+    rng = np.random.default_rng(seed)
+    M = rng.normal(size=(5, n, n)) * 10.0 ** rng.uniform(-2, 2)
+    c = _poly_stack(M)
+    h = _hurwitz_minor_stack(c)
+    for k in range(len(M)):
+        ref = np.real(np.poly(M[k]))
+        scale = np.max(np.abs(ref))
+        assert np.max(np.abs(c[k] - ref)) <= 1e-12 * scale
+        hr = _hurwitz_minor(ref)
+        assert h[k] == pytest.approx(hr, rel=1e-8, abs=1e-12 * scale ** max(1, n - 1))
+    d = _grid_tests(M[0], M[1], np.linspace(-1, 1, 7))
+    assert d[2].shape == d[1].shape == (7,)
+
+
+@pytest.mark.parametrize("name", ["2e-lqr", "1d-structured"])
+def test_target_cg_grid_batched_equals_closed_loop_assessment(designs, name):
+    from fbwhq.seed.cases import cg_partner
+
+    m, spec, cls, cat, lim, ctl = designs[name]
+    p = cg_partner(m)
+    p = load_model(p) if isinstance(p, str) else p
+    a, b = sorted([m, p], key=lambda x: x.condition.cg)
+    x1, x2 = a.condition.cg, b.condition.cg
+    dA = (b.A - a.A) / (x2 - x1)
+    names = list(checks.aircraft_loop(m, ctl, lim)[0].states)
+
+    def close(Ap):
+        return checks.aircraft_loop(m.replace(A=Ap), ctl, lim)[0].closed_loop()
+
+    xs = np.unique(np.concatenate([np.linspace(x1 - 0.6, x2 + 0.6, 31), [x1, x2]]))
+    for level in (1, 2):
+        fast = checks._target_on_grid(a, x1, dA, xs, close, names, spec, cls, cat, level)
+        ref = checks._target_on_grid(a, x1, dA, xs, close, names, spec, cls, cat, level, batched=False)
+        assert fast == ref
+    assert any(ref) or name == "1d-structured"
+    assert not all(ref)   # the grid goes far enough for the target to be lost somewhere
+
+
+def test_eig_stack_is_bit_for_bit_eig_vectors(designs):
+    m, spec, cls, cat, lim, ctl = designs["2e-lqr"]
+    A, B, _ = uncertainty_from_model(m, rel=0.3).sample(30, seed=5)
+    Acl = np.array([checks.aircraft_loop(m.replace(A=A[i], B=B[i]), ctl, lim)[0].closed_loop() for i in range(30)])
+    for got, A_ in zip(checks._eig_stack(Acl), Acl):
+        ref = checks._eig_vectors(A_)
+        assert all(np.array_equal(x, y) for x, y in zip(got, ref))
+    bad = Acl[:3].copy()
+    bad[1, 0, 0] = np.nan
+    out = checks._eig_stack(bad)
+    assert isinstance(out[1], Exception) and out[0] is not None
