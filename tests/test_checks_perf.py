@@ -195,3 +195,22 @@ def test_eig_stack_is_bit_for_bit_eig_vectors(designs):
     bad[1, 0, 0] = np.nan
     out = checks._eig_stack(bad)
     assert isinstance(out[1], Exception) and out[0] is not None
+
+
+def test_loop_margins_reuse_the_grid_response_exactly(designs):
+    """siso_margins hands its grid response (0 prepended) to disk_margin_siso: the same values, bit for bit,
+    as the response computed frequency by frequency, so the margins are the reference path's exactly."""
+    from fbwhq.loops import margins as mg
+
+    for name in ("2e-lqr", "1d-structured"):
+        m, spec, cls, cat, lim, ctl = designs[name]
+        loop, _ = checks.aircraft_loop(m, ctl, lim)
+        for j in range(loop.n_inputs):
+            A, b, c, d = loop.siso(j)
+            lo, hi = mg.frequency_range(loop.A, loop.closed_loop())
+            w = np.concatenate([[0.0], mg._grid(A, lo, hi)])
+            batch = mg.freqresp(A, b, c, d, w)[:, 0, 0]
+            single = np.array([mg.freqresp(A, b, c, d, [x])[0, 0, 0] for x in w[:: max(1, len(w) // 40)]])
+            assert np.array_equal(batch[:: max(1, len(w) // 40)], single)
+            assert np.array_equal(mg.freqresp(A, b, c, d, w[1:])[:, 0, 0], batch[1:])
+            assert mg.disk_margin_siso(A, b, c, d, w, Lw=batch) == mg.disk_margin_siso(A, b, c, d, w)

@@ -145,7 +145,7 @@ class LoopAtInputs:
         object.__setattr__(self, "deflection_D", dD)
         if p == 0:
             raise FbwhqError("LoopAtInputs: no inputs: expected at least one actuator input to break the loop at")
-        if np.linalg.matrix_rank(np.eye(p) + D) < p:
+        if D.any() and np.linalg.matrix_rank(np.eye(p) + D) < p:   # D = 0 (every loop built here): I + D = I
             raise FbwhqError("LoopAtInputs: I + D is singular: the loop u = -y is not well posed")
 
     # ------------------------------------------------------------------ closing

@@ -207,10 +207,12 @@ def _maximise(f, w, i):
     return w[i], f(w[i])
 
 
-def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None):
+def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None):
     """Balanced disk margin ``alpha`` of one loop and its frequency ``(alpha, w_alpha)``.
 
     ``alpha = 2 / max_w |(1 - L)/(1 + L)|`` (module docstring), 0 when the closed loop is unstable.
+    ``Lw``: ``L`` on the grid ``w`` when the caller has it (:func:`siso_margins`; the same values as
+    :func:`freqresp` computes here, frequency by frequency).
     """
     A, b, c, d = (np.atleast_2d(np.asarray(x, float)) for x in (A, b, c, d))
     if stable is None:
@@ -225,7 +227,9 @@ def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None):
         L = freqresp(A, b, c, d, [x])[0, 0, 0]
         return abs((1 - L) / (1 + L)) / 2
 
-    vals = np.abs((1 - (Lw := freqresp(A, b, c, d, w)[:, 0, 0])) / (1 + Lw)) / 2
+    if Lw is None or len(Lw) != len(w):
+        Lw = freqresp(A, b, c, d, w)[:, 0, 0]
+    vals = np.abs((1 - Lw) / (1 + Lw)) / 2
     # |S - 1/2| -> 1/2 where L -> 0 (alpha 2) and where |L| -> inf; the max is at least that
     i = int(np.argmax(vals))
     wm, m = _maximise(mu, w, i) if w[i] > 0 else (w[i], vals[i])
@@ -261,7 +265,10 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     if not (0 < lo < hi):
         raise FbwhqError(f"w_range = {w_range!r}: expected 0 < w_lo < w_hi [rad/s]")
     w = _grid(A, lo, hi)
-    Lw = freqresp(A, b, c, d, w)[:, 0, 0]
+    dc = _finite_dc(A)
+    # L at 0 (finite DC gain) and on the grid in one batched solve: the disk margin below reuses it
+    Lw0 = freqresp(A, b, c, d, np.concatenate([[0.0], w]) if dc else w)[:, 0, 0]
+    Lw = Lw0[1:] if dc else Lw0
     notes = []
 
     def L1(x):
@@ -269,8 +276,8 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
 
     # ---- phase crossovers: Im L = 0 with Re L < 0
     pcs = []
-    if _finite_dc(A):
-        L0 = float(freqresp(A, b, c, d, [0.0])[0, 0, 0].real)
+    if dc:
+        L0 = float(Lw0[0].real)
         if L0 < 0:
             pcs.append((0.0, -1.0 / L0))
     im = Lw.imag
@@ -312,8 +319,7 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     else:
         wpm, pm, wdm, dm = None, math.inf, None, math.inf
 
-    alpha, walpha = disk_margin_siso(A, b, c, d, np.concatenate([[0.0], w]) if _finite_dc(A) else w,
-                                     stable=stable)
+    alpha, walpha = disk_margin_siso(A, b, c, d, np.concatenate([[0.0], w]) if dc else w, stable=stable, Lw=Lw0)
     verified = {}
     if stable:
         if math.isfinite(g_up):
