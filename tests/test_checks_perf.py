@@ -214,3 +214,28 @@ def test_loop_margins_reuse_the_grid_response_exactly(designs):
             assert np.array_equal(batch[:: max(1, len(w) // 40)], single)
             assert np.array_equal(mg.freqresp(A, b, c, d, w[1:])[:, 0, 0], batch[1:])
             assert mg.disk_margin_siso(A, b, c, d, w, Lw=batch) == mg.disk_margin_siso(A, b, c, d, w)
+
+
+def test_target_cg_grid_batched_equals_reference_on_every_bundled_pair_with_lqr():
+    """The eigenvector namer of the batched c.g. grid against the Schur namer + closed_loop_assessment per point,
+    on every bundled c.g. pair closed by a plain LQR gain (Q = I, R = I on the first model), over a grid reaching
+    0.6 m.a.c. beyond the pair (where the modes coalesce and go unstable)."""
+    from scipy import linalg
+
+    spec = load_spec("mil-f-8785c")
+    changed = 0
+    for m, p in _pairs():
+        cls, cat = resolve_class_category(m, None, None)
+        a, b = sorted([m, p], key=lambda x: x.condition.cg)
+        x1, x2 = a.condition.cg, b.condition.cg
+        dA = (b.A - a.A) / (x2 - x1)
+        P = linalg.solve_continuous_are(a.A, a.B, np.eye(a.A.shape[0]), np.eye(a.B.shape[1]))
+        BK = a.B @ (a.B.T @ P)
+        xs = np.linspace(x1 - 0.6, x2 + 0.6, 21)
+        for level in (2, 3):
+            fast = checks._target_on_grid(a, x1, dA, xs, lambda Ap: Ap - BK, list(a.states), spec, cls, cat, level)
+            ref = checks._target_on_grid(a, x1, dA, xs, lambda Ap: Ap - BK, list(a.states), spec, cls, cat, level,
+                                         batched=False)
+            assert fast == ref, (m.id, level)
+            changed += len(set(ref)) == 2
+    assert changed >= 3   # on several pairs the level is met somewhere and lost elsewhere on the grid

@@ -198,10 +198,17 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
     return res
 
 
+#: Condition number of the eigenvector matrix up to which the c.g. grid of :func:`manoeuvre` names modes from
+#: eigenvectors (``v w^H`` = the spectral projector of a simple eigenvalue); above it, the Schur namer.
+GRID_EIG_COND = 1e6
+
+
 def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True) -> list:
     """Per c.g. ``x`` of ``xs``: every graded mode of the closed loop ``closed_fn(A(x))``, ``A(x) = a.A + (x - x1)
-    dA``, at ``level`` or better. The modes are named point by point (:func:`closed_loop_modes`, the namer of
-    :func:`closed_loop_assessment`), the grading batched over the grid (:func:`_batched_levels`); ``batched``
+    dA``, at ``level`` or better. The modes are named point by point (:func:`closed_loop_modes`; participation
+    from the eigenvectors of one batched ``eig`` where they are well conditioned, :data:`GRID_EIG_COND`, else the
+    Schur projectors of :func:`closed_loop_assessment`), the grading batched over the grid
+    (:func:`_batched_levels`); ``batched``
     False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference)."""
     from ..grading import _load_spec
 
@@ -215,10 +222,20 @@ def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, b
     if not batched:
         return [exact(k) for k in range(len(xs))]
     rows, ok = [], {}
-    for k, x in enumerate(xs):
-        A_x = a.A + (x - x1) * dA
+    A_xs = [a.A + (x - x1) * dA for x in xs]
+    try:
+        A_cls = [np.asarray(closed_fn(A_x), float) for A_x in A_xs]
+        eigs = _eig_stack(np.array(A_cls))
+    except Exception:  # noqa: BLE001 -- every point on the exact path
+        return [exact(k) for k in range(len(xs))]
+    for k in range(len(xs)):
+        # participation from the eigenvectors where they are well conditioned (mathematically the spectral
+        # projectors of closed_loop_assessment's Schur namer), the Schur namer itself elsewhere
+        e = eigs[k]
+        if isinstance(e, Exception) or (e is not None and np.linalg.cond(e[2]) > GRID_EIG_COND):
+            e = None
         try:
-            _, vals, arr = _mode_rows(np.asarray(closed_fn(A_x), float), list(names), a.replace(A=A_x), spec_obj)
+            _, vals, arr = _mode_rows(A_cls[k], list(names), a.replace(A=A_xs[k]), spec_obj, eig=e)
             rows.append((k, vals, arr))
         except Exception:  # noqa: BLE001 -- this point on the exact path (which raises or not)
             ok[k] = exact(k)

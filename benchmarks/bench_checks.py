@@ -1,0 +1,172 @@
+"""Issue 16: the design checks (robustness, acceptance gate, manoeuvre points) before and after, in one process.
+
+Run by hand (not a test)::
+
+    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py [--before REV] [--repeats 5] [--case 2e]
+
+1. designs the case as ``fbwhq design CASE --target level1`` does (robust design, the c.g. partner) and records
+   the arguments of every call of ``checks.robustness``, ``checks.gate_of`` and ``checks.manoeuvre``;
+2. loads the *before* versions of the changed modules (``git show REV:src/fbwhq/...``: design/checks.py,
+   loops/gate.py, loops/responses.py, loops/margins.py, loops/broken.py, manoeuvre.py) beside the current ones
+   as ``*_before`` modules, their imports of each other redirected to the before copies;
+3. replays the recorded calls on both, alternately (the order swapped every repeat), and prints the medians,
+   the ratio and the largest relative difference of the results (robustness and manoeuvre records must be
+   equal, the gate's numbers equal to 1e-9 relative, its verdicts identical), with the load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import os
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CHANGED = ("loops/broken.py", "loops/margins.py", "loops/responses.py", "loops/gate.py", "manoeuvre.py",
+           "design/checks.py")
+_NAMES = {"broken", "margins", "responses", "gate", "manoeuvre", "checks"}
+
+
+def load_before(rev: str) -> dict:
+    """The CHANGED modules at ``rev`` as ``fbwhq.<...>_before`` modules (their mutual imports redirected)."""
+    out = {}
+    for path in CHANGED:
+        src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fbwhq/{path}"], check=True,
+                             capture_output=True, text=True).stdout
+
+        def redirect(m):
+            return m.group(1) + m.group(2) + "_before" + m.group(3)
+
+        src = re.sub(r"(from \.+(?:loops\.)?)(" + "|".join(sorted(_NAMES)) + r")(\s+import)", redirect, src)
+        parts = path[:-3].split("/")
+        name = "fbwhq." + ".".join(parts) + "_before"
+        spec = importlib.util.spec_from_loader(name, loader=None)
+        mod = importlib.util.module_from_spec(spec)
+        mod.__package__ = "fbwhq" + "".join("." + p for p in parts[:-1])
+        sys.modules[name] = mod
+        exec(compile(src, f"{rev}:src/fbwhq/{path}", "exec"), mod.__dict__)  # noqa: S102 -- our own history
+        out[parts[-1]] = mod
+    return out
+
+
+def record(case: str):
+    from fbwhq import load_model
+    from fbwhq.design import checks, design
+    from fbwhq.seed.cases import cg_partner
+
+    rec = {"robustness": [], "gate_of": [], "manoeuvre": []}
+    orig = {k: getattr(checks, k) for k in rec}
+
+    def wrap(k):
+        def f(*a, **kw):
+            rec[k].append((a, kw))
+            return orig[k](*a, **kw)
+        return f
+
+    for k in rec:
+        setattr(checks, k, wrap(k))
+    try:
+        m = load_model(case)
+        p = cg_partner(m)
+        t = time.perf_counter()
+        r = design(m, "level1", robust=True, cg_partner=None if p is None else (load_model(p) if isinstance(p, str) else p))
+        t = time.perf_counter() - t
+    finally:
+        for k in rec:
+            setattr(checks, k, orig[k])
+    return rec, r, t
+
+
+def max_rel(a, b, path="") -> tuple[float, str]:
+    """Largest relative difference between two JSON-like records (strings and booleans must be equal)."""
+    if isinstance(a, dict):
+        if set(a) != set(b):
+            return math.inf, path + ": keys differ"
+        return max((max_rel(a[k], b[k], f"{path}.{k}") for k in a), default=(0.0, path))
+    if isinstance(a, (list, tuple)):
+        if len(a) != len(b):
+            return math.inf, path + ": lengths differ"
+        return max((max_rel(x, y, f"{path}[{i}]") for i, (x, y) in enumerate(zip(a, b))), default=(0.0, path))
+    if isinstance(a, bool) or a is None or isinstance(a, str):
+        return (0.0 if a == b else math.inf), path
+    if hasattr(a, "shape"):
+        return max_rel(a.tolist(), b.tolist(), path)
+    if isinstance(a, (int, float, complex)):
+        if a == b:
+            return 0.0, path
+        if isinstance(a, float) and math.isnan(a) and math.isnan(b):
+            return 0.0, path
+        return abs(a - b) / max(abs(a), abs(b)), path
+    return (0.0 if a == b else math.inf), path
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--before", default="9ed6903")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--case", default="2e")
+    args = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    rec, res, t_design = record(args.case)
+    from fbwhq.design import checks as new
+
+    old = load_before(args.before)["checks"]
+    ctl_args = rec["robustness"][-1][0]
+    model, ctl, limits = ctl_args[:3]
+    lo = rec["robustness"][-1][1].get("loop_options") or {}
+
+    def close_with(mod):
+        def close(Ap):
+            return mod.aircraft_loop(model.replace(A=Ap), ctl, limits, **lo)[0].closed_loop()
+        return close
+
+    def calls(mod, name):
+        out = []
+        for a, kw in rec[name]:
+            if name == "manoeuvre":
+                a = a[:2] + (close_with(mod),) + a[3:]
+            r = getattr(mod, name)(*a, **kw)
+            out.append(r.to_dict() if name == "gate_of" else r)
+        return out
+
+    times = {k: {"before": [], "after": []} for k in rec}
+    results = {}
+    for rep in range(args.repeats):
+        for name in rec:
+            order = (("before", old), ("after", new)) if rep % 2 == 0 else (("after", new), ("before", old))
+            for tag, mod in order:
+                t = time.perf_counter()
+                r = calls(mod, name)
+                times[name][tag].append(time.perf_counter() - t)
+                results[(name, tag)] = r
+    load1 = os.getloadavg()
+    print(f"case {args.case}: `fbwhq design {args.case} --target level1` (robust design) in-process {t_design:.2f} s; "
+          f"before = {args.before}; {args.repeats} repeats, medians; load average {load0[0]:.2f} -> {load1[0]:.2f}")
+    print()
+    print("| check | calls | before [s] | after [s] | before/after | largest relative difference |")
+    print("|---|---|---|---|---|---|")
+    tb = ta = 0.0
+    for name in rec:
+        b, a = statistics.median(times[name]["before"]), statistics.median(times[name]["after"])
+        tb, ta = tb + b, ta + a
+        d, where = max_rel(results[(name, "before")], results[(name, "after")])
+        print(f"| {name} | {len(rec[name])} | {b:.3f} | {a:.3f} | {b / a:.2f}x | {d:.2g}{' at ' + where if d else ''} |")
+    print(f"| all three | | {tb:.3f} | {ta:.3f} | {tb / ta:.2f}x | |")
+    g_old = [r["gate"] for r in results[("gate_of", "before")]]
+    g_new = [r["gate"] for r in results[("gate_of", "after")]]
+    same = all([c["passed"] for c in x] == [c["passed"] for c in y] and [c["name"] for c in x] == [c["name"] for c in y]
+               for x, y in zip(g_old, g_new))
+    print()
+    print(f"gate verdicts identical: {same}; robustness records identical: "
+          f"{results[('robustness', 'before')] == results[('robustness', 'after')]}; manoeuvre records identical: "
+          f"{results[('manoeuvre', 'before')] == results[('manoeuvre', 'after')]}")
+
+
+if __name__ == "__main__":
+    main()
