@@ -239,3 +239,37 @@ def test_target_cg_grid_batched_equals_reference_on_every_bundled_pair_with_lqr(
             assert fast == ref, (m.id, level)
             changed += len(set(ref)) == 2
     assert changed >= 3   # on several pairs the level is met somewhere and lost elsewhere on the grid
+
+
+@pytest.mark.parametrize("p", [2, 3, 4])
+def test_mu_lower_phase_grid_batched_equals_the_loop(p):
+    """_mu_lower evaluates its phase grid with one batched eigvals: the same start (grid maximum and its phases,
+    bit for bit) as rho evaluated point by point, hence the same lower bound."""
+    from itertools import product
+
+    from fbwhq.loops import margins as mg
+
+    rng = np.random.default_rng(p)
+    # the grid size exactly as _mu_lower writes it (for p >= 4 the conditional sits inside max(): 24 points)
+    n = 180 if p == 2 else max(24, int(round(180 ** (1 / (p - 1)) * 2)) if p == 3 else 12)
+    grid = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    for _ in range(5):
+        M = rng.normal(size=(p, p)) + 1j * rng.normal(size=(p, p))
+        best, arg = -1.0, None
+        for th in product(grid, repeat=p - 1):
+            q = np.exp(1j * np.concatenate([[0.0], np.array(th)]))
+            v = float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
+            if v > best:
+                best, arg = v, np.array(th)
+        calls = []
+        import scipy.optimize as so
+
+        real = so.minimize
+        try:
+            so.minimize = lambda f, x0, **kw: calls.append((f(x0), np.array(x0))) or real(f, x0, **kw)
+            lower, delta = mg._mu_lower(M)
+        finally:
+            so.minimize = real
+        assert calls[0][0] == -best and np.array_equal(calls[0][1], arg)
+        assert lower >= best * (1 - 1e-15)
+        assert abs(np.linalg.det(np.eye(p) - np.diag(delta) @ M)) < 1e-9 * max(1.0, lower ** p)

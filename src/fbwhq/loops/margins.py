@@ -428,11 +428,12 @@ def _mu_lower(M: np.ndarray, n_phase: int = 180):
         return float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
 
     grid = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    best, arg = -1.0, None
-    for th in product(grid, repeat=p - 1):
-        v = rho(np.array(th))
-        if v > best:
-            best, arg = v, np.array(th)
+    # the phase grid at once: one batched eigvals (the same LAPACK call per matrix as rho), the first maximum
+    ths = np.array(list(product(grid, repeat=p - 1)))
+    q = np.exp(1j * np.concatenate([np.zeros((len(ths), 1)), ths], axis=1))
+    vals = np.max(np.abs(np.linalg.eigvals(q[:, :, None] * M[None])), axis=1)
+    k = int(np.argmax(vals))
+    best, arg = float(vals[k]), ths[k].copy()
     r = minimize(lambda t: -rho(t), arg, method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-13})
     th = r.x if -r.fun > best else arg
     q = np.exp(1j * np.concatenate([[0.0], th]))
