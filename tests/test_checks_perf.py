@@ -273,3 +273,70 @@ def test_mu_lower_phase_grid_batched_equals_the_loop(p):
         assert calls[0][0] == -best and np.array_equal(calls[0][1], arg)
         assert lower >= best * (1 - 1e-15)
         assert abs(np.linalg.det(np.eye(p) - np.diag(delta) @ M)) < 1e-9 * max(1.0, lower ** p)
+
+
+def _max_rel(a, b):
+    """Largest relative difference of two JSON-like records; strings, booleans and None must be equal."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        return max((_max_rel(a[k], b[k]) for k in a), default=0.0)
+    if isinstance(a, (list, tuple)):
+        assert len(a) == len(b)
+        return max((_max_rel(x, y) for x, y in zip(a, b)), default=0.0)
+    if isinstance(a, float) and isinstance(b, float):
+        return 0.0 if a == b else abs(a - b) / max(abs(a), abs(b))
+    assert a == b
+    return 0.0
+
+
+@pytest.mark.parametrize("name", ["2e-lqr", "1d-structured"])
+def test_margins_with_the_modal_grid_equal_the_solve_path(designs, name, monkeypatch):
+    """margins_at_inputs with the SISO grids by one eigen-decomposition (grid_response) against freqresp's
+    solves everywhere (MODAL_GRID False): every flag identical, every number to 1e-9 relative."""
+    from fbwhq.loops import margins as mg
+
+    m, spec, cls, cat, lim, ctl = designs[name]
+    loop, _ = checks.aircraft_loop(m, ctl, lim)
+    fast = mg.margins_at_inputs(loop).to_dict()
+    monkeypatch.setattr(mg, "MODAL_GRID", False)
+    ref = mg.margins_at_inputs(loop).to_dict()
+    assert _max_rel(ref, fast) <= 1e-9
+    A, b, c, d = loop.siso(0)
+    w = mg._grid(A, *mg.frequency_range(loop.A, loop.closed_loop()))
+    monkeypatch.setattr(mg, "MODAL_GRID", True)
+    L1, L2 = mg.grid_response(A, b, c, d, w), mg.freqresp(A, b, c, d, w)
+    assert np.max(np.abs(L1 - L2) / np.maximum(np.abs(L2), 1e-300)) <= 1e-9
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 10), st.integers(0, 2 ** 31 - 1))
+def test_grid_response_equals_freqresp(n, seed):
+    """Property: grid_response agrees with freqresp (its fallback) on random systems and frequencies."""
+    from fbwhq.loops import margins as mg
+
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n)) * 3.0
+    B, C, D = rng.normal(size=(n, 2)), rng.normal(size=(2, n)), rng.normal(size=(2, 2))
+    w = np.concatenate([[0.0], np.logspace(-3, 3, 200)])
+    ref = mg.freqresp(A, B, C, D, w)
+    got = mg.grid_response(A, B, C, D, w)
+    assert np.max(np.abs(got - ref)) <= 1e-9 * max(1.0, np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize("name", ["2e-lqr", "1d-structured"])
+def test_gate_fast_paths_equal_the_reference_gate(designs, name, monkeypatch):
+    """The whole acceptance gate (checks.gate_of) with the fast paths against the reference paths (responses
+    one forced_response per scenario, margins' grids by solves): the same checks and verdicts, every number to
+    1e-9 relative."""
+    from fbwhq.loops import margins as mg
+
+    m, spec, cls, cat, lim, ctl = designs[name]
+    loop, _ = checks.aircraft_loop(m, ctl, lim)
+    cl = checks.closed_loop_assessment(loop.closed_loop(), list(loop.states), m, spec, cls, cat)
+    fast = checks.gate_of(m, loop, cl, 1, lim)
+    monkeypatch.setattr(mg, "MODAL_GRID", False)
+    monkeypatch.setattr(rs, "simulate_many", lambda lp, sc, **kw: [rs.simulate(lp, s, **kw) for s in sc])
+    ref = checks.gate_of(m, loop, cl, 1, lim)
+    assert [(c.name, c.passed) for c in fast.gate.checks] == [(c.name, c.passed) for c in ref.gate.checks]
+    assert [c.sentence for c in fast.gate.checks] == [c.sentence for c in ref.gate.checks]
+    assert _max_rel(ref.to_dict(), fast.to_dict()) <= 1e-9

@@ -84,6 +84,37 @@ def freqresp(A, B, C, D, w) -> np.ndarray:
     return C[None] @ X + D[None]
 
 
+#: The frequency grids of the margins by one eigen-decomposition (:func:`grid_response`); False: by
+#: :func:`freqresp` (the reference path, tests/test_checks_perf.py).
+MODAL_GRID = True
+#: :func:`grid_response` uses the eigen-decomposition only where the eigenvector matrix is this well
+#: conditioned and no frequency comes within GRID_GAP x max(1, |lambda|max) of an eigenvalue.
+GRID_COND = 1e6
+GRID_GAP = 1e-6
+
+
+def grid_response(A, B, C, D, w) -> np.ndarray:
+    """:func:`freqresp` on a frequency grid by one eigen-decomposition ``A = V diag(lambda) V^-1``:
+    ``L(jw) = (C V) diag(1 / (jw - lambda)) (V^-1 B) + D``, O(N) per frequency instead of a solve. Falls back to
+    :func:`freqresp` where ``V`` is ill conditioned (:data:`GRID_COND`) or a frequency is within
+    :data:`GRID_GAP` of an eigenvalue on the axis. The grid values only bracket crossings and start the
+    refinements, which evaluate :func:`freqresp` itself; agrees with it to round-off (tested)."""
+    A = np.asarray(A, float)
+    w = np.atleast_1d(np.asarray(w, float))
+    if not MODAL_GRID or A.shape[0] == 0:
+        return freqresp(A, B, C, D, w)
+    lam, V = np.linalg.eig(A)
+    scale = max(1.0, float(np.max(np.abs(lam))))
+    if not (np.all(np.isfinite(lam)) and np.linalg.cond(V) <= GRID_COND):
+        return freqresp(A, B, C, D, w)
+    gap = 1j * w[:, None] - lam[None, :]
+    if np.min(np.abs(gap)) <= GRID_GAP * scale:
+        return freqresp(A, B, C, D, w)
+    Bt = np.linalg.solve(V, np.asarray(B, float).astype(complex))
+    Ct = np.asarray(C, float) @ V
+    return np.einsum("ok,wk,ki->woi", Ct, 1.0 / gap, Bt) + np.asarray(D, float)[None]
+
+
 def frequency_range(*matrices) -> tuple[float, float]:
     """``(w_lo, w_hi)`` [rad/s] from the eigenvalues of the given state matrices (see module docstring)."""
     mags = np.concatenate([np.abs(np.linalg.eigvals(np.asarray(M, float))) for M in matrices if np.size(M)]
@@ -267,7 +298,7 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     w = _grid(A, lo, hi)
     dc = _finite_dc(A)
     # L at 0 (finite DC gain) and on the grid in one batched solve: the disk margin below reuses it
-    Lw0 = freqresp(A, b, c, d, np.concatenate([[0.0], w]) if dc else w)[:, 0, 0]
+    Lw0 = grid_response(A, b, c, d, np.concatenate([[0.0], w]) if dc else w)[:, 0, 0]
     Lw = Lw0[1:] if dc else Lw0
     notes = []
 
@@ -471,6 +502,8 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
         L = freqresp(loop.A, loop.B, loop.C, loop.D, [x])[0]
         return np.linalg.inv(I + L) - I / 2
 
+    # the solve path (not grid_response): the D-scaling starts of the refinement come from these values, and the
+    # worst perturbation of the mu lower bound (not unique) moves with round-off in them
     Lw = freqresp(loop.A, loop.B, loop.C, loop.D, w)
     Mw = np.linalg.inv(I[None] + Lw) - I[None] / 2
     # cheap screen: sigma_max (an upper bound of mu) and the Osborne-balanced bound, then the exact bound
