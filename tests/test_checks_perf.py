@@ -340,3 +340,31 @@ def test_gate_fast_paths_equal_the_reference_gate(designs, name, monkeypatch):
     assert [(c.name, c.passed) for c in fast.gate.checks] == [(c.name, c.passed) for c in ref.gate.checks]
     assert [c.sentence for c in fast.gate.checks] == [c.sentence for c in ref.gate.checks]
     assert _max_rel(ref.to_dict(), fast.to_dict()) <= 1e-9
+
+
+def test_robustness_shares_the_samples_of_a_call_with_the_same_seed(designs, monkeypatch):
+    """The design samples (60) and the reported ones (200) share their first 60 samples when drawn with the same
+    seed (by default they are not: ROBUST_DESIGN_SEED != DEFAULT_SEED); the second call judges only the 140 new
+    ones and its record equals the record computed from scratch."""
+    from fbwhq.design.orchestrate import ROBUST_DESIGN_SEED
+    from fbwhq.loops.robustness import DEFAULT_SEED
+
+    assert ROBUST_DESIGN_SEED != DEFAULT_SEED
+    m, spec, cls, cat, lim, ctl = designs["2e-lqr"]
+    um = uncertainty_from_model(m, rel=0.3)
+    A60, _, _ = um.sample(60, seed=11)
+    A200, _, _ = um.sample(200, seed=11)
+    assert np.array_equal(A200[:60], A60)
+    monkeypatch.setattr(checks, "_VERDICTS", {})
+    judged = []
+    real = checks.robust_verdicts
+    monkeypatch.setattr(checks, "robust_verdicts", lambda *a, **kw: judged.append(len(a[7])) or real(*a, **kw))
+    checks.robustness(m, ctl, lim, spec, cls, cat, 1, n=60, seed=11, rel=0.3)
+    shared = checks.robustness(m, ctl, lim, spec, cls, cat, 1, n=200, seed=11, rel=0.3)
+    again = checks.robustness(m, ctl, lim, spec, cls, cat, 1, n=200, seed=11, rel=0.3)
+    other = checks.robustness(m, ctl, lim, spec, cls, cat, 1, n=60, seed=12, rel=0.3)
+    assert judged == [60, 140, 60]
+    monkeypatch.setattr(checks, "_VERDICTS", {})
+    fresh = checks.robustness(m, ctl, lim, spec, cls, cat, 1, n=200, seed=11, rel=0.3)
+    assert shared == fresh == again and other["seed"] == 12
+    assert 0 < fresh["passed"] < 200   # not vacuous

@@ -568,6 +568,60 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
     return out
 
 
+#: Verdicts of the last robustness calls, by the fingerprint of everything a sample's verdict depends on and the
+#: seed: a later call with the same inputs and seed (e.g. the reported robustness of a design judged on design
+#: samples drawn with the same seed) reuses the samples both share. Samples are drawn row by row from one
+#: generator, so the first ``n`` of ``n' > n`` samples are the ``n`` samples (``UncertaintyModel.sample``).
+_VERDICTS: dict = {}
+_VERDICTS_KEPT = 8
+
+
+def _fingerprint(model, controller, limits, spec, cls, cat, level, loop_options, extra) -> str:
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    for arr in (model.A, model.B):
+        a = np.ascontiguousarray(np.asarray(arr, float))
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    spec_id = spec if isinstance(spec, str) else getattr(spec, "id", None)
+    if spec_id is None:
+        return ""  # not identifiable: no sharing
+    meta = {"states": list(model.states), "inputs": list(model.inputs), "condition": repr(model.condition),
+            "controller": controller.to_dict(), "limits": limits, "spec": [spec_id, repr(spec)], "cls": cls,
+            "cat": cat, "level": level, "loop_options": loop_options or {}, "extra": list(extra)}
+    h.update(json.dumps(meta, sort_keys=True, default=repr).encode())
+    return h.hexdigest()
+
+
+def _shared_verdicts(model, controller, limits, spec, cls, cat, level, A, B, loop_options, extra) -> list:
+    """:func:`robust_verdicts` of the samples ``A``, ``B`` (drawn with ``extra = (seed, rel)``), reusing the verdicts
+    of a previous call with the same inputs and seed for the samples both have (:data:`_VERDICTS`)."""
+    try:
+        key = _fingerprint(model, controller, limits, spec, cls, cat, level, loop_options, extra)
+    except Exception:  # noqa: BLE001 -- something not serialisable: no sharing
+        key = ""
+    A = np.asarray(A, float)
+    B = None if B is None else np.asarray(B, float)
+    hA, hB, have = _VERDICTS.get(key, (None, None, [])) if key else (None, None, [])
+    n = len(A)
+    k = min(len(have), n)
+    # the shared samples must be the same samples (they are, for one seed: checked, not assumed)
+    if k and not (np.array_equal(hA[:k], A[:k]) and ((B is None and hB is None) or (
+            B is not None and hB is not None and np.array_equal(hB[:k], B[:k])))):
+        k, have = 0, []
+    new = [] if k == n else robust_verdicts(model, controller, limits, spec, cls, cat, level, A[k:],
+                                            None if B is None else B[k:], loop_options)
+    out = list(have[:k]) + list(new)
+    if key and len(out) > len(have):
+        _VERDICTS.pop(key, None)
+        _VERDICTS[key] = (A.copy(), None if B is None else B.copy(), out)
+        while len(_VERDICTS) > _VERDICTS_KEPT:
+            _VERDICTS.pop(next(iter(_VERDICTS)))
+    return out
+
+
 def robustness(model: LinearModel, controller, limits, spec, cls, cat, level, *, n: int = N_ROBUST,
                       seed: int | None = None, rel: float = 0.2, loop_options=None) -> dict:
     """Fraction of ``n`` perturbed airframes (:func:`fbwhq.loops.uncertainty_from_model`: the dimensional
@@ -579,7 +633,8 @@ def robustness(model: LinearModel, controller, limits, spec, cls, cat, level, *,
     seed = DEFAULT_SEED if seed is None else int(seed)
     um = uncertainty_from_model(model, rel=rel)
     A, B, _ = um.sample(n, seed=seed)
-    r = pass_fraction_of(robust_verdicts(model, controller, limits, spec, cls, cat, level, A, B, loop_options))
+    r = pass_fraction_of(_shared_verdicts(model, controller, limits, spec, cls, cat, level, A, B, loop_options,
+                                          (seed, rel)))
     d = r.to_dict()
     d.update({"perturbation": rel, "seed": seed, "fraction_meeting_target": r.fraction,
               "n_parameters": um.n_parameters,
