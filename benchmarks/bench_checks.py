@@ -55,7 +55,7 @@ def load_before(rev: str) -> dict:
     return out
 
 
-def record(case: str):
+def record(case: str, robust: bool = True):
     from fbwhq import load_model
     from fbwhq.design import checks, design
     from fbwhq.seed.cases import cg_partner
@@ -75,7 +75,7 @@ def record(case: str):
         m = load_model(case)
         p = cg_partner(m)
         t = time.perf_counter()
-        r = design(m, "level1", robust=True, cg_partner=None if p is None else (load_model(p) if isinstance(p, str) else p))
+        r = design(m, "level1", robust=robust, cg_partner=None if p is None else (load_model(p) if isinstance(p, str) else p))
         t = time.perf_counter() - t
     finally:
         for k in rec:
@@ -111,9 +111,11 @@ def main(argv=None):
     ap.add_argument("--before", default="9ed6903")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--case", default="2e")
+    ap.add_argument("--campaign", action="store_true",
+                    help="design as report --all --design does (fbwhq.design.design default: robust=False)")
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
-    rec, res, t_design = record(args.case)
+    rec, res, t_design = record(args.case, robust=not args.campaign)
     from fbwhq.design import checks as new
 
     old = load_before(args.before)["checks"]
@@ -128,6 +130,8 @@ def main(argv=None):
 
     def calls(mod, name):
         out = []
+        if hasattr(mod, "_VERDICTS"):   # as in one design: no verdicts of an earlier replay to share
+            mod._VERDICTS.clear()
         for a, kw in rec[name]:
             if name == "manoeuvre":
                 a = a[:2] + (close_with(mod),) + a[3:]
@@ -146,7 +150,9 @@ def main(argv=None):
                 times[name][tag].append(time.perf_counter() - t)
                 results[(name, tag)] = r
     load1 = os.getloadavg()
-    print(f"case {args.case}: `fbwhq design {args.case} --target level1` (robust design) in-process {t_design:.2f} s; "
+    how = ("fbwhq.design.design(case, 'level1'), non-robust, as the campaign" if args.campaign
+           else f"`fbwhq design {args.case} --target level1` (robust design)")
+    print(f"case {args.case}: {how}, in-process {t_design:.2f} s; "
           f"before = {args.before}; {args.repeats} repeats, medians; load average {load0[0]:.2f} -> {load1[0]:.2f}")
     print()
     print("| check | calls | before [s] | after [s] | before/after | largest relative difference |")
