@@ -343,12 +343,12 @@ def aircraft_loop(model: LinearModel, controller, limits: dict, *, delays=None, 
                                             pade_order=pade_order, sample_rate=sample_rate)
     if not ctl.states or (not delays and not sensors and sample_rate is None and not notes):
         # with nothing added, the rebuilt loop must be the controller's own loop
-        if not ctl.states or len(base.states) == len(loop.states):
+        # (comparable only with as many states: a state feedback gets actuators added, nothing to compare)
+        if len(base.states) == len(loop.states):
             e1 = np.sort_complex(np.linalg.eigvals(base.closed_loop()))
-            if len(base.states) == len(loop.states):
-                e2 = np.sort_complex(np.linalg.eigvals(loop.closed_loop()))
-                if not np.allclose(e1, e2, rtol=1e-7, atol=1e-9):
-                    raise AssertionError("aircraft_loop: the rebuilt loop does not reproduce the controller's loop")
+            e2 = np.sort_complex(np.linalg.eigvals(loop.closed_loop()))
+            if not np.allclose(e1, e2, rtol=1e-7, atol=1e-9):
+                raise AssertionError("aircraft_loop: the rebuilt loop does not reproduce the controller's loop")
     return loop, notes
 
 
