@@ -334,7 +334,7 @@ def _lti_foh(A, E, U, dt):
     starts = np.zeros((nb, N, S))   # the state before each block
     for k in range(1, nb):
         starts[k] = P[b - 1] @ starts[k - 1] + Y[k - 1, b - 1]
-    Xb = Y + np.einsum("jab,kbs->kjas", P, starts)
+    Xb = Y + np.matmul(P[None, :, :, :], starts[:, None, :, :])   # Ad^(j+1) x_start of every block
     X = np.zeros((n, N, S))
     X[1:] = Xb.reshape(nb * b, N, S)[:m]
     return X
