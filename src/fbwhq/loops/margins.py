@@ -233,9 +233,10 @@ def _maximise(f, w, i):
         return w[i], f(w[i])
     r = minimize_scalar(lambda t: -f(math.exp(t)), bounds=(math.log(lo), math.log(hi)), method="bounded",
                         options={"xatol": 1e-10})
-    if -r.fun >= f(w[i]):
+    fw = f(w[i])   # once (f is deterministic; for the multi-loop bound each value is an optimisation)
+    if -r.fun >= fw:
         return math.exp(r.x), -r.fun
-    return w[i], f(w[i])
+    return w[i], fw
 
 
 def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None):
