@@ -368,3 +368,21 @@ def test_robustness_shares_the_samples_of_a_call_with_the_same_seed(designs, mon
     fresh = checks.robustness(m, ctl, lim, spec, cls, cat, 1, n=200, seed=11, rel=0.3)
     assert shared == fresh == again and other["seed"] == 12
     assert 0 < fresh["passed"] < 200   # not vacuous
+
+
+def test_loop_template_reproduces_every_sample_loop_bit_for_bit(designs):
+    """The state-feedback template (the nominal loop with the plant's A block and actuator columns of B assigned)
+    gives every perturbed sample's closed loop of aircraft_loop bit for bit; a controller rebuilt for the plant
+    (the structured SAS: its n_z/alpha sensors read the plant) gets no template."""
+    for name, expect in (("2e-lqr", True), ("1d-structured", False)):
+        m, spec, cls, cat, lim, ctl = designs[name]
+        A, B, _ = uncertainty_from_model(m, rel=0.3).sample(12, seed=9)
+        pms = [m.replace(A=A[i], B=B[i]) for i in range(len(A))]
+        loops = [checks.aircraft_loop(pm, ctl, lim)[0] for pm in pms]
+        t = checks._LoopTemplate.of(m, ctl, lim, {}, pms[0], loops[0])
+        assert (t is not None) == expect, name
+        if t is not None:
+            for pm, lp in zip(pms, loops):
+                assert t.states == lp.states
+                assert np.array_equal(t.closed_loop_of(pm.A, pm.B), lp.closed_loop())
+            assert checks._LoopTemplate.of(m, ctl, lim, {"delays": 0.02}, pms[0], loops[0]) is None  # other loop

@@ -515,6 +515,47 @@ def _eig_stack(A_stack):
     return out
 
 
+class _LoopTemplate:
+    """The aircraft's loop of a controller that does not depend on the plant (``for_plant`` returns it as it is:
+    a state feedback), as a template over the perturbed airframes: :meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`
+    puts the plant ``A`` in the top-left block and each driven input's column of ``B`` in its actuator's column
+    (every input of :func:`aircraft_loop` has an actuator) by assignment, and nothing else depends on the plant;
+    so a sample's closed loop is the nominal loop with those entries assigned and closed as
+    :meth:`~fbwhq.loops.LoopAtInputs.closed_loop` closes it (the same operations on the same numbers). Used only
+    after it reproduced the first sample's loop bit for bit."""
+
+    def __init__(self, loop, n, a_cols, b_cols):
+        self.loop, self.n, self.a_cols, self.b_cols = loop, n, a_cols, b_cols
+        self.states = loop.states
+        p = loop.n_inputs
+        self.BMC = loop.B @ np.linalg.solve(np.eye(p) + loop.D, loop.C)
+
+    def closed_loop_of(self, A, B):
+        X = np.array(self.loop.A)
+        X[:self.n, :self.n] = A
+        X[:self.n, self.a_cols] = np.asarray(B, float)[:, self.b_cols]
+        return X - self.BMC
+
+    @classmethod
+    def of(cls, model, controller, limits, opts, pm, lp):
+        """The template, or None where it does not apply or does not reproduce ``lp`` (the loop of ``pm``)."""
+        try:
+            if controller.for_plant(model) is not controller:
+                return None
+            nominal, _ = aircraft_loop(model, controller, limits, **opts)
+            n = len(model.states)
+            if list(nominal.states[:n]) != list(model.states):
+                return None
+            a_cols = [nominal.states.index(f"actuator:{u}") for u in nominal.inputs]
+            b_cols = [list(model.inputs).index(u) for u in nominal.inputs]
+            t = cls(nominal, n, a_cols, b_cols)
+            same = (nominal.states == lp.states and np.array_equal(nominal.B, lp.B) and np.array_equal(nominal.C, lp.C)
+                    and np.array_equal(nominal.D, lp.D) and np.array_equal(t.closed_loop_of(pm.A, pm.B), lp.closed_loop()))
+            return t if same else None
+        except Exception:  # noqa: BLE001 -- no template: every sample on the general path
+            return None
+
+
 def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
                     loop_options=None) -> list:
     """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
@@ -533,12 +574,18 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
     n = len(A_stack)
     out: list = [None] * n
     loops = {}
+    template = None
     for i in range(n):
         Bp = None if B_stack is None else np.asarray(B_stack[i], float)
         try:
             pm = model.replace(A=np.asarray(A_stack[i], float), B=Bp)
+            if template is not None:
+                loops[i] = (pm, template, template.closed_loop_of(pm.A, pm.B))
+                continue
             lp, _ = aircraft_loop(pm, controller, limits, **opts)
             loops[i] = (pm, lp, lp.closed_loop())
+            if i == 0:
+                template = _LoopTemplate.of(model, controller, limits, opts, pm, lp)
         except Exception:  # noqa: BLE001 -- this sample on the exact path (which raises or counts the error)
             out[i] = sample_verdict(exact, A_stack[i], Bp)
     # the eigen-decompositions of all closed loops of one size at once
