@@ -371,10 +371,10 @@ def test_robustness_shares_the_samples_of_a_call_with_the_same_seed(designs, mon
 
 
 def test_loop_template_reproduces_every_sample_loop_bit_for_bit(designs):
-    """The state-feedback template (the nominal loop with the plant's A block and actuator columns of B assigned)
-    gives every perturbed sample's closed loop of aircraft_loop bit for bit; a controller rebuilt for the plant
-    (the structured SAS: its n_z/alpha sensors read the plant) gets no template."""
-    for name, expect in (("2e-lqr", True), ("1d-structured", False)):
+    """The loop template (the nominal loop with the plant's A block and actuator columns of B assigned) gives every
+    perturbed sample's closed loop of aircraft_loop bit for bit, for a state feedback and for the structured SAS
+    (alpha, not n_z: its signals do not read A); a loop that differs from the sample's gets no template."""
+    for name, expect in (("2e-lqr", True), ("1d-structured", True)):
         m, spec, cls, cat, lim, ctl = designs[name]
         A, B, _ = uncertainty_from_model(m, rel=0.3).sample(12, seed=9)
         pms = [m.replace(A=A[i], B=B[i]) for i in range(len(A))]
@@ -386,3 +386,5 @@ def test_loop_template_reproduces_every_sample_loop_bit_for_bit(designs):
                 assert t.states == lp.states
                 assert np.array_equal(t.closed_loop_of(pm.A, pm.B), lp.closed_loop())
             assert checks._LoopTemplate.of(m, ctl, lim, {"delays": 0.02}, pms[0], loops[0]) is None  # other loop
+            other = checks.aircraft_loop(m.replace(B=1.1 * m.B), ctl, lim)[0]   # a loop not of this plant's form
+            assert checks._LoopTemplate.of(m, ctl, lim, {}, pms[1], other) is None

@@ -516,8 +516,8 @@ def _eig_stack(A_stack):
 
 
 class _LoopTemplate:
-    """The aircraft's loop of a controller that does not depend on the plant (``for_plant`` returns it as it is:
-    a state feedback), as a template over the perturbed airframes: :meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`
+    """The aircraft's loop of a controller that does not depend on the plant (a state feedback; a structured SAS
+    whose signals do not read the plant's matrices), as a template over the perturbed airframes: :meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`
     puts the plant ``A`` in the top-left block and each driven input's column of ``B`` in its actuator's column
     (every input of :func:`aircraft_loop` has an actuator) by assignment, and nothing else depends on the plant;
     so a sample's closed loop is the nominal loop with those entries assigned and closed as
@@ -540,8 +540,8 @@ class _LoopTemplate:
     def of(cls, model, controller, limits, opts, pm, lp):
         """The template, or None where it does not apply or does not reproduce ``lp`` (the loop of ``pm``)."""
         try:
-            if controller.for_plant(model) is not controller:
-                return None
+            # a controller rebuilt for the plant (for_plant) may read it (the structured SAS's n_z signal reads
+            # A): then the first sample's loop gain C differs from the nominal one and no template is used
             nominal, _ = aircraft_loop(model, controller, limits, **opts)
             n = len(model.states)
             if list(nominal.states[:n]) != list(model.states):
