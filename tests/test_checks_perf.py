@@ -388,3 +388,26 @@ def test_loop_template_reproduces_every_sample_loop_bit_for_bit(designs):
             assert checks._LoopTemplate.of(m, ctl, lim, {"delays": 0.02}, pms[0], loops[0]) is None  # other loop
             other = checks.aircraft_loop(m.replace(B=1.1 * m.B), ctl, lim)[0]   # a loop not of this plant's form
             assert checks._LoopTemplate.of(m, ctl, lim, {}, pms[1], other) is None
+
+
+@pytest.mark.parametrize("name", ["2e-lqr", "1d-structured"])
+def test_step_responses_batched_equal_control_step_response(designs, name):
+    """checks.step_responses with every input stepped at once (_lti_foh) against one control.step_response per
+    channel: traces to 1e-9 of their peak (the open loop may be unstable: the trace grows), the same flags and
+    metrics to 1e-9."""
+    m, spec, cls, cat, lim, ctl = designs[name]
+    loop, _ = checks.aircraft_loop(m, ctl, lim)
+    A_cl, B_r = loop.closed_loop_with_commands()
+    B_cl = np.zeros((A_cl.shape[0], len(m.inputs)))
+    for j, i in enumerate(loop.inputs):
+        B_cl[:, list(m.inputs).index(i)] = B_r[:, j]
+    fast = checks.step_responses(m, A_cl, B_cl, list(loop.states))
+    ref = checks.step_responses(m, A_cl, B_cl, list(loop.states), batched=False)
+    assert fast.keys() == ref.keys() and len(ref) >= 3
+    for key in ref:
+        for tag in ("open", "closed"):
+            a, b = ref[key][tag], fast[key][tag]
+            y0, y1 = np.array(a["y"]), np.array(b["y"])
+            assert np.max(np.abs(y1 - y0)) <= 1e-9 * max(np.max(np.abs(y0)), 1e-300), (key, tag)
+            assert a["stable"] == b["stable"] and (a["metrics"] is None) == (b["metrics"] is None), (key, tag)
+            assert _max_rel({k: v for k, v in a.items() if k != "y"}, {k: v for k, v in b.items() if k != "y"}) <= 1e-9

@@ -134,23 +134,35 @@ def _output_row(name, names, speed):
     return c
 
 
-def step_responses(model, A_cl, B_cl, names, t_end=20.0) -> dict:
+def step_responses(model, A_cl, B_cl, names, t_end=20.0, *, batched: bool = True) -> dict:
     """Unit steps at the actuator inputs, open vs closed loop, for plotting; step metrics only where a
-    steady state exists (:func:`fbwhq.loops.responses.step_metrics`), else ``metrics: null`` and the reason."""
+    steady state exists (:func:`fbwhq.loops.responses.step_metrics`), else ``metrics: null`` and the reason.
+    The steps of each system by the discretisation of :func:`control.step_response` (exact first-order hold)
+    for all its inputs at once (:func:`fbwhq.loops.responses._lti_foh`); ``batched`` False: one
+    :func:`control.step_response` per channel (the reference, tests/test_checks_perf.py)."""
     import control  # noqa: PLC0415
 
-    from ..loops.responses import step_metrics
+    from ..loops.responses import _lti_foh, step_metrics
 
     out = {}
     t = np.linspace(0.0, t_end, 801)
+    states = {}
+    if batched:  # every input column of the open and the closed loop stepped at once
+        for tag, A, B in (("open", model.A, model.B), ("closed", A_cl, B_cl)):
+            B = np.asarray(B, float)
+            states[tag] = _lti_foh(np.asarray(A, float), B, np.ones((B.shape[1], len(t))), t[1] - t[0])
     for out_name, inp, label in STEP_CHANNELS:
         if inp not in model.inputs or (out_name == "beta" and not model.condition.speed):
             continue
         j = model.inputs.index(inp)
         entry = {"label": label, "input": inp, "output": out_name, "t": t.tolist()}
         for tag, A, B, nm in (("open", model.A, model.B, list(model.states)), ("closed", A_cl, B_cl, names)):
-            sys = control.ss(A, B[:, [j]], _output_row(out_name, nm, model.condition.speed)[None, :], 0.0)
-            y = control.step_response(sys, T=t).outputs.reshape(-1)
+            row = _output_row(out_name, nm, model.condition.speed)
+            if batched:
+                y = states[tag][:, :, j] @ row
+            else:
+                sys = control.ss(A, B[:, [j]], row[None, :], 0.0)
+                y = control.step_response(sys, T=t).outputs.reshape(-1)
             stable = bool(np.all(np.linalg.eigvals(A).real < 0))
             # metrics only where a steady state exists (fbwhq.loops.responses.step_metrics): else null + reason
             y_ss = None
