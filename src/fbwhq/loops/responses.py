@@ -297,47 +297,50 @@ _BLOCK = 56
 
 def _lti_foh(A, E, U, dt):
     """States ``X`` (n_steps, N, S) of ``x' = A x + E[:, s] u_s(t)``, ``x(0) = 0``, for the S inputs ``U`` (S, n_steps)
-    interpolated linearly between the samples: the discretisation of :func:`control.forced_response` (one
-    matrix exponential of ``[[A dt, E dt, 0], [0, 0, I], [0, 0, 0]]``, ``x_i = Ad x_(i-1) + Bd0 u_(i-1) + Bd1 u_i``)
-    for all inputs at once, the recursion evaluated in blocks of :data:`_BLOCK` steps (zero-start responses of
-    every block together, then the block starts, then ``Ad^j`` times them) instead of one step at a time."""
+    interpolated linearly between the samples: the discretisation of :func:`control.forced_response` for each input
+    (the matrix exponential of ``[[A dt, e dt, 0], [0, 0, 1], [0, 0, 0]]`` that it builds for one input, so ``Ad``,
+    ``Bd0``, ``Bd1`` are its numbers; ``x_i = Ad x_(i-1) + Bd0 u_(i-1) + Bd1 u_i``), the recursion evaluated for all
+    inputs at once in blocks of :data:`_BLOCK` steps (zero-start responses of every block together, then the block
+    starts, then ``Ad^j`` times them) instead of one step at a time."""
     from scipy.linalg import expm  # noqa: PLC0415
 
     N, S = E.shape
     n = U.shape[1]
-    Mx = np.zeros((N + 2 * S, N + 2 * S))
-    Mx[:N, :N] = A * dt
-    Mx[:N, N:N + S] = E * dt
-    Mx[N:N + S, N + S:] = np.eye(S)
-    eM = expm(Mx)
-    Ad = eM[:N, :N]
-    Bd1 = eM[:N, N + S:]
-    Bd0 = eM[:N, N:N + S] - Bd1
-    # forcing of step i (1..n-1), one column per input: F[i-1] = Bd0[:, s] u_s[i-1] + Bd1[:, s] u_s[i]
-    F = Bd0[None, :, :] * U.T[:-1, None, :] + Bd1[None, :, :] * U.T[1:, None, :]
+    Ad = np.empty((S, N, N))
+    Bd0 = np.empty((S, N))
+    Bd1 = np.empty((S, N))
+    for s in range(S):   # as control.forced_response builds it for a one-input system
+        Mx = np.block([[A * dt, E[:, [s]] * dt, np.zeros((N, 1))], [np.zeros((1, N + 1)), np.identity(1)],
+                       [np.zeros((1, N + 2))]])
+        eM = expm(Mx)
+        Ad[s] = eM[:N, :N]
+        Bd1[s] = eM[:N, N + 1]
+        Bd0[s] = eM[:N, N] - Bd1[s]
+    # forcing of step i (1..n-1): F[i-1, s] = Bd0[s] u_s[i-1] + Bd1[s] u_s[i]
+    F = Bd0[None, :, :] * U.T[:-1, :, None] + Bd1[None, :, :] * U.T[1:, :, None]
     m = n - 1
     b = max(1, min(_BLOCK, m))
     nb = -(-m // b)
-    Fp = np.zeros((nb * b, N, S))
+    Fp = np.zeros((nb * b, S, N))
     Fp[:m] = F
-    Fb = Fp.reshape(nb, b, N, S)
+    Fb = Fp.reshape(nb, b, S, N)
     # zero-start response inside every block at once: Y[k, j] = sum_(l <= j) Ad^(j-l) F[k, l]
     Y = np.empty_like(Fb)
-    y = np.zeros((nb, N, S))
+    y = np.zeros((nb, S, N))
     for j in range(b):
-        y = np.matmul(Ad, y) + Fb[:, j]
+        y = np.matmul(Ad[None], y[..., None])[..., 0] + Fb[:, j]
         Y[:, j] = y
-    P = np.empty((b, N, N))   # P[j] = Ad^(j+1)
+    P = np.empty((b, S, N, N))   # P[j] = Ad^(j+1)
     P[0] = Ad
     for j in range(1, b):
-        P[j] = Ad @ P[j - 1]
-    starts = np.zeros((nb, N, S))   # the state before each block
+        P[j] = np.matmul(Ad, P[j - 1])
+    starts = np.zeros((nb, S, N))   # the state before each block
     for k in range(1, nb):
-        starts[k] = P[b - 1] @ starts[k - 1] + Y[k - 1, b - 1]
-    Xb = Y + np.matmul(P[None, :, :, :], starts[:, None, :, :])   # Ad^(j+1) x_start of every block
-    X = np.zeros((n, N, S))
-    X[1:] = Xb.reshape(nb * b, N, S)[:m]
-    return X
+        starts[k] = np.matmul(P[b - 1], starts[k - 1][..., None])[..., 0] + Y[k - 1, b - 1]
+    Xb = Y + np.matmul(P[None], starts[:, None, :, :, None])[..., 0]   # Ad^(j+1) x_start of every block
+    X = np.zeros((n, S, N))
+    X[1:] = Xb.reshape(nb * b, S, N)[:m]
+    return X.transpose(0, 2, 1)
 
 
 def simulate_many(loop, scenarios, *, plant_A=None, speed: float | None = None, t_end: float = DEFAULT_T_END,
