@@ -134,23 +134,35 @@ def _output_row(name, names, speed):
     return c
 
 
-def step_responses(model, A_cl, B_cl, names, t_end=20.0) -> dict:
+def step_responses(model, A_cl, B_cl, names, t_end=20.0, *, batched: bool = True) -> dict:
     """Unit steps at the actuator inputs, open vs closed loop, for plotting; step metrics only where a
-    steady state exists (:func:`fbwhq.loops.responses.step_metrics`), else ``metrics: null`` and the reason."""
+    steady state exists (:func:`fbwhq.loops.responses.step_metrics`), else ``metrics: null`` and the reason.
+    The steps of each system by the discretisation of :func:`control.step_response` (exact first-order hold)
+    for all its inputs at once (:func:`fbwhq.loops.responses._lti_foh`); ``batched`` False: one
+    :func:`control.step_response` per channel (the reference, tests/test_checks_perf.py)."""
     import control  # noqa: PLC0415
 
-    from ..loops.responses import step_metrics
+    from ..loops.responses import _lti_foh, step_metrics
 
     out = {}
     t = np.linspace(0.0, t_end, 801)
+    states = {}
+    if batched:  # every input column of the open and the closed loop stepped at once
+        for tag, A, B in (("open", model.A, model.B), ("closed", A_cl, B_cl)):
+            B = np.asarray(B, float)
+            states[tag] = _lti_foh(np.asarray(A, float), B, np.ones((B.shape[1], len(t))), t[1] - t[0])
     for out_name, inp, label in STEP_CHANNELS:
         if inp not in model.inputs or (out_name == "beta" and not model.condition.speed):
             continue
         j = model.inputs.index(inp)
         entry = {"label": label, "input": inp, "output": out_name, "t": t.tolist()}
         for tag, A, B, nm in (("open", model.A, model.B, list(model.states)), ("closed", A_cl, B_cl, names)):
-            sys = control.ss(A, B[:, [j]], _output_row(out_name, nm, model.condition.speed)[None, :], 0.0)
-            y = control.step_response(sys, T=t).outputs.reshape(-1)
+            row = _output_row(out_name, nm, model.condition.speed)
+            if batched:
+                y = states[tag][:, :, j] @ row
+            else:
+                sys = control.ss(A, B[:, [j]], row[None, :], 0.0)
+                y = control.step_response(sys, T=t).outputs.reshape(-1)
             stable = bool(np.all(np.linalg.eigvals(A).real < 0))
             # metrics only where a steady state exists (fbwhq.loops.responses.step_metrics): else null + reason
             y_ss = None
@@ -186,12 +198,7 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
     else:
         res["closed_loop_note"] = "exact points need canonical states; the range below covers the augmented loop"
     xs = np.unique(np.concatenate([np.round(np.linspace(x1 - 0.25, x2 + 0.25, 41), 6), [x1, x2]]))
-    ok = []
-    for x in xs:
-        A_x = a.A + (x - x1) * dA
-        cl = closed_loop_assessment(closed_fn(A_x), names, a.replace(A=A_x), spec, cls, cat)
-        ok.append(all(v is not None and v <= level for v in cl.assessment.levels.values()))
-    ok = np.array(ok)
+    ok = np.array(_target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level))
     if ok.any():
         idx = np.nonzero(ok)[0]
         res["target_cg_range"] = [float(xs[idx[0]]), float(xs[idx[-1]])]
@@ -201,6 +208,53 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
     res["cg_grid"] = {"from": float(x1 - 0.25), "to": float(x2 + 0.25), "points": int(len(xs)),
                       "note": "A(x) interpolated/extrapolated linearly between the pair, gains held fixed"}
     return res
+
+
+#: Condition number of the eigenvector matrix up to which the c.g. grid of :func:`manoeuvre` names modes from
+#: eigenvectors (``v w^H`` = the spectral projector of a simple eigenvalue); above it, the Schur namer.
+GRID_EIG_COND = 1e6
+
+
+def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True) -> list:
+    """Per c.g. ``x`` of ``xs``: every graded mode of the closed loop ``closed_fn(A(x))``, ``A(x) = a.A + (x - x1)
+    dA``, at ``level`` or better. The modes are named point by point (:func:`closed_loop_modes`; participation
+    from the eigenvectors of one batched ``eig`` where they are well conditioned, :data:`GRID_EIG_COND`, else the
+    Schur projectors of :func:`closed_loop_assessment`), the grading batched over the grid
+    (:func:`_batched_levels`); ``batched``
+    False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference)."""
+    from ..grading import _load_spec
+
+    spec_obj = _load_spec(spec)
+
+    def exact(k):
+        A_x = a.A + (xs[k] - x1) * dA
+        cl = closed_loop_assessment(closed_fn(A_x), names, a.replace(A=A_x), spec_obj, cls, cat)
+        return all(v is not None and v <= level for v in cl.assessment.levels.values())
+
+    if not batched:
+        return [exact(k) for k in range(len(xs))]
+    rows, ok = [], {}
+    A_xs = [a.A + (x - x1) * dA for x in xs]
+    try:
+        A_cls = [np.asarray(closed_fn(A_x), float) for A_x in A_xs]
+        eigs = _eig_stack(np.array(A_cls))
+    except Exception:  # noqa: BLE001 -- every point on the exact path
+        return [exact(k) for k in range(len(xs))]
+    for k in range(len(xs)):
+        # participation from the eigenvectors where they are well conditioned (mathematically the spectral
+        # projectors of closed_loop_assessment's Schur namer), the Schur namer itself elsewhere
+        e = eigs[k]
+        if isinstance(e, Exception) or (e is not None and np.linalg.cond(e[2]) > GRID_EIG_COND):
+            e = None
+        try:
+            _, vals, arr = _mode_rows(A_cls[k], list(names), a.replace(A=A_xs[k]), spec_obj, eig=e)
+            rows.append((k, vals, arr))
+        except Exception:  # noqa: BLE001 -- this point on the exact path (which raises or not)
+            ok[k] = exact(k)
+    levels, failed = _batched_levels(spec_obj, cls, cat, rows)
+    for k, _, _ in rows:
+        ok[k] = exact(k) if k in failed else all(v is not None and v <= level for v in levels[k].values())
+    return [ok[k] for k in range(len(xs))]
 
 
 def deflection_check(model, K, limits):
@@ -301,12 +355,12 @@ def aircraft_loop(model: LinearModel, controller, limits: dict, *, delays=None, 
                                             pade_order=pade_order, sample_rate=sample_rate)
     if not ctl.states or (not delays and not sensors and sample_rate is None and not notes):
         # with nothing added, the rebuilt loop must be the controller's own loop
-        if not ctl.states or len(base.states) == len(loop.states):
+        # (comparable only with as many states: a state feedback gets actuators added, nothing to compare)
+        if len(base.states) == len(loop.states):
             e1 = np.sort_complex(np.linalg.eigvals(base.closed_loop()))
-            if len(base.states) == len(loop.states):
-                e2 = np.sort_complex(np.linalg.eigvals(loop.closed_loop()))
-                if not np.allclose(e1, e2, rtol=1e-7, atol=1e-9):
-                    raise AssertionError("aircraft_loop: the rebuilt loop does not reproduce the controller's loop")
+            e2 = np.sort_complex(np.linalg.eigvals(loop.closed_loop()))
+            if not np.allclose(e1, e2, rtol=1e-7, atol=1e-9):
+                raise AssertionError("aircraft_loop: the rebuilt loop does not reproduce the controller's loop")
     return loop, notes
 
 
@@ -396,55 +450,44 @@ def _verdict_of(w, levels: dict, level: int, expected=None):
         c is not True for c in checks.values())))
 
 
-def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
-                    loop_options=None) -> list:
-    """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
-    (:func:`closed_loop_modes`, participation from eigenvectors) and criterion inputs
-    (:func:`fbwhq.grading.mode_values`) are built one by one, then every graded mode is graded once for all
-    samples by :func:`fbwhq.core.hq.grade_mode_arrays` (the rules :func:`fbwhq.grading.grade_modes` applies to
-    one model: a mode without values is not graded, ``roll_spiral`` only where the coupled oscillation exists,
-    a mode without criteria not graded). A sample whose batched path raises is judged by :func:`robust_verdict`
-    alone (the same exception handling as :func:`fbwhq.loops.pass_fraction`). The per-sample verdicts are the
-    exact path's (tested on the seed cases)."""
+def _mode_rows(A_cl, names, model: LinearModel, spec_obj, eig=None):
+    """``(eigenvalues, values, arrays)`` of one closed loop for :func:`_batched_levels`: the closed-loop modes
+    (:func:`closed_loop_modes`; participation from the eigenvectors ``eig`` when given), the criterion inputs
+    (:func:`fbwhq.grading.mode_values`, with the n/alpha :func:`closed_loop_assessment` uses) and their arrays."""
     from ..analysis import MODE_ORDER as _ORDER
     from ..core.cap import n_alpha
-    from ..core.hq import _arrays, grade_mode_arrays
+    from ..core.hq import _arrays
     from ..core.quantities import graded_modes
-    from ..grading import _load_spec, mode_values
-    from ..loops.robustness import sample_verdict
+    from ..grading import mode_values
     from ..synthesis.targets import closed_loop_modes
 
-    spec_obj = _load_spec(spec)
-    opts = dict(loop_options or {})
-    exact = robust_verdict(model, controller, limits, spec, cls, cat, level, loop_options)
-    n = len(A_stack)
-    out: list = [None] * n
-    rows = []  # (sample, eigenvalues, values)
-    for i in range(n):
-        Bp = None if B_stack is None else np.asarray(B_stack[i], float)
-        try:
-            pm = model.replace(A=np.asarray(A_stack[i], float), B=Bp)
-            lp, _ = aircraft_loop(pm, controller, limits, **opts)
-            A_cl = lp.closed_loop()
-            names = list(lp.states)
-            eig = _eig_vectors(A_cl)
-            w = np.linalg.eigvals(A_cl) if eig is None else eig[0]
-            modes = closed_loop_modes(A_cl, names, eig=eig)
-            air = {k: v for k, v in modes.items() if k in _ORDER}
-            na = pm.condition.n_alpha
-            if na is None and pm.condition.speed is not None:
-                na = n_alpha(float(pm.A[pm.index("w"), pm.index("w")]), pm.condition.speed)
-            vals = mode_values(air, A=A_cl, states=names, speed=pm.condition.speed,
-                               cap_convention=spec_obj.cap_convention, n_alpha_=na)
-            rows.append((i, w, vals, {name: _arrays(name, vals[name]) for name in graded_modes() if name in vals}))
-        except Exception:  # noqa: BLE001 -- this sample on the exact path (which raises or counts the error)
-            out[i] = sample_verdict(exact, A_stack[i], Bp)
+    w = (np.linalg.eigvals(A_cl) if eig is None else eig[0])
+    modes = closed_loop_modes(A_cl, names, eig=eig)
+    air = {k: v for k, v in modes.items() if k in _ORDER}
+    na = model.condition.n_alpha
+    if na is None and model.condition.speed is not None and "w" in model.states:
+        na = n_alpha(float(model.A[model.index("w"), model.index("w")]), model.condition.speed)
+    vals = mode_values(air, A=A_cl, states=names, speed=model.condition.speed,
+                       cap_convention=spec_obj.cap_convention, n_alpha_=na)
+    return w, vals, {name: _arrays(name, vals[name]) for name in graded_modes() if name in vals}
+
+
+def _batched_levels(spec_obj, cls, cat, rows) -> tuple[dict, set]:
+    """Levels of many closed loops with every graded mode graded once for all of them by
+    :func:`fbwhq.core.hq.grade_mode_arrays`, the rules :func:`fbwhq.grading.grade_modes` applies to one model:
+    a mode without values is not graded, ``roll_spiral`` only where the coupled oscillation exists, a mode
+    without criteria not graded. ``rows``: ``[(key, values, arrays)]`` (:func:`_mode_rows`). Returns
+    ``(key -> {mode: level}, keys whose grading raised)``: the levels are those of ``grade_modes`` (the keys of
+    its ``levels``, the same values; tests/test_robust_batch.py, tests/test_checks_perf.py)."""
+    from ..core.hq import grade_mode_arrays
+    from ..core.quantities import graded_modes
+
     levels = {r[0]: {} for r in rows}
-    by_i = {r[0]: r[3] for r in rows}
+    by_i = {r[0]: r[2] for r in rows}
     failed = set()
     for name in graded_modes():
         groups: dict = {}
-        for i, _, vals, arr in rows:
+        for i, vals, arr in rows:
             if name not in vals or (name == "roll_spiral" and not vals[name].get("present")):
                 continue
             groups.setdefault(tuple(sorted(arr[name])), []).append(i)
@@ -459,11 +502,182 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
                 continue  # no criterion for this class and category: not graded
             for j, i in enumerate(idx):
                 levels[i][name] = int(g.level[j])
-    for i, w, _, _ in rows:
+    return levels, failed
+
+
+def _eig_stack(A_stack):
+    """:func:`_eig_vectors` of every matrix of the stack ``A_stack`` (K, N, N) with one batched ``eig`` and one
+    batched ``inv`` (numpy runs the same LAPACK routines matrix by matrix); a matrix whose vectors are singular
+    or give non-finite left vectors: None, as :func:`_eig_vectors`; a matrix ``eig`` raises on: the exception."""
+    A_stack = np.asarray(A_stack, float)
+    try:
+        w, vr = np.linalg.eig(A_stack)
+        vlh = np.linalg.inv(vr)
+    except np.linalg.LinAlgError:
+        out = []
+        for A in A_stack:  # one by one; a matrix eig cannot decompose: the exception, raised by the caller
+            try:
+                out.append(_eig_vectors(A))
+            except Exception as err:  # noqa: BLE001
+                out.append(err)
+        return out
+    out = []
+    for k in range(len(A_stack)):
+        out.append((w[k], vlh[k].conj().T, vr[k]) if np.all(np.isfinite(vlh[k])) else None)
+    return out
+
+
+class _LoopTemplate:
+    """The aircraft's loop of a controller that does not depend on the plant (a state feedback; a structured SAS
+    whose signals do not read the plant's matrices), as a template over the perturbed airframes: :meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`
+    puts the plant ``A`` in the top-left block and each driven input's column of ``B`` in its actuator's column
+    (every input of :func:`aircraft_loop` has an actuator) by assignment, and nothing else depends on the plant;
+    so a sample's closed loop is the nominal loop with those entries assigned and closed as
+    :meth:`~fbwhq.loops.LoopAtInputs.closed_loop` closes it (the same operations on the same numbers). Used only
+    after it reproduced the first sample's loop bit for bit."""
+
+    def __init__(self, loop, n, a_cols, b_cols):
+        self.loop, self.n, self.a_cols, self.b_cols = loop, n, a_cols, b_cols
+        self.states = loop.states
+        p = loop.n_inputs
+        self.BMC = loop.B @ np.linalg.solve(np.eye(p) + loop.D, loop.C)
+
+    def closed_loop_of(self, A, B):
+        X = np.array(self.loop.A)
+        X[:self.n, :self.n] = A
+        X[:self.n, self.a_cols] = np.asarray(B, float)[:, self.b_cols]
+        return X - self.BMC
+
+    @classmethod
+    def of(cls, model, controller, limits, opts, pm, lp):
+        """The template, or None where it does not apply or does not reproduce ``lp`` (the loop of ``pm``)."""
+        try:
+            # a controller rebuilt for the plant (for_plant) may read it (the structured SAS's n_z signal reads
+            # A): then the first sample's loop gain C differs from the nominal one and no template is used
+            nominal, _ = aircraft_loop(model, controller, limits, **opts)
+            n = len(model.states)
+            if list(nominal.states[:n]) != list(model.states):
+                return None
+            a_cols = [nominal.states.index(f"actuator:{u}") for u in nominal.inputs]
+            b_cols = [list(model.inputs).index(u) for u in nominal.inputs]
+            t = cls(nominal, n, a_cols, b_cols)
+            same = (nominal.states == lp.states and np.array_equal(nominal.B, lp.B) and np.array_equal(nominal.C, lp.C)
+                    and np.array_equal(nominal.D, lp.D) and np.array_equal(t.closed_loop_of(pm.A, pm.B), lp.closed_loop()))
+            return t if same else None
+        except Exception:  # noqa: BLE001 -- no template: every sample on the general path
+            return None
+
+
+def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
+                    loop_options=None) -> list:
+    """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
+    (:func:`closed_loop_modes`, participation from eigenvectors) and criterion inputs
+    (:func:`fbwhq.grading.mode_values`) are built one by one (:func:`_mode_rows`), then every graded mode is
+    graded once for all samples (:func:`_batched_levels`). A sample whose batched path raises is judged by
+    :func:`robust_verdict` alone (the same exception handling as :func:`fbwhq.loops.pass_fraction`). The
+    per-sample verdicts are the exact path's (tested on the seed cases)."""
+    from ..grading import _load_spec
+    from ..loops.robustness import sample_verdict
+
+    spec_obj = _load_spec(spec)
+    opts = dict(loop_options or {})
+    exact = robust_verdict(model, controller, limits, spec, cls, cat, level, loop_options)
+    expected = expected_modes(model.states)
+    n = len(A_stack)
+    out: list = [None] * n
+    loops = {}
+    template = None
+    for i in range(n):
+        Bp = None if B_stack is None else np.asarray(B_stack[i], float)
+        try:
+            pm = model.replace(A=np.asarray(A_stack[i], float), B=Bp)
+            if template is not None:
+                loops[i] = (pm, template, template.closed_loop_of(pm.A, pm.B))
+                continue
+            lp, _ = aircraft_loop(pm, controller, limits, **opts)
+            loops[i] = (pm, lp, lp.closed_loop())
+            if i == 0:
+                template = _LoopTemplate.of(model, controller, limits, opts, pm, lp)
+        except Exception:  # noqa: BLE001 -- this sample on the exact path (which raises or counts the error)
+            out[i] = sample_verdict(exact, A_stack[i], Bp)
+    # the eigen-decompositions of all closed loops of one size at once
+    eigs = {}
+    by_size: dict = {}
+    for i, (_, _, A_cl) in loops.items():
+        by_size.setdefault(A_cl.shape, []).append(i)
+    for idx in by_size.values():
+        for i, e in zip(idx, _eig_stack(np.array([loops[i][2] for i in idx]))):
+            eigs[i] = e
+    rows, ws = [], {}
+    for i, (pm, lp, A_cl) in loops.items():
+        try:
+            if isinstance(eigs[i], Exception):
+                raise eigs[i]
+            w, vals, arr = _mode_rows(A_cl, list(lp.states), pm, spec_obj, eig=eigs[i])
+            rows.append((i, vals, arr))
+            ws[i] = w
+        except Exception:  # noqa: BLE001 -- this sample on the exact path
+            out[i] = sample_verdict(exact, A_stack[i], None if B_stack is None else B_stack[i])
+    levels, failed = _batched_levels(spec_obj, cls, cat, rows)
+    for i, _, _ in rows:
         if i in failed:
             out[i] = sample_verdict(exact, A_stack[i], None if B_stack is None else B_stack[i])
         else:
-            out[i] = _verdict_of(w, levels[i], level, expected_modes(model.states))
+            out[i] = _verdict_of(ws[i], levels[i], level, expected)
+    return out
+
+
+#: Verdicts of the last robustness calls, by the fingerprint of everything a sample's verdict depends on and the
+#: seed: a later call with the same inputs and seed (e.g. the reported robustness of a design judged on design
+#: samples drawn with the same seed) reuses the samples both share. Samples are drawn row by row from one
+#: generator, so the first ``n`` of ``n' > n`` samples are the ``n`` samples (``UncertaintyModel.sample``).
+_VERDICTS: dict = {}
+_VERDICTS_KEPT = 8
+
+
+def _fingerprint(model, controller, limits, spec, cls, cat, level, loop_options, extra) -> str:
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    for arr in (model.A, model.B):
+        a = np.ascontiguousarray(np.asarray(arr, float))
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    spec_id = spec if isinstance(spec, str) else getattr(spec, "id", None)
+    if spec_id is None:
+        return ""  # not identifiable: no sharing
+    meta = {"states": list(model.states), "inputs": list(model.inputs), "condition": repr(model.condition),
+            "controller": controller.to_dict(), "limits": limits, "spec": [spec_id, repr(spec)], "cls": cls,
+            "cat": cat, "level": level, "loop_options": loop_options or {}, "extra": list(extra)}
+    h.update(json.dumps(meta, sort_keys=True, default=repr).encode())
+    return h.hexdigest()
+
+
+def _shared_verdicts(model, controller, limits, spec, cls, cat, level, A, B, loop_options, extra) -> list:
+    """:func:`robust_verdicts` of the samples ``A``, ``B`` (drawn with ``extra = (seed, rel)``), reusing the verdicts
+    of a previous call with the same inputs and seed for the samples both have (:data:`_VERDICTS`)."""
+    try:
+        key = _fingerprint(model, controller, limits, spec, cls, cat, level, loop_options, extra)
+    except Exception:  # noqa: BLE001 -- something not serialisable: no sharing
+        key = ""
+    A = np.asarray(A, float)
+    B = None if B is None else np.asarray(B, float)
+    hA, hB, have = _VERDICTS.get(key, (None, None, [])) if key else (None, None, [])
+    n = len(A)
+    k = min(len(have), n)
+    # the shared samples must be the same samples (they are, for one seed: checked, not assumed)
+    if k and not (np.array_equal(hA[:k], A[:k]) and ((B is None and hB is None) or (
+            B is not None and hB is not None and np.array_equal(hB[:k], B[:k])))):
+        k, have = 0, []
+    new = [] if k == n else robust_verdicts(model, controller, limits, spec, cls, cat, level, A[k:],
+                                            None if B is None else B[k:], loop_options)
+    out = list(have[:k]) + list(new)
+    if key and len(out) > len(have):
+        _VERDICTS.pop(key, None)
+        _VERDICTS[key] = (A.copy(), None if B is None else B.copy(), out)
+        while len(_VERDICTS) > _VERDICTS_KEPT:
+            _VERDICTS.pop(next(iter(_VERDICTS)))
     return out
 
 
@@ -478,7 +692,8 @@ def robustness(model: LinearModel, controller, limits, spec, cls, cat, level, *,
     seed = DEFAULT_SEED if seed is None else int(seed)
     um = uncertainty_from_model(model, rel=rel)
     A, B, _ = um.sample(n, seed=seed)
-    r = pass_fraction_of(robust_verdicts(model, controller, limits, spec, cls, cat, level, A, B, loop_options))
+    r = pass_fraction_of(_shared_verdicts(model, controller, limits, spec, cls, cat, level, A, B, loop_options,
+                                          (seed, rel)))
     d = r.to_dict()
     d.update({"perturbation": rel, "seed": seed, "fraction_meeting_target": r.fraction,
               "n_parameters": um.n_parameters,

@@ -84,6 +84,37 @@ def freqresp(A, B, C, D, w) -> np.ndarray:
     return C[None] @ X + D[None]
 
 
+#: The frequency grids of the margins by one eigen-decomposition (:func:`grid_response`); False: by
+#: :func:`freqresp` (the reference path, tests/test_checks_perf.py).
+MODAL_GRID = True
+#: :func:`grid_response` uses the eigen-decomposition only where the eigenvector matrix is this well
+#: conditioned and no frequency comes within GRID_GAP x max(1, |lambda|max) of an eigenvalue.
+GRID_COND = 1e6
+GRID_GAP = 1e-6
+
+
+def grid_response(A, B, C, D, w) -> np.ndarray:
+    """:func:`freqresp` on a frequency grid by one eigen-decomposition ``A = V diag(lambda) V^-1``:
+    ``L(jw) = (C V) diag(1 / (jw - lambda)) (V^-1 B) + D``, O(N) per frequency instead of a solve. Falls back to
+    :func:`freqresp` where ``V`` is ill conditioned (:data:`GRID_COND`) or a frequency is within
+    :data:`GRID_GAP` of an eigenvalue on the axis. The grid values only bracket crossings and start the
+    refinements, which evaluate :func:`freqresp` itself; agrees with it to round-off (tested)."""
+    A = np.asarray(A, float)
+    w = np.atleast_1d(np.asarray(w, float))
+    if not MODAL_GRID or A.shape[0] == 0:
+        return freqresp(A, B, C, D, w)
+    lam, V = np.linalg.eig(A)
+    scale = max(1.0, float(np.max(np.abs(lam))))
+    if not (np.all(np.isfinite(lam)) and np.linalg.cond(V) <= GRID_COND):
+        return freqresp(A, B, C, D, w)
+    gap = 1j * w[:, None] - lam[None, :]
+    if np.min(np.abs(gap)) <= GRID_GAP * scale:
+        return freqresp(A, B, C, D, w)
+    Bt = np.linalg.solve(V, np.asarray(B, float).astype(complex))
+    Ct = np.asarray(C, float) @ V
+    return np.einsum("ok,wk,ki->woi", Ct, 1.0 / gap, Bt) + np.asarray(D, float)[None]
+
+
 def frequency_range(*matrices) -> tuple[float, float]:
     """``(w_lo, w_hi)`` [rad/s] from the eigenvalues of the given state matrices (see module docstring)."""
     mags = np.concatenate([np.abs(np.linalg.eigvals(np.asarray(M, float))) for M in matrices if np.size(M)]
@@ -202,15 +233,18 @@ def _maximise(f, w, i):
         return w[i], f(w[i])
     r = minimize_scalar(lambda t: -f(math.exp(t)), bounds=(math.log(lo), math.log(hi)), method="bounded",
                         options={"xatol": 1e-10})
-    if -r.fun >= f(w[i]):
+    fw = f(w[i])   # once (f is deterministic; for the multi-loop bound each value is an optimisation)
+    if -r.fun >= fw:
         return math.exp(r.x), -r.fun
-    return w[i], f(w[i])
+    return w[i], fw
 
 
-def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None):
+def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None):
     """Balanced disk margin ``alpha`` of one loop and its frequency ``(alpha, w_alpha)``.
 
     ``alpha = 2 / max_w |(1 - L)/(1 + L)|`` (module docstring), 0 when the closed loop is unstable.
+    ``Lw``: ``L`` on the grid ``w`` when the caller has it (:func:`siso_margins`; the same values as
+    :func:`freqresp` computes here, frequency by frequency).
     """
     A, b, c, d = (np.atleast_2d(np.asarray(x, float)) for x in (A, b, c, d))
     if stable is None:
@@ -225,7 +259,9 @@ def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None):
         L = freqresp(A, b, c, d, [x])[0, 0, 0]
         return abs((1 - L) / (1 + L)) / 2
 
-    vals = np.abs((1 - (Lw := freqresp(A, b, c, d, w)[:, 0, 0])) / (1 + Lw)) / 2
+    if Lw is None or len(Lw) != len(w):
+        Lw = freqresp(A, b, c, d, w)[:, 0, 0]
+    vals = np.abs((1 - Lw) / (1 + Lw)) / 2
     # |S - 1/2| -> 1/2 where L -> 0 (alpha 2) and where |L| -> inf; the max is at least that
     i = int(np.argmax(vals))
     wm, m = _maximise(mu, w, i) if w[i] > 0 else (w[i], vals[i])
@@ -261,7 +297,10 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     if not (0 < lo < hi):
         raise FbwhqError(f"w_range = {w_range!r}: expected 0 < w_lo < w_hi [rad/s]")
     w = _grid(A, lo, hi)
-    Lw = freqresp(A, b, c, d, w)[:, 0, 0]
+    dc = _finite_dc(A)
+    # L at 0 (finite DC gain) and on the grid in one batched solve: the disk margin below reuses it
+    Lw0 = grid_response(A, b, c, d, np.concatenate([[0.0], w]) if dc else w)[:, 0, 0]
+    Lw = Lw0[1:] if dc else Lw0
     notes = []
 
     def L1(x):
@@ -269,8 +308,8 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
 
     # ---- phase crossovers: Im L = 0 with Re L < 0
     pcs = []
-    if _finite_dc(A):
-        L0 = float(freqresp(A, b, c, d, [0.0])[0, 0, 0].real)
+    if dc:
+        L0 = float(Lw0[0].real)
         if L0 < 0:
             pcs.append((0.0, -1.0 / L0))
     im = Lw.imag
@@ -312,8 +351,7 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     else:
         wpm, pm, wdm, dm = None, math.inf, None, math.inf
 
-    alpha, walpha = disk_margin_siso(A, b, c, d, np.concatenate([[0.0], w]) if _finite_dc(A) else w,
-                                     stable=stable)
+    alpha, walpha = disk_margin_siso(A, b, c, d, np.concatenate([[0.0], w]) if dc else w, stable=stable, Lw=Lw0)
     verified = {}
     if stable:
         if math.isfinite(g_up):
@@ -422,11 +460,12 @@ def _mu_lower(M: np.ndarray, n_phase: int = 180):
         return float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
 
     grid = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    best, arg = -1.0, None
-    for th in product(grid, repeat=p - 1):
-        v = rho(np.array(th))
-        if v > best:
-            best, arg = v, np.array(th)
+    # the phase grid at once: one batched eigvals (the same LAPACK call per matrix as rho), the first maximum
+    ths = np.array(list(product(grid, repeat=p - 1)))
+    q = np.exp(1j * np.concatenate([np.zeros((len(ths), 1)), ths], axis=1))
+    vals = np.max(np.abs(np.linalg.eigvals(q[:, :, None] * M[None])), axis=1)
+    k = int(np.argmax(vals))
+    best, arg = float(vals[k]), ths[k].copy()
     r = minimize(lambda t: -rho(t), arg, method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-13})
     th = r.x if -r.fun > best else arg
     q = np.exp(1j * np.concatenate([[0.0], th]))
@@ -464,6 +503,8 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
         L = freqresp(loop.A, loop.B, loop.C, loop.D, [x])[0]
         return np.linalg.inv(I + L) - I / 2
 
+    # the solve path (not grid_response): the D-scaling starts of the refinement come from these values, and the
+    # worst perturbation of the mu lower bound (not unique) moves with round-off in them
     Lw = freqresp(loop.A, loop.B, loop.C, loop.D, w)
     Mw = np.linalg.inv(I[None] + Lw) - I[None] / 2
     # cheap screen: sigma_max (an upper bound of mu) and the Osborne-balanced bound, then the exact bound
