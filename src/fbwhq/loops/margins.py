@@ -453,7 +453,9 @@ def _mu_lower(M: np.ndarray, n_phase: int = 180):
     if p == 1:
         m = complex(M[0, 0])
         return float(abs(m)), np.array([1.0 / m if m != 0 else 0.0])
-    n = n_phase if p == 2 else max(24, int(round(n_phase ** (1 / (p - 1)) * 2)) if p == 3 else 12)
+    # phases per free angle: the full grid for 2 loops, >= 24 for 3, 24 for 4 or more (24^(p-1) products; the
+    # expression read max(24, ... if p == 3 else 12) before, which is 24 for p >= 4: written out, same values)
+    n = n_phase if p == 2 else max(24, int(round(n_phase ** (1 / (p - 1)) * 2))) if p == 3 else 24
 
     def rho(th):
         q = np.exp(1j * np.concatenate([[0.0], th]))
