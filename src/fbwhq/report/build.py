@@ -355,7 +355,8 @@ def _design_function():
 
 
 def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, quiet: bool = False,
-                 progress=None, variant: str | None = None, force: bool = False, page_cache: bool = False) -> Path:
+                 progress=None, variant: str | None = None, force: bool = False, page_cache: bool = False,
+                 workers: int | None = None) -> Path:
     """Write the handling-qualities report of some cases to the folder ``out_dir``.
 
     Parameters
@@ -387,6 +388,13 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
         from, and copy them from there when the key is already stored (``fbwhq report`` does). Off by
         default for the library call: a caller that changes the drawing code at run time (a test
         patching a function) would otherwise get files drawn by the unchanged code.
+    workers : int, optional
+        Processes for the designs and the pages. None (default): designs on every core, pages drawn
+        in this process (a caller patching the drawing code sees its patch). ``n``: designs on ``n``
+        processes and each case's figures and pages drawn on ``n`` worker processes (longest cases
+        first), the index figures in this process meanwhile; the files are written in a fixed order
+        and are the same bytes for any ``n`` (1: everything in this process). ``fbwhq report`` uses
+        every core.
 
     Returns
     -------
@@ -427,7 +435,7 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)
         (tmp / BUILDING).write_text(str(os.getpid()), encoding="ascii")
-        _build(targets, tmp, spec_obj, design, bar, variant, page_cache)
+        _build(targets, tmp, spec_obj, design, bar, variant, page_cache, workers)
         (tmp / BUILDING).unlink()
         _write_manifest(tmp)
         if mode == "merge":
@@ -511,12 +519,11 @@ def _listing(folder: Path) -> set[str]:
 
 
 def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress, variant,
-           page_cache: bool = False) -> None:
+           page_cache: bool = False, workers: int | None = None) -> None:
     plots = _LazyPlots()  # matplotlib only when a figure is drawn (not on page-cache hits)
     from ..seed.cases import partner_id  # noqa: PLC0415
     from ..analysis import analyse  # noqa: PLC0415
     from ..grading import grade  # noqa: PLC0415
-    from ..manoeuvre import manoeuvre_points  # noqa: PLC0415
     from ..model import list_cases, load_model  # noqa: PLC0415
 
     bundled = {c["id"]: c for c in list_cases()}
@@ -547,12 +554,15 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
     if design_fn is not None:  # every case designed up front, on all cores, cached (fbwhq.report.campaign)
         from .campaign import prefetch_designs  # noqa: PLC0415
 
-        design_fn = prefetch_designs(design_fn, [c.model for c in cases], progress=bar.bar)
+        design_fn = prefetch_designs(design_fn, [c.model for c in cases], progress=bar.bar, workers=workers)
     from .campaign import _spec_doc, page_key, read_pages, store_pages  # noqa: PLC0415
 
     spec_doc = _spec_doc(spec) if page_cache else ""   # the loaded Spec's repr (its content)
     case_keys: list = []
     pair_cache: dict[tuple, dict] = {}
+    parallel = workers is not None and workers > 1   # the cases' pages drawn on worker processes
+    jobs: list = []
+    cg_assigned: set[str] = set()
     for c in cases:
         m = c.model
         pid = partner_id(c.target, seed_ids) if c.target in bundled else None
@@ -584,38 +594,53 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
                     bar.step(m.id)
                     continue
         case_keys.append(pkey)
+        pair = pair_cache[tuple(sorted((c.target, pid))) + (m.variant,)] if c.partner is not None else None
+        if parallel:
+            state = (_design_state(c, design_fn, design_reason)[0] if design else ["off"])
+            if state is not None:   # drawn by a worker (a live design result is drawn here, below)
+                draw_cg = pair is not None and not (folder / c.cg_image).exists() and c.cg_image not in cg_assigned
+                if draw_cg:
+                    cg_assigned.add(c.cg_image)
+                jobs.append((c, pkey, pair, state, draw_cg))
+                continue
         before = _listing(folder) if pkey else set()
-        if c.partner is not None:
-            pair = pair_cache[tuple(sorted((c.target, pid))) + (m.variant,)]
-            if pair["pts"] is None:   # as the pair's first case computes them, whichever case is drawn first
-                pm, pp = pair["models"]
-                pair["pts"] = manoeuvre_points(pm, pp, method="exact") + manoeuvre_points(pm, pp, method="paper")
-            c.points = pair["pts"]
-            if not (folder / c.cg_image).exists():   # drawn once per pair (or copied with the partner's page)
-                lo_m, hi_m, cg_range = pair["cg"]
-                plots.save_figure(plots.root_locus_cg_plot(lo_m, hi_m, c.points, cg_range), folder / c.cg_image)
-        # s-plane, with the Dutch-roll level regions the case is graded against
-        regions = None
-        if c.assessment is not None and "dutch_roll" in c.assessment.grades:
-            regions = plots.splane_regions(c.assessment.grades["dutch_roll"].bounds, "Dutch roll")
-        fig = plots.splane_plot(c.analysis, regions=regions, title=f"Case {m.id}: open-loop poles")
-        plots.save_figure(fig, folder / f"{c.slug}-splane.png")
-        if design:
-            _run_design(c, design_fn, design_reason, folder, plots)
-        page = pages._case_page(c, spec, design)
-        _write(folder / f"{c.slug}.html", _render_html(f"fbwhq report: case {m.id}", page))
-        _write(folder / f"{c.slug}.md", _render_md(page))
+        if pair is not None and pair["pts"] is None:   # as the pair's first case computes them
+            pm, pp = pair["models"]
+            pair["pts"] = _pair_points(pm, pp)
+        _draw_case(c, spec, design, design_fn, design_reason, folder, plots, pair,
+                   draw_cg=pair is not None and not (folder / c.cg_image).exists())
         if pkey:
-            names = _listing(folder) - before
-            if c.cg_image:
-                names |= {n for n in (c.cg_image, Path(c.cg_image).with_suffix(".svg").name) if (folder / n).exists()}
-            store_pages(pkey, folder, names)
+            store_pages(pkey, folder, _stored_names(c, folder, _listing(folder) - before))
         bar.step(m.id)
 
     ikey = page_key({"kind": "index", "spec": spec_doc, "cases": case_keys}) if page_cache and all(case_keys) else None
     hit = read_pages(ikey, folder) if ikey else None
-    if hit is not None and isinstance(hit[0], list):
+    index_cached = hit is not None and isinstance(hit[0], list)
+    index_done = False
+    if jobs:   # the cases' pages on the workers, longest first; the index figures here meanwhile
+        def index_now():
+            if index_cached:
+                return None
+            before = _listing(folder)
+            return _index_figures(cases, spec, folder, plots), _listing(folder) - before
+
+        drawn_index, by_case = _draw_parallel(jobs, spec, design, workers, bar, index_now)
+        index_done = drawn_index is not None
+        for (c, pkey, pair, state, draw_cg), (files, fields) in zip(jobs, by_case):
+            for name in sorted(files):
+                with open(folder / name, "wb") as fh:
+                    fh.write(files[name])
+            for k, v in fields.items():
+                setattr(c, k, v)
+        for (c, pkey, pair, state, draw_cg), (files, fields) in zip(jobs, by_case):
+            if pkey:
+                store_pages(pkey, folder, _stored_names(c, folder, set(files)))
+    if index_cached:
         figures = [(str(cap), str(name)) for cap, name in hit[0]]
+    elif index_done:
+        figures, index_names = drawn_index
+        if ikey:
+            store_pages(ikey, folder, index_names, extra=[list(f) for f in figures])
     else:
         before = _listing(folder)
         figures = _index_figures(cases, spec, folder, plots)
@@ -625,6 +650,117 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
     _write(folder / "index.html", _render_html("fbwhq handling-qualities report", index, generator=True))
     _write(folder / "index.md", _render_md(index))
     bar.step("index")
+
+
+def _pair_points(pm, pp) -> list:
+    """The manoeuvre points of a c.g. pair, exact and the paper's (shown on both cases' pages)."""
+    from ..manoeuvre import manoeuvre_points  # noqa: PLC0415
+
+    return manoeuvre_points(pm, pp, method="exact") + manoeuvre_points(pm, pp, method="paper")
+
+
+def _stored_names(c: _Case, folder: Path, names: set[str]) -> set[str]:
+    """The files of a case's page-cache entry: what its drawing wrote, and the pair's c.g. figure."""
+    names = set(names)
+    if c.cg_image:
+        names |= {n for n in (c.cg_image, Path(c.cg_image).with_suffix(".svg").name) if (folder / n).exists()}
+    return names
+
+
+def _draw_case(c: _Case, spec, design: bool, design_fn, design_reason: str, folder: Path, plots, pair,
+               draw_cg: bool) -> None:
+    """Draw one case's figures and write its pages into ``folder`` (``pair``: its c.g. pair's entry,
+    points computed; ``draw_cg``: this case draws the pair's c.g. figure)."""
+    m = c.model
+    if pair is not None:
+        c.points = pair["pts"]
+        if draw_cg:   # drawn once per pair (or copied with the partner's page)
+            lo_m, hi_m, cg_range = pair["cg"]
+            plots.save_figure(plots.root_locus_cg_plot(lo_m, hi_m, c.points, cg_range), folder / c.cg_image)
+    # s-plane, with the Dutch-roll level regions the case is graded against
+    regions = None
+    if c.assessment is not None and "dutch_roll" in c.assessment.grades:
+        regions = plots.splane_regions(c.assessment.grades["dutch_roll"].bounds, "Dutch roll")
+    fig = plots.splane_plot(c.analysis, regions=regions, title=f"Case {m.id}: open-loop poles")
+    plots.save_figure(fig, folder / f"{c.slug}-splane.png")
+    if design:
+        _run_design(c, design_fn, design_reason, folder, plots)
+    page = pages._case_page(c, spec, design)
+    _write(folder / f"{c.slug}.html", _render_html(f"fbwhq report: case {m.id}", page))
+    _write(folder / f"{c.slug}.md", _render_md(page))
+
+
+#: What a worker hands back of the case it drew (beside the files): the fields the index reads.
+_CASE_FIELDS = ("points", "design", "design_note", "design_lines", "equivalent_images")
+
+
+def _draw_job(c: _Case, spec, design: bool, pair, state, draw_cg: bool, stage: str):
+    """In a worker: draw one case into a private folder under ``stage``; returns ``({name: bytes},
+    {field: value})``. ``state``: the design as :func:`_design_state` gives it (result, error, none)."""
+    from .. import plots  # noqa: PLC0415
+
+    folder = Path(tempfile.mkdtemp(prefix=f"{c.slug}-", dir=stage))
+    if pair is not None and pair["pts"] is None:
+        pair = dict(pair, pts=_pair_points(*pair["models"]))
+    design_fn, reason = None, ""
+    if design:
+        kind, val = state[0], state[1]
+        if kind == "result":
+            from .campaign import _Stored  # noqa: PLC0415
+
+            def design_fn(*a, **k):
+                return _Stored(val)
+        else:   # "none": its reason; "error": the note of the design that failed (as _run_design writes it)
+            reason = val
+    _draw_case(c, spec, design, design_fn, reason, folder, plots, pair, draw_cg)
+    files = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    return files, {k: getattr(c, k) for k in _CASE_FIELDS}
+
+
+def _job_cost(job) -> int:
+    """Rough drawing cost of a job (figures it draws), to start the longest first."""
+    c, _pkey, pair, state, draw_cg = job
+    n = 1 + int(draw_cg) + int(pair is not None and pair["pts"] is None)
+    if state and state[0] == "result":
+        d = state[1]
+        eq = d.get("equivalent") if isinstance(d, dict) else None
+        n += 2 + int(bool(d.get("responses"))) + (2 if isinstance(eq, dict) else 0)
+    return n
+
+
+def _draw_parallel(jobs: list, spec, design: bool, workers: int, bar: _Progress, meanwhile):
+    """Draw ``jobs`` on ``workers`` processes (longest first), run ``meanwhile()`` here while they
+    work; returns (what ``meanwhile`` returned, [(files, fields)] in the order of ``jobs``)."""
+    import concurrent.futures  # noqa: PLC0415
+    import shutil  # noqa: PLC0415
+
+    order = sorted(range(len(jobs)), key=lambda i: -_job_cost(jobs[i]))   # stable: ties in case order
+    stage = tempfile.mkdtemp(prefix="fbwhq-pages-")
+    out: list = [None] * len(jobs)
+    ex = concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(jobs)))
+    try:
+        futs = {}
+        for i in order:
+            c, _pkey, pair, state, draw_cg = jobs[i]
+            futs[ex.submit(_draw_job, c, spec, design, pair, state, draw_cg, stage)] = i
+        extra = meanwhile()
+        for f in concurrent.futures.as_completed(futs):
+            i = futs[f]
+            out[i] = f.result()
+            bar.step(jobs[i][0].model.id)
+    except BaseException:
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in list((getattr(ex, "_processes", None) or {}).values()):
+            try:
+                p.terminate()
+            except (OSError, AttributeError):
+                pass
+        raise
+    else:
+        ex.shutdown(wait=True)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return extra, out
 
 
 def _index_figures(cases: list[_Case], spec, folder: Path, plots) -> list[tuple[str, str]]:
