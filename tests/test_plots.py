@@ -351,3 +351,62 @@ def test_cg_locus_markers_at_one_root_are_set_apart():
     assert len(centres) >= 6
     d = [np.hypot(*(c1 - c2)) for i, c1 in enumerate(centres) for c2 in centres[i + 1:]]
     assert min(d) > 8.0   # pixels: no two markers drawn on top of each other
+
+
+def _reference_save(fig, path):
+    """The figure saved with plain ``Figure.savefig`` (matplotlib's two passes), as save_figure did before."""
+    import matplotlib
+
+    with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True}):
+        fig.savefig(path, format="png", dpi=100, metadata=dict(plots.PNG_METADATA))
+    with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}):
+        fig.savefig(path.with_suffix(".svg"), format="svg", metadata={"Date": None, "Creator": None})
+
+
+def test_save_figure_in_one_pass_writes_the_bytes_of_two_pass_savefig(tmp_path, assessments, spec, monkeypatch):
+    from matplotlib.axes import Axes
+
+    a, b = load_model("1a"), load_model("1b")
+    pts = manoeuvre_points(a, b, "exact")
+    t = np.linspace(0, 10, 101)
+    graded = list(assessments.values())
+    loop_m = load_model("1a")
+    K = np.zeros((len(loop_m.inputs), len(loop_m.states)))
+    K[loop_m.inputs.index("elevon_sym"), loop_m.states.index("q")] = -0.5
+    from fbwhq.loops.broken import LoopAtInputs
+
+    loop = LoopAtInputs.from_state_feedback(loop_m.A, loop_m.B, loop_m.states, loop_m.inputs, K)
+    makers = {   # every kind of figure the report draws that needs no design result (constrained, settled, none)
+        "splane": lambda: plots.splane_plot(assessments["1a"].analysis, regions=plots.splane_regions(
+            assessments["1a"].grades["dutch_roll"].bounds, "Dutch roll")),
+        "ladder": lambda: plots.level_ladder_plot(graded, "short_period"),
+        "dutch-roll": lambda: plots.dutch_roll_plane_plot(graded, spec, "B", aircraft_class="III"),
+        "cap": lambda: plots.cap_plot(graded, spec, "B", aircraft_class="III"),
+        "cg": lambda: plots.root_locus_cg_plot(a, b, pts, (0.1, 0.5), n=41),
+        "step": lambda: plots.step_plot({"open loop": (t, 1 - np.exp(-t)), "closed loop": (t, 1 - np.exp(-2 * t))}),
+        "loops": lambda: plots.loop_plots(loop, n=200),
+    }
+    calls = {"n": 0}
+    real_draw = Axes.draw
+
+    def counted(self, renderer):
+        calls["n"] += 1
+        return real_draw(self, renderer)
+
+    monkeypatch.setattr(Axes, "draw", counted)
+    for name, make in makers.items():
+        ref = tmp_path / f"ref-{name}.png"
+        fig = make()
+        calls["n"] = 0
+        _reference_save(fig, ref)
+        n_ref = calls["n"]
+        fig = make()
+        calls["n"] = 0
+        plots.save_figure(fig, tmp_path / f"{name}.png")
+        n_one = calls["n"]
+        for suffix in (".png", ".svg"):
+            assert (tmp_path / f"{name}{suffix}").read_bytes() == ref.with_suffix(suffix).read_bytes(), (name, suffix)
+        n_axes = len(fig.axes)
+        assert n_one == 2 * n_axes, name                     # one drawing per axes and format
+        assert n_ref == (4 if fig.get_layout_engine() is not None else 2) * n_axes, name
+        assert "draw" not in vars(fig)                       # the figure is left as it was

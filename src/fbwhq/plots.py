@@ -14,6 +14,7 @@ Level colours: Level 1 green, Level 2 yellow, Level 3 orange, worse than Level 3
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import textwrap
@@ -82,6 +83,50 @@ def _figure(ax=None, figsize=(7.0, 5.0)):
     return fig, fig.add_subplot()
 
 
+@contextlib.contextmanager
+def _layout_only_first_pass(fig: Figure):
+    """Within the block, ``fig.savefig`` draws the figure once instead of twice.
+
+    With a layout engine, matplotlib's ``savefig`` (``FigureCanvasBase.print_figure``) first draws the
+    whole figure with the renderer's drawing disabled, only to run the layout, then turns the engine
+    off and draws it for real. The first pass is kept here for what it is for: the aspect of each
+    axes and the layout engine's ``execute``, in the order ``Figure.draw`` runs them, with the same
+    renderer; the disabled drawing of every artist (tick and text layout redone by the second pass)
+    is skipped. The bytes written are the same (tests/test_plots.py checks it against plain
+    ``savefig`` for every kind of figure; the report tests compare whole reports)."""
+    if fig.get_layout_engine() is None or "draw" in vars(fig):
+        yield
+        return
+    calls = [0]
+    cls_draw = type(fig).draw
+
+    def draw(renderer):
+        calls[0] += 1
+        if calls[0] > 1:
+            return cls_draw(fig, renderer)
+        if not fig.get_visible():
+            return None
+        with fig._render_lock:
+            fig._get_draw_artists(renderer)        # applies each axes' aspect, as Figure.draw does first
+            if fig.axes and fig.get_layout_engine() is not None:
+                try:
+                    fig.get_layout_engine().execute(fig)
+                except ValueError:                 # as Figure.draw
+                    pass
+        return None
+
+    fig.draw = draw
+    try:
+        yield
+    finally:
+        del fig.draw
+
+
+def _savefig(fig: Figure, path, **kw) -> None:
+    with _layout_only_first_pass(fig):
+        fig.savefig(path, **kw)
+
+
 def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     """Write ``fig`` as PNG with fixed metadata: the same figure gives the same bytes.
 
@@ -98,7 +143,7 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True}):
-        fig.savefig(path, format="png", dpi=dpi, metadata=dict(PNG_METADATA))
+        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA))
     return path
 
 
@@ -110,7 +155,7 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bo
     if svg:
         p = Path(path).with_suffix(".svg")
         with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}):
-            fig.savefig(p, format="svg", metadata={"Date": None, "Creator": None})
+            _savefig(fig, p, format="svg", metadata={"Date": None, "Creator": None})
         out.append(p)
     return out
 
