@@ -446,7 +446,7 @@ def _cmd_report(args) -> int:
 
     with use_cache(args.cache):  # designs cached by their inputs (fbwhq.report.campaign)
         out = build_report(targets, args.out, spec=args.spec, design=args.design, quiet=args.quiet,
-                           variant=args.variant, force=args.force, page_cache=True)
+                           variant=args.variant, force=args.force, page_cache=True, workers=os.cpu_count() or 1)
     print(f"wrote {out / 'index.html'}")
     return 0
 
