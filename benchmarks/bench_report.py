@@ -1,6 +1,14 @@
 """Time of the HTML/Markdown report against the analysis it reports, for every bundled case.
 
     python benchmarks/bench_report.py [--repeat N] [--no-design] [CASE ...]
+    python benchmarks/bench_report.py --campaign [--repeat N] [--cache DIR] [CASE ...]
+
+``--campaign`` (issue 16, the cold ``report --all --design``): (1) every figure of the report saved
+with plain two-pass ``Figure.savefig`` (the reference) and with ``fbwhq.plots.save_figure`` (one
+drawing per format), alternately, same figure, medians; bytes compared; (2) the campaign's structure:
+the design wait (``prefetch_designs``) and the drawing, serial (``workers=None``: this process) and
+on two workers (``workers=2``), with the designs from the cache (filled by the first run), page cache
+off; the two reports compared byte for byte. Medians of ``--repeat`` alternated runs.
 
 For each case: the time of ``analyse`` + ``grade`` alone (the baseline, best of N), the time of
 ``build_report([case], ...)`` (best of N; with ``design=True`` when ``fbwhq.design`` exists), and
@@ -36,7 +44,11 @@ def main(argv=None) -> int:
     ap.add_argument("cases", nargs="*", help="case ids (default: every bundled case)")
     ap.add_argument("--repeat", type=int, default=3, help="best of N runs per timing (default 3)")
     ap.add_argument("--no-design", action="store_true", help="never run the design step")
+    ap.add_argument("--campaign", action="store_true", help="figure saving and campaign structure (see above)")
+    ap.add_argument("--cache", default=None, help="design cache folder for --campaign (default: a temporary one)")
     args = ap.parse_args(argv)
+    if args.campaign:
+        return campaign(args)
 
     cases = args.cases or [c["id"] for c in list_cases()]
     design = not args.no_design and importlib.util.find_spec("fbwhq.design") is not None
@@ -63,6 +75,125 @@ def main(argv=None) -> int:
         n_png = len(list((Path(tmp) / "all").glob("*.png")))
     print(f"one report of all {len(cases)} cases: {t_all:.2f} s = {t_all / len(cases):.3f} s per case "
           f"({n_png} PNG files); ratio to the summed analyse+grade: {t_all / tot_base:.0f}")
+    return 0
+
+
+#: Figure kinds by file name (case figures end so, index figures start so).
+_KINDS = ("design-splane", "design-steps", "design-loops", "splane", "loes", "bandwidth", "ladder", "cap", "cg",
+          "dutch-roll")
+
+
+def _files(d: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+
+
+def campaign(args) -> int:
+    import os
+    import statistics
+    import pickle
+
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from fbwhq import plots
+    from fbwhq.model import list_cases, load_model
+    from fbwhq.report import build as report_build
+    from fbwhq.report import build_report
+    from fbwhq.report import campaign as camp
+
+    cases = args.cases or [c["id"] for c in list_cases(None)]
+    load0 = os.getloadavg()
+    real_save = plots.save_figure
+
+    def two_pass(fig, path, dpi=100, *, svg=True):   # save_figure before the one-pass change, verbatim
+        with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True}):
+            fig.savefig(path, format="png", dpi=dpi, metadata=dict(plots.PNG_METADATA))
+        if svg:
+            with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}):
+                fig.savefig(Path(path).with_suffix(".svg"), format="svg", metadata={"Date": None, "Creator": None})
+
+    per: dict = {}
+    same = [0, 0]
+
+    def timed(fig, path, dpi=100, *, svg=True):
+        path = Path(path)
+        kind = next((k for k in _KINDS if path.stem.endswith("-" + k) or path.stem.startswith(k + "-")), path.stem)
+        for r in range(args.repeat):
+            for which in ((0, 1) if r % 2 else (1, 0)):
+                f = pickle.loads(pickle.dumps(fig))
+                FigureCanvasAgg(f)
+                out = path.with_name(f"{'AB'[which]}-{path.name}")
+                t0 = time.perf_counter()
+                (two_pass if which == 0 else real_save)(f, out, dpi, svg=svg)
+                per.setdefault(kind, ([], []))[which].append(time.perf_counter() - t0)
+        for suffix in (".png", ".svg"):
+            a_, b_ = (path.with_name(f"{w}-{path.name}").with_suffix(suffix) for w in "AB")
+            same[0] += a_.read_bytes() == b_.read_bytes()
+            same[1] += 1
+            a_.unlink()
+            b_.unlink()
+        return real_save(fig, path, dpi, svg=svg)
+
+    with tempfile.TemporaryDirectory() as tmp, camp.use_cache(args.cache or Path(tmp) / "cache"):
+        t0 = time.perf_counter()
+        camp.design_all([load_model(c) for c in cases])  # fills the cache (or finds it filled)
+        t_fill = time.perf_counter() - t0
+        plots.save_figure = timed
+        try:
+            build_report(cases, Path(tmp) / "figs", design=True, quiet=True)
+        finally:
+            plots.save_figure = real_save
+        print(f"figure saving, {len(cases)} case(s), {sum(len(v[0]) for v in per.values()) // args.repeat} figures, "
+              f"{args.repeat} alternated repeats; bytes equal: {same[0]}/{same[1]} files")
+        print(f"{'figure':<16} {'n':>4} {'two-pass [s]':>13} {'one-pass [s]':>13} {'ratio':>7}")
+        all_r = []
+        for kind, (a_, b_) in sorted(per.items()):
+            all_r += [x / y for x, y in zip(a_, b_)]
+            print(f"{kind:<16} {len(a_) // args.repeat:>4} {statistics.median(a_):>13.3f} {statistics.median(b_):>13.3f} "
+                  f"{statistics.median(a_) / statistics.median(b_):>7.2f}")
+        print(f"median of the per-figure ratios: {statistics.median(all_r):.2f}")
+
+        phases: dict = {}
+        real_pre, real_par = camp.prefetch_designs, report_build._draw_parallel
+
+        def pre(*a, **k):
+            t = time.perf_counter()
+            try:
+                return real_pre(*a, **k)
+            finally:
+                phases["design wait"] = time.perf_counter() - t
+
+        def par(*a, **k):
+            t = time.perf_counter()
+            try:
+                return real_par(*a, **k)
+            finally:
+                phases["pages on workers"] = time.perf_counter() - t
+
+        camp.prefetch_designs, report_build._draw_parallel = pre, par
+        rows, outs = {None: [], 2: []}, {}
+        try:
+            for r in range(args.repeat):
+                for w in ((None, 2) if r % 2 == 0 else (2, None)):
+                    phases.clear()
+                    out = Path(tmp) / f"w{w}-{r}"
+                    t = time.perf_counter()
+                    build_report(cases, out, design=True, quiet=True, workers=w)
+                    rows[w].append((time.perf_counter() - t, dict(phases)))
+                    outs[w] = _files(out)
+        finally:
+            camp.prefetch_designs, report_build._draw_parallel = real_pre, real_par
+        print(f"\ncampaign structure (designs from the cache, filled in {t_fill:.1f} s), medians of {args.repeat}:")
+        for w, rs in rows.items():
+            tot = statistics.median(x[0] for x in rs)
+            wait = statistics.median(x[1].get("design wait", 0.0) for x in rs)
+            par_t = statistics.median(x[1].get("pages on workers", 0.0) for x in rs)
+            print(f"workers={w}: whole build {tot:.2f} s; design wait {wait:.2f} s; pages on workers {par_t:.2f} s; "
+                  f"the rest (load, analyse, grade, serial pages, index) {tot - wait - par_t:.2f} s")
+        t1 = statistics.median(x[0] for x in rows[None])
+        t2 = statistics.median(x[0] for x in rows[2])
+        print(f"serial / 2 workers: {t1 / t2:.2f}x; reports byte-identical: {outs[None] == outs[2]}")
+    print(f"load average {load0[0]:.1f} -> {os.getloadavg()[0]:.1f} (2 shared cores)")
     return 0
 
 

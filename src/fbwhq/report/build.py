@@ -748,12 +748,13 @@ def _draw_parallel(jobs: list, spec, design: bool, workers: int, bar: _Progress,
             i = futs[f]
             out[i] = f.result()
             bar.step(jobs[i][0].model.id)
-    except BaseException:
+    except BaseException:   # an error, Ctrl-C or SIGTERM: no worker keeps drawing for a build that is gone
+        procs = list((getattr(ex, "_processes", None) or {}).values())   # (shutdown forgets them)
         ex.shutdown(wait=False, cancel_futures=True)
-        for p in list((getattr(ex, "_processes", None) or {}).values()):
+        for p in procs:
             try:
                 p.terminate()
-            except (OSError, AttributeError):
+            except (OSError, AttributeError, ValueError):
                 pass
         raise
     else:
