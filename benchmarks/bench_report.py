@@ -46,6 +46,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-design", action="store_true", help="never run the design step")
     ap.add_argument("--campaign", action="store_true", help="figure saving and campaign structure (see above)")
     ap.add_argument("--cache", default=None, help="design cache folder for --campaign (default: a temporary one)")
+    ap.add_argument("--skip-figures", action="store_true", help="--campaign: the campaign structure only")
     args = ap.parse_args(argv)
     if args.campaign:
         return campaign(args)
@@ -138,20 +139,23 @@ def campaign(args) -> int:
         t0 = time.perf_counter()
         camp.design_all([load_model(c) for c in cases])  # fills the cache (or finds it filled)
         t_fill = time.perf_counter() - t0
-        plots.save_figure = timed
-        try:
-            build_report(cases, Path(tmp) / "figs", design=True, quiet=True)
-        finally:
-            plots.save_figure = real_save
-        print(f"figure saving, {len(cases)} case(s), {sum(len(v[0]) for v in per.values()) // args.repeat} figures, "
-              f"{args.repeat} alternated repeats; bytes equal: {same[0]}/{same[1]} files")
-        print(f"{'figure':<16} {'n':>4} {'two-pass [s]':>13} {'one-pass [s]':>13} {'ratio':>7}")
-        all_r = []
-        for kind, (a_, b_) in sorted(per.items()):
-            all_r += [x / y for x, y in zip(a_, b_)]
-            print(f"{kind:<16} {len(a_) // args.repeat:>4} {statistics.median(a_):>13.3f} {statistics.median(b_):>13.3f} "
-                  f"{statistics.median(a_) / statistics.median(b_):>7.2f}")
-        print(f"median of the per-figure ratios: {statistics.median(all_r):.2f}")
+        print(f"designs of {len(cases)} case(s) (design_all, every core; cold when the cache was empty): "
+              f"{t_fill:.1f} s")
+        if not args.skip_figures:
+            plots.save_figure = timed
+            try:
+                build_report(cases, Path(tmp) / "figs", design=True, quiet=True)
+            finally:
+                plots.save_figure = real_save
+            print(f"figure saving, {len(cases)} case(s), {sum(len(v[0]) for v in per.values()) // args.repeat} figures, "
+                  f"{args.repeat} alternated repeats; bytes equal: {same[0]}/{same[1]} files")
+            print(f"{'figure':<16} {'n':>4} {'two-pass [s]':>13} {'one-pass [s]':>13} {'ratio':>7}")
+            all_r = []
+            for kind, (a_, b_) in sorted(per.items()):
+                all_r += [x / y for x, y in zip(a_, b_)]
+                print(f"{kind:<16} {len(a_) // args.repeat:>4} {statistics.median(a_):>13.3f} {statistics.median(b_):>13.3f} "
+                      f"{statistics.median(a_) / statistics.median(b_):>7.2f}")
+            print(f"median of the per-figure ratios: {statistics.median(all_r):.2f}")
 
         phases: dict = {}
         real_pre, real_par = camp.prefetch_designs, report_build._draw_parallel
