@@ -175,14 +175,18 @@ def campaign(args) -> int:
                 phases["pages on workers"] = time.perf_counter() - t
 
         camp.prefetch_designs, report_build._draw_parallel = pre, par
-        rows, outs = {None: [], 2: []}, {}
+        rows, outs = {"before": [], None: [], 2: []}, {}   # "before": this process, two-pass saving (the old code)
         try:
             for r in range(args.repeat):
-                for w in ((None, 2) if r % 2 == 0 else (2, None)):
+                for w in (("before", None, 2) if r % 2 == 0 else (2, None, "before")):
                     phases.clear()
                     out = Path(tmp) / f"w{w}-{r}"
                     t = time.perf_counter()
-                    build_report(cases, out, design=True, quiet=True, workers=w)
+                    plots.save_figure = two_pass if w == "before" else real_save
+                    try:
+                        build_report(cases, out, design=True, quiet=True, workers=None if w == "before" else w)
+                    finally:
+                        plots.save_figure = real_save
                     rows[w].append((time.perf_counter() - t, dict(phases)))
                     outs[w] = _files(out)
         finally:
@@ -192,11 +196,13 @@ def campaign(args) -> int:
             tot = statistics.median(x[0] for x in rs)
             wait = statistics.median(x[1].get("design wait", 0.0) for x in rs)
             par_t = statistics.median(x[1].get("pages on workers", 0.0) for x in rs)
-            print(f"workers={w}: whole build {tot:.2f} s; design wait {wait:.2f} s; pages on workers {par_t:.2f} s; "
+            print(f"{'before (two-pass, this process)' if w == 'before' else f'workers={w}'}: whole build {tot:.2f} s; design wait {wait:.2f} s; pages on workers {par_t:.2f} s; "
                   f"the rest (load, analyse, grade, serial pages, index) {tot - wait - par_t:.2f} s")
         t1 = statistics.median(x[0] for x in rows[None])
         t2 = statistics.median(x[0] for x in rows[2])
-        print(f"serial / 2 workers: {t1 / t2:.2f}x; reports byte-identical: {outs[None] == outs[2]}")
+        t0_ = statistics.median(x[0] for x in rows["before"])
+        print(f"before / serial: {t0_ / t1:.2f}x; serial / 2 workers: {t1 / t2:.2f}x; before / 2 workers: {t0_ / t2:.2f}x; "
+              f"reports byte-identical: {outs[None] == outs[2] == outs['before']}")
     print(f"load average {load0[0]:.1f} -> {os.getloadavg()[0]:.1f} (2 shared cores)")
     return 0
 
