@@ -74,3 +74,10 @@ def test_a_failing_worker_leaves_no_report_and_no_build_folder(tmp_path, cache, 
         build_report(["1a", "1b"], out, quiet=True, workers=2)
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")] == []
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, "2", True])
+def test_workers_must_be_a_whole_number_of_processes(tmp_path, bad):
+    with pytest.raises(FbwhqError, match="workers = "):
+        build_report(["1a"], tmp_path / "out", quiet=True, workers=bad)
+    assert not (tmp_path / "out").exists()

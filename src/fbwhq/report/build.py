@@ -427,6 +427,8 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
     _clean_leftovers(out_dir)
     mode, old_manifest = _check_replaceable(out_dir, force)
     _check_variant(targets, variant)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise FbwhqError(f"workers = {short(workers, 40)}: expected None or a whole number of processes >= 1")
     spec_obj = load_spec(spec) if isinstance(spec, (str, os.PathLike)) else spec
     bar = _Progress(len(targets) + 1, quiet, progress)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
