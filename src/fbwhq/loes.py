@@ -844,36 +844,31 @@ def _start_points(models, names, lo, hi, seeds, batched=True):
     for _, form, _, pmap in models:
         start_sets.append([{pmap.get(k, k): v for k, v in st.items()} for st in FORMS[form].starts()])
     starts, seen = [], set()
-    if batched and names:
-        # the same candidates, clipped and rounded as one array (elementwise: the same values), de-duplicated
-        # in the same order as the reference loop below
-        cand = []
+
+    def merged():  # every form's starts combined (shared keys take the first), each with every pole seed
         for combo in itertools.product(*start_sets):
             st = {}
             for d in combo:
                 for k, v in d.items():
                     st.setdefault(k, v)
             for seed in [{}] + list(seeds):
-                full = {**st, **seed}
-                cand.append([full[k] for k in names])
-        C = np.clip(np.array(cand, dtype=float), lo + 1e-9, hi - 1e-9)
+                yield {**st, **seed}
+
+    if batched and names:
+        # the same candidates, clipped and rounded as one array (elementwise: the same values), de-duplicated
+        # in the same order as the reference loop below
+        C = np.clip(np.array([[full[k] for k in names] for full in merged()], dtype=float), lo + 1e-9, hi - 1e-9)
         for x0, key in zip(C, map(tuple, np.round(C, 9).tolist())):
             if key not in seen:
                 seen.add(key)
                 starts.append(x0)
     else:
-        for combo in itertools.product(*start_sets):
-            st = {}
-            for d in combo:
-                for k, v in d.items():
-                    st.setdefault(k, v)
-            for seed in [{}] + list(seeds):
-                full = {**st, **seed}
-                x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
-                key = tuple(np.round(x0, 9))
-                if key not in seen:
-                    seen.add(key)
-                    starts.append(x0)
+        for full in merged():
+            x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
+            key = tuple(np.round(x0, 9))
+            if key not in seen:
+                seen.add(key)
+                starts.append(x0)
     return starts
 
 
