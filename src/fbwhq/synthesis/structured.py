@@ -841,8 +841,117 @@ def _solve_qp(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     return _solve_qp_clarabel(k, s, g, G, tr, rho, inset=inset, elastic=elastic, H=H)
 
 
+#: Per thread: the QP matrices of each problem shape ``(nk, nc, ns)`` (:func:`_qp_structure`), refilled per call.
+_QP_LOCAL = threading.local()
+#: Shapes kept per thread before the memo is cleared (a run sees a handful: one per constraint count).
+QP_STRUCTURES_MAX = 64
+
+
+class _QPStructure:
+    """The CSC matrices ``P`` (upper triangle of the ``(nk, nk)`` block) and ``A`` (rows ``[G, -I]``, ``[0, -I]``,
+    ``[I, 0]``, ``[-I, 0]``) of one QP shape, built once with ``scipy.sparse``; a call writes its values into their
+    ``data`` arrays in place (Clarabel copies the matrices when a solver is built). The entries and their order are
+    those :func:`_solve_qp_clarabel_reference` builds at every call."""
+
+    def __init__(self, nk, nc, ns):
+        import scipy.sparse as sp  # noqa: PLC0415
+
+        nx = nk + ns
+        iu = np.triu_indices(nk)
+        order = np.lexsort((iu[0], iu[1]))
+        self.pr, self.pc = iu[0][order], iu[1][order]
+        self.P = sp.csc_matrix((np.zeros(len(self.pr)), self.pr,
+                                np.concatenate([[0], np.cumsum(np.bincount(self.pc, minlength=nx))])), shape=(nx, nx))
+        m = nc + ns + 2 * nk
+        r_d = np.concatenate([np.tile(np.arange(nc), (nk, 1)), (nc + ns + np.arange(nk))[:, None],
+                              (nc + ns + nk + np.arange(nk))[:, None]], axis=1)
+        v_d = np.concatenate([np.zeros((nk, nc)), np.ones((nk, 1)), -np.ones((nk, 1))], axis=1)
+        rows, vals, counts = [r_d.ravel()], [v_d.ravel()], [np.full(nk, nc + 2)]
+        if ns:
+            rows.append(np.stack([np.arange(ns), nc + np.arange(ns)], axis=1).ravel())
+            vals.append(-np.ones(2 * ns))
+            counts.append(np.full(ns, 2))
+        self.A = sp.csc_matrix((np.concatenate(vals), np.concatenate(rows),
+                                np.concatenate([[0], np.cumsum(np.concatenate(counts))])), shape=(m, nx))
+        if self.P.data.size != len(self.pr) or self.A.data.size != nk * (nc + 2) + 2 * ns:
+            raise RuntimeError("QP structure: scipy.sparse changed the number of stored entries")
+        # the G block of A's data, column d_j: entries j * (nc + 2) .. j * (nc + 2) + nc
+        self.gview = self.A.data[:nk * (nc + 2)].reshape(nk, nc + 2)[:, :nc]
+        import clarabel  # noqa: PLC0415
+
+        self.cones = [clarabel.NonnegativeConeT(m)]
+
+
+def _qp_settings():
+    st = getattr(_QP_LOCAL, "settings", None)
+    if st is None:
+        import clarabel  # noqa: PLC0415
+
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
+        st.max_iter = 200
+        _QP_LOCAL.settings = st
+    return st
+
+
+def _qp_structure(nk, nc, ns):
+    memo = getattr(_QP_LOCAL, "shapes", None)
+    if memo is None or len(memo) >= QP_STRUCTURES_MAX:
+        memo = _QP_LOCAL.shapes = {}
+    key = (nk, nc, ns)
+    q = memo.get(key)
+    if q is None:
+        q = memo[key] = _QPStructure(nk, nc, ns)
+    return q
+
+
 def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     """:func:`_solve_qp_ipopt`'s problem with Clarabel: variables ``x = [d, sl]`` (``sl`` only when elastic),
+    ``min x^T P x / 2 + q^T x`` s.t. ``A x + z = b``, ``z >= 0``. A restoration problem that Clarabel finds
+    infeasible is solved again elastic with ``rho = 1e4`` (its least-violation step; IPOPT returned the
+    point where its own restoration stopped). The matrices' sparsity is built once per shape
+    (:class:`_QPStructure`); the same matrices as :func:`_solve_qp_clarabel_reference`, so the same iterates."""
+    import clarabel  # noqa: PLC0415
+
+    k, s, g = np.asarray(k, float), np.asarray(s, float), np.asarray(g, float)
+    nk, nc = len(k), len(g)
+    G = np.asarray(G, float).reshape(nc, nk)
+    tr = np.broadcast_to(np.asarray(tr, float), (nk,))
+    ns = nc if (elastic and nc) else 0
+    q = np.zeros(nk + ns)
+    if elastic and H is not None:
+        Pd = np.asarray(H, float)
+        q[:nk] = 2 * k / s ** 2
+    elif elastic:
+        Pd = np.diag(2 * (1 + 1e-6) / s ** 2)
+        q[:nk] = 2 * k / s ** 2
+    else:
+        Pd = np.diag(2 / s ** 2)
+    q[nk:] = rho
+    qs = _qp_structure(nk, nc, ns)
+    qs.P.data[:] = Pd[qs.pr, qs.pc]
+    qs.gview[:] = G.T
+    b = np.concatenate([-inset - g, np.zeros(ns), tr, tr])
+    try:
+        solver = clarabel.DefaultSolver(qs.P, q, qs.A, b, qs.cones, _qp_settings())
+        sol = solver.solve()
+    except Exception:  # noqa: BLE001
+        return None, None
+    status = str(sol.status)
+    if "Solved" in status:  # Solved or AlmostSolved
+        x, z = np.array(sol.x), np.array(sol.z)
+        if np.all(np.isfinite(x)):
+            return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
+    if not elastic and nc:
+        d, _ = _solve_qp_clarabel(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
+        return d, (np.zeros(nc) if d is not None else None)
+    return None, None
+
+
+def _solve_qp_clarabel_reference(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
+    """The reference of :func:`_solve_qp_clarabel` (the matrices built with ``scipy.sparse`` at every call; the
+    fast path is tested bit for bit against it). :func:`_solve_qp_ipopt`'s problem with Clarabel: variables ``x = [d, sl]`` (``sl`` only when elastic),
     ``min x^T P x / 2 + q^T x`` s.t. ``A x + z = b``, ``z >= 0``. A restoration problem that Clarabel finds
     infeasible is solved again elastic with ``rho = 1e4`` (its least-violation step; IPOPT returned the
     point where its own restoration stopped)."""
@@ -900,7 +1009,7 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
         if np.all(np.isfinite(x)):
             return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
     if not elastic and nc:
-        d, _ = _solve_qp_clarabel(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
+        d, _ = _solve_qp_clarabel_reference(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
         return d, (np.zeros(nc) if d is not None else None)
     return None, None
 
