@@ -549,12 +549,14 @@ class _Groups:
         if len(w0) != len(w):
             return None
         pred = w0 + np.where(kap0 <= KAPPA_EIG, (np.asarray(k, float) - k0) @ dw0, 0.0)
-        gid = np.full(len(w0), -1)
         sets = self._index_sets(g0)
+        gl = [-1] * len(w0)
         for j, (_, _, idx) in enumerate(sets):
-            gid[list(idx)] = j
-        if np.any(gid < 0):
+            for i in idx:
+                gl[i] = j
+        if min(gl, default=0) < 0:
             return None
+        gid = np.array(gl)
         cost = np.abs(pred[:, None] - w[None, :])
         r, c = linear_sum_assignment(cost)
         other = gid[:, None] != gid[None, :]
@@ -563,14 +565,16 @@ class _Groups:
         if not np.all(cost[r, c] <= CARRY_FRACTION * gap[r]):
             return None
         m = dict(zip(r.tolist(), c.tolist()))
+        wl = w.tolist()  # Python complex: the same values, exact comparisons without numpy per root
         out = {"airframe": {}, "augmented": {}}
         for kind, nm, idx in sets:
             new = sorted(m[i] for i in idx)
-            z = w[new]
-            if len(new) == 1 and z[0].imag != 0.0:
+            if len(new) == 1 and wl[new[0]].imag != 0.0:
                 return None
-            if len(new) == 2 and not (np.all(z.imag == 0.0) or z[0] == np.conj(z[1])):
-                return None
+            if len(new) == 2:
+                z0, z1 = wl[new[0]], wl[new[1]]
+                if not ((z0.imag == 0.0 and z1.imag == 0.0) or z0 == z1.conjugate()):
+                    return None
             out["airframe" if kind == "a" else "augmented"][nm] = new
         out["ambiguous"] = [sorted(m[i] for i in a) for a in g0.get("ambiguous", [])]
         return out
@@ -707,12 +711,16 @@ class _Plan:
         self.alpha, self.beta, self.gamma, self.delta, self.eta = (np.array([x[i] for x in c], float) for i in range(1, 6))
         self.pw = np.array([x[6] for x in c], int)
         self.floor = np.array([len(x) > 7 for x in c], bool)
+        sz = np.array(sizes, int)
+        self.p2, self.p1 = np.flatnonzero(sz == 2), np.flatnonzero(sz == 1)  # pair and one-root groups
+        self.p2l, self.p1l = self.p2.tolist(), self.p1.tolist()
 
     def evaluate(self, x1, x0, dx1, dx0, size):
         """Values (n_rows,) and Jacobian (n_rows, n_gain) from the group coefficients."""
         scale = np.maximum(np.maximum(self.static, size), 0.02)
-        sc = scale[self.gi] ** self.pw
-        a = self.alpha + np.where(self.floor, (0.05 * scale[self.gi]) ** 2, 0.0)
+        sg = scale[self.gi]
+        sc = sg ** self.pw
+        a = self.alpha + np.where(self.floor, (0.05 * sg) ** 2, 0.0)
         x1r, x0r = x1[self.gi], x0[self.gi]
         sq = np.sqrt(np.maximum(x0r, 1e-12))
         g = (a + self.beta * x1r + self.gamma * x0r + self.delta * sq + self.eta * x1r * x1r) / sc
@@ -720,6 +728,14 @@ class _Plan:
         c0 = self.gamma + self.delta / (2 * sq)
         G = (c1[:, None] * dx1[self.gi] + c0[:, None] * dx0[self.gi]) / sc[:, None]
         return g, G
+
+
+def _above(values, idx, bound):
+    """``numpy.max(values[idx]) > bound`` on a list of floats (False when any of them is NaN, as numpy's max)."""
+    v = [values[i] for i in idx]
+    if any(x != x for x in v):
+        return False
+    return max(v) > bound
 
 
 def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None = None, fresh: bool = False,
@@ -742,24 +758,23 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
     nk, ng = len(k), len(specs)
     x1, x0, size = np.zeros(ng), np.zeros(ng), np.zeros(ng)
     dx1, dx0 = np.zeros((ng, nk)), np.zeros((ng, nk))
-    sz = np.array(plan.sizes, int)
     idx = [list(s[1]) for s in specs]
-    p2 = np.flatnonzero(sz == 2)
-    p1 = np.flatnonzero(sz == 1)
+    p2, p1 = plan.p2, plan.p1
     if p2.size:
-        i1 = np.array([idx[j][0] for j in p2])
-        i2 = np.array([idx[j][1] for j in p2])
+        i1 = np.array([idx[j][0] for j in plan.p2l])
+        i2 = np.array([idx[j][1] for j in plan.p2l])
         l1, l2, d1, d2 = w[i1], w[i2], dw[:, i1].T, dw[:, i2].T
         x1[p2] = -(l1 + l2).real
         x0[p2] = (l1 * l2).real
         dx1[p2] = -(d1 + d2).real
         dx0[p2] = (d1 * l2[:, None] + l1[:, None] * d2).real
     if p1.size:
-        i0 = np.array([idx[j][0] for j in p1])
+        i0 = np.array([idx[j][0] for j in plan.p1l])
         x1[p1] = w[i0].real
         dx1[p1] = dw[:, i0].T.real
+    kl = kappa.tolist()
     for j in range(ng):  # near a coalescence: the invariant-subspace restriction (Schur projector)
-        if np.max(kappa[idx[j]]) > KAPPA_EIG:
+        if _above(kl, idx[j], KAPPA_EIG):
             c = _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx[j])
             if c[0] == "root":
                 x1[j], dx1[j] = c[1], c[2]
