@@ -7,8 +7,9 @@
 * the vectorised constraints with per-plan index arrays (:func:`_constraints`) against the previous vectorised
   evaluation written here, bit for bit;
 * ``_above`` against ``numpy.max(values[idx]) > bound`` (hypothesis, NaN and inf included);
-* whole structured designs (one model and several) with every fast path against every reference path: the same
-  gains, kept start, iterations and per-start records.
+* whole structured designs (one model and several) with every fast path (also the starts' ranking evaluations
+  reused as each run's first, ``REUSE_START_EVALUATIONS``) against every reference path: the same gains, kept
+  start, iterations, per-start records and histories.
 """
 
 from __future__ import annotations
@@ -134,6 +135,7 @@ def _reference_paths(mp):
     mp.setattr(st, "_solve_qp_clarabel", st._solve_qp_clarabel_reference)
     mp.setattr(st._Groups, "_carry", _carry_reference)
     mp.setattr(st, "_constraints", _constraints_reference)
+    mp.setattr(st, "REUSE_START_EVALUATIONS", False)
 
 
 def _capture_qps(case, monkeypatch, variants=((True, True), (False, False))):
@@ -261,11 +263,12 @@ def test_structured_multi_fast_paths_equal_reference_paths(monkeypatch):
     m, tg, _ = _problem("2e")
     A, B, _ = uncertainty_from_model(m, rel=0.1).sample(2, seed=3, kind="vertices")
     models = [m] + [m.replace(A=A[i], B=B[i]) for i in range(2)]
-    kw = {"variants": ((True, True),), "lqr_starts": False, "max_iter": 40}
+    kw = {"lqr_starts": False, "max_iter": 40}
     fast = structured_multi_design(models, tg, **kw)
     with monkeypatch.context() as mp:
         _reference_paths(mp)
         ref = structured_multi_design(models, tg, **kw)
     assert (fast.gains, fast.start, fast.iterations, fast.status, fast.starts) == \
         (ref.gains, ref.start, ref.iterations, ref.status, ref.starts)
+    assert len(fast.starts) >= 2  # one start, both SQP variants: the reused evaluation cloned twice
     assert fast.ok == ref.ok and fast.ok_per_model == ref.ok_per_model

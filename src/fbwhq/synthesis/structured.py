@@ -1111,6 +1111,15 @@ class _LoopConstraints:
     def fresh(self, k):
         return _constraints(self.loop, k, self.targets, self.groups, fresh=True, cache=self.cache)[:3]
 
+    def clone(self):
+        """A constraint function in the state this one is in (its naming reference, counts and memo shared by
+        value): evaluating the clone gives what evaluating this one would."""
+        c = _LoopConstraints.__new__(_LoopConstraints)
+        c.loop, c.targets, c.cache = self.loop, self.targets, self.cache  # cache: deterministic memo (bounds, plans)
+        g = c.groups = _Groups(self.groups.names)
+        g.ref, g.since, g.counts = self.groups.ref, self.groups.since, dict(self.groups.counts)
+        return c
+
 
 def _loop_constraints(loop, targets):
     """The constraint function of one loop for :func:`_sqp` (names, values g <= 0, Jacobian)."""
@@ -1168,16 +1177,18 @@ def _sqp_iterations(constraints, k, s, rho, max_iter, tol, soc, H, tr, hist, it,
     return it, status, k, m, J, viol, lin, tr, H
 
 
-def _sqp(constraints, k0, s, *, rho, max_iter, tr0, tol, soc=True, bfgs=True):
+def _sqp(constraints, k0, s, *, rho, max_iter, tr0, tol, soc=True, bfgs=True, first=None):
     """SQP with a trust region on ``min J(k)`` s.t. ``constraints(k)[1] <= 0`` (see the module doc).
 
     ``constraints(k) -> (names, g, G)``: one loop (:func:`_loop_constraints`) or several models'
-    stacked (:mod:`fbwhq.synthesis.structured_multi`). Returns (k, status, iterations, history, violation).
+    stacked (:mod:`fbwhq.synthesis.structured_multi`). ``first``: ``constraints(k0)`` when already computed
+    (``constraints`` then in the state that evaluation left, :func:`_start_evaluations`).
+    Returns (k, status, iterations, history, violation).
     """
     k = np.array(k0, float)
     tr = np.maximum(tr0 * s, 1e-3)
     hist = []
-    m, J, viol, lin = _merit(constraints, k, s, rho)
+    m, J, viol, lin = _merit(constraints if first is None else (lambda _k: first), k, s, rho)
     H = np.diag(2.0 / s ** 2) if bfgs else None
     status = "max_iter"
     it = 0
@@ -1213,6 +1224,37 @@ def _sqp(constraints, k0, s, *, rho, max_iter, tr0, tol, soc=True, bfgs=True):
     if status == "stalled" and viol <= 1e-12:
         status = "trust_collapsed"
     return k, status, it, hist, viol
+
+
+#: The starts' ranking evaluations reused as the first evaluation of each SQP run from them (a clone of the
+#: constraint function in the state the ranking left): the same values, one evaluation with names from scratch
+#: less per run. False: every run evaluates its start again (the reference path, tests/test_sqp_perf.py).
+REUSE_START_EVALUATIONS = True
+
+
+def _start_evaluations(new_path, starts, s, rho):
+    """The starts ranked by merit at their gains: ``([(merit, key)] sorted, {key: (path, (names, g, G))})``;
+    ``new_path()`` gives a fresh constraint function. A start whose evaluation raises is left out."""
+    ranked, evaluated = [], {}
+    for key, k0 in starts.items():
+        path = new_path()
+        try:
+            m, _, _, lin = _merit(path, k0, s, rho)
+        except (ValueError, np.linalg.LinAlgError, RuntimeError):
+            continue
+        ranked.append((m, key))
+        evaluated[key] = (path, lin)
+    ranked.sort()
+    return ranked, evaluated
+
+
+def _start_path(evaluated, key, new_path):
+    """(constraint function, first evaluation) for one SQP run from start ``key``: a clone of the ranking's path
+    and its evaluation (:data:`REUSE_START_EVALUATIONS`), else a fresh path and None."""
+    if REUSE_START_EVALUATIONS and key in evaluated:
+        path, lin = evaluated[key]
+        return path.clone(), lin
+    return new_path(), None
 
 
 def structured_design(A, B, states, targets: DesignTargets, *, inputs, architecture: Architecture | None = None,
@@ -1301,13 +1343,7 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
     rng = np.random.default_rng(seed)
     for j in range(n_random):  # scattered starts: the problem has several local minima
         starts[f"random{j}"] = rng.normal(0.0, 0.5, len(arch.gains)) * s
-    ranked = []
-    for key, k0 in starts.items():
-        try:
-            ranked.append((_merit(_loop_constraints(loop, targets), k0, s, rho)[0], key))
-        except (ValueError, np.linalg.LinAlgError, RuntimeError):
-            continue
-    ranked.sort()
+    ranked, evaluated = _start_evaluations(lambda: _loop_constraints(loop, targets), starts, s, rho)
     best = None
     tried = []
     runs = [(key, v) for _, key in ranked for v in variants]
@@ -1318,8 +1354,9 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
 
     def attempt(key, k0, soc, bfgs):
         nonlocal best
-        k, status, it, hist, viol = _sqp(_loop_constraints(loop, targets), k0, s, rho=rho, max_iter=max_iter,
-                                         tr0=trust, tol=tol, soc=soc, bfgs=bfgs)
+        cons, first = _start_path(evaluated, key, lambda: _loop_constraints(loop, targets))
+        k, status, it, hist, viol = _sqp(cons, k0, s, rho=rho, max_iter=max_iter, tr0=trust, tol=tol, soc=soc,
+                                         bfgs=bfgs, first=first)
         key = f"{key} ({'SOC' if soc else 'no SOC'}, {'BFGS' if bfgs else 'exact-J Hessian'})"
         A_cl = loop.A_cl(k)
         ok, v = satisfied(A_cl, loop.names, targets)

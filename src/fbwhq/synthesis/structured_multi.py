@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .structured import (_controller_of, _Loop, _LoopConstraints, _merit, _sqp, _start_gain, default_architecture,
-                         project_gains)
+from .structured import (_controller_of, _Loop, _LoopConstraints, _sqp, _start_evaluations, _start_gain, _start_path,
+                         default_architecture, project_gains)
 from .targets import closed_loop_modes, satisfied
 
 __all__ = ["MultiStructuredResult", "structured_multi_design", "run"]
@@ -98,6 +98,9 @@ class _MultiPath:
     def fresh(self, k):
         return self._stack([p.fresh(k) for p in self.parts], len(k))
 
+    def clone(self):
+        return _MultiPath([p.clone() for p in self.parts])
+
 
 def structured_multi_design(models, targets, *, states=None, inputs=None, speeds=None, architecture=None,
                             actuator_bandwidth: float = 20.0, washout_tau: float = 1.0,
@@ -160,18 +163,13 @@ def structured_multi_design(models, targets, *, states=None, inputs=None, speeds
             starts["lqr mean"] = project_gains(loops[0], np.mean(Ks, axis=0), inputs)
     for key, v in (initial or {}).items():
         starts[key] = np.array([v[n] for n in arch.names], float) if isinstance(v, dict) else np.asarray(v, float)
-    ranked = []
-    for key, k0 in starts.items():
-        try:
-            ranked.append((_merit(prob.constraints, k0, s, rho)[0], key))
-        except (ValueError, np.linalg.LinAlgError, RuntimeError):
-            continue
-    ranked.sort()
+    ranked, evaluated = _start_evaluations(prob.paths, starts, s, rho)
     best, tried = None, []
     for _, key in ranked:
         for soc, bfgs in variants:
-            k, status, it, _, viol = _sqp(prob.paths(), starts[key], s, rho=rho, max_iter=max_iter, tr0=trust, tol=tol,
-                                       soc=soc, bfgs=bfgs)
+            path, first = _start_path(evaluated, key, prob.paths)
+            k, status, it, _, viol = _sqp(path, starts[key], s, rho=rho, max_iter=max_iter, tr0=trust, tol=tol,
+                                       soc=soc, bfgs=bfgs, first=first)
             label = f"{key} ({'SOC' if soc else 'no SOC'}, {'BFGS' if bfgs else 'exact-J Hessian'})"
             ok, _ = prob.satisfied(k)
             J = float(np.sum((k / s) ** 2))
