@@ -5,7 +5,7 @@
     PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_design_sqp.py overhead [REPEATS]
         the SQP's overhead cuts (issue 16, second wave) in-process: "before" = the reference paths of
         tests/test_sqp_perf.py patched in (``_solve_qp_clarabel_reference``, the numpy ``_carry``, the previous
-        vectorised ``_constraints``, ``REUSE_START_EVALUATIONS = False``), "after" = the code as it is; the two
+        vectorised ``_constraints``, ``REUSE_START_EVALUATIONS = False``, core's ``spectral_projector``), "after" = the code as it is; the two
         alternate, medians of REPEATS (default 3); a Markdown table, answers checked equal.
 """
 import os
@@ -32,12 +32,15 @@ class _Ref:
     """The reference paths patched in (restored on exit)."""
 
     def __enter__(self):
-        self.saved = (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS)
-        st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS = (
-            st._solve_qp_clarabel_reference, T._carry_reference, T._constraints_reference, False)
+        self.saved = (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS,
+                      st._spectral_projector)
+        (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS,
+         st._spectral_projector) = (st._solve_qp_clarabel_reference, T._carry_reference, T._constraints_reference,
+                                    False, T.spectral_projector)
 
     def __exit__(self, *exc):
-        st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS = self.saved
+        (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS,
+         st._spectral_projector) = self.saved
 
 
 def timed(f):

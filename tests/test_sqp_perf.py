@@ -6,6 +6,8 @@
 * the continuity naming's checks on Python complex (:meth:`_Groups._carry`) against the numpy version written here;
 * the vectorised constraints with per-plan index arrays (:func:`_constraints`) against the previous vectorised
   evaluation written here, bit for bit;
+* the restriction's Schur projector with its ordering test on Python complex (``_spectral_projector``) against
+  :func:`fbwhq.core.modes.spectral_projector`, bit for bit (seed-case loops and random matrices with repeated roots);
 * ``_above`` against ``numpy.max(values[idx]) > bound`` (hypothesis, NaN and inf included);
 * whole structured designs (one model and several) with every fast path (also the starts' ranking evaluations
   reused as each run's first, ``REUSE_START_EVALUATIONS``) against every reference path: the same gains, kept
@@ -22,6 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as hs
 
 from fbwhq import load_model
+from fbwhq.core.modes import spectral_projector
 from fbwhq.criteria import load_spec
 from fbwhq.grading import resolve_class_category
 from fbwhq.synthesis import structured as st
@@ -136,6 +139,7 @@ def _reference_paths(mp):
     mp.setattr(st._Groups, "_carry", _carry_reference)
     mp.setattr(st, "_constraints", _constraints_reference)
     mp.setattr(st, "REUSE_START_EVALUATIONS", False)
+    mp.setattr(st, "_spectral_projector", spectral_projector)
 
 
 def _capture_qps(case, monkeypatch, variants=((True, True), (False, False))):
@@ -221,6 +225,34 @@ def test_constraints_with_plan_indices_equal_previous_evaluation_bit_for_bit(cas
             assert n1 == n2 and no1 == no2
             np.testing.assert_array_equal(g1, g2)
             np.testing.assert_array_equal(G1, G2)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_spectral_projector_with_python_ordering_equals_core_bit_for_bit(case):
+    _, _, loop = _problem(case)
+    rng = np.random.default_rng(23)
+    nk = loop.E.shape[0]
+    for k in [np.zeros(nk)] + [rng.normal(0.0, 0.5, nk) * rng.choice([0.1, 1.0, 3.0]) for _ in range(4)]:
+        A = loop.A_cl(k)
+        w = np.linalg.eigvals(A)
+        for i in range(len(w)):
+            for grp in ([i], [i, (i + 1) % len(w)], [i, (i + 1) % len(w), (i + 2) % len(w)]):
+                np.testing.assert_array_equal(st._spectral_projector(A, w, grp), spectral_projector(A, w, grp))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=hs.integers(0, 2 ** 32 - 1), n=hs.integers(2, 7), repeat=hs.booleans())
+def test_spectral_projector_equals_core_on_random_matrices(seed, n, repeat):
+    rng = np.random.default_rng(seed)
+    D = np.diag(rng.normal(0.0, 2.0, n))
+    if repeat:  # a repeated root (a Jordan block when the off-diagonal entry is nonzero)
+        D[1, 1] = D[0, 0]
+        D[0, 1] = rng.choice([0.0, 1.0])
+    S = rng.normal(0.0, 1.0, (n, n)) + 3 * np.eye(n)
+    A = S @ D @ np.linalg.inv(S)
+    w = np.linalg.eigvals(A)
+    grp = sorted(rng.choice(n, size=int(rng.integers(1, n)), replace=False).tolist())
+    np.testing.assert_array_equal(st._spectral_projector(A, w, grp), spectral_projector(A, w, grp))
 
 
 _floats = hs.one_of(hs.floats(allow_nan=True, allow_infinity=True, width=64), hs.sampled_from([1e4, 1e4 + 1e-12]))
