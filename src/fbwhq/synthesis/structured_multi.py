@@ -171,9 +171,9 @@ def structured_multi_design(models, targets, *, states=None, inputs=None, speeds
             k, status, it, _, viol = _sqp(path, starts[key], s, rho=rho, max_iter=max_iter, tr0=trust, tol=tol,
                                        soc=soc, bfgs=bfgs, first=first)
             label = f"{key} ({'SOC' if soc else 'no SOC'}, {'BFGS' if bfgs else 'exact-J Hessian'})"
-            ok, _ = prob.satisfied(k)
+            ok, per_run = prob.satisfied(k)
             J = float(np.sum((k / s) ** 2))
-            cand = (not ok, J, label, k, status, it)
+            cand = (not ok, J, label, k, status, it, per_run)
             if best is None or cand[:2] < best[:2]:
                 best = cand
             tried.append({"start": label, "ok": ok, "J": J, "status": status, "iterations": it})
@@ -181,8 +181,8 @@ def structured_multi_design(models, targets, *, states=None, inputs=None, speeds
                 break
         if best is not None and not best[0] and not all_starts:
             break
-    _, J, label, k, status, it = best
-    ok, per = prob.satisfied(k)
+    _, J, label, k, status, it, per = best  # per: prob.satisfied(k) as computed for this k in its run
+    ok = all(r[0] for r in per)
     mok = all(satisfied(lp.A_cl(k), lp.names, tg, use_margin=True, tol=1e-6)[0] for lp, tg in zip(loops, tlist))
     A_cls = [lp.A_cl(k) for lp in loops]
     return MultiStructuredResult(
