@@ -370,9 +370,43 @@ def project_gains(loop: _Loop, K_full: np.ndarray, inputs) -> np.ndarray:
 
 # --------------------------------------------------------------------------- constraints
 
+def _spectral_projector(A, eigs, group):
+    """:func:`fbwhq.core.modes.spectral_projector` with its Schur ordering test on Python complex (LAPACK calls
+    it once per root, through Python): the same selection, so the same Schur form and projector bit for bit
+    (tested); about 0.1 ms less per call."""
+    import scipy.linalg  # noqa: PLC0415
+
+    A = np.asarray(A, dtype=float)
+    group = list(group)
+    sel = eigs[group]
+    rest = np.delete(eigs, group)
+    n, k = A.shape[0], len(group)
+    if k == n:
+        return np.eye(n, dtype=complex)
+    sel_l, rest_l = sel.tolist(), rest.tolist()
+
+    def chosen(z):
+        z = complex(z)
+        d_in = min(abs(x - z) for x in sel_l)
+        d_out = min(abs(x - z) for x in rest_l) if rest_l else math.inf
+        return d_in < d_out
+
+    if not (np.all(np.isfinite(sel)) and np.all(np.isfinite(rest))):  # NaN ordering as numpy's min: the reference
+        return spectral_projector(A, eigs, group)
+    T, Q, sdim = scipy.linalg.schur(A.astype(complex), output="complex", sort=chosen)
+    if sdim != k:  # ambiguous ordering (coincident roots across groups): the reference's eigenvector fallback
+        return spectral_projector(A, eigs, group)
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = scipy.linalg.solve_sylvester(T11, -T22, T12)
+    M = np.zeros((n, n), dtype=complex)
+    M[:k, :k] = np.eye(k)
+    M[:k, k:] = X
+    return Q @ M @ Q.conj().T
+
+
 def _restriction(A, w, group):
     """Real bases R, L (L^T R = I) of the invariant subspace of ``w[group]`` and M = L^T A R."""
-    Pc = spectral_projector(A, w, group)
+    Pc = _spectral_projector(A, w, group)
     P = Pc.real
     kdim = len(group)
     U, s, Vt = np.linalg.svd(P)
@@ -549,12 +583,14 @@ class _Groups:
         if len(w0) != len(w):
             return None
         pred = w0 + np.where(kap0 <= KAPPA_EIG, (np.asarray(k, float) - k0) @ dw0, 0.0)
-        gid = np.full(len(w0), -1)
         sets = self._index_sets(g0)
+        gl = [-1] * len(w0)
         for j, (_, _, idx) in enumerate(sets):
-            gid[list(idx)] = j
-        if np.any(gid < 0):
+            for i in idx:
+                gl[i] = j
+        if min(gl, default=0) < 0:
             return None
+        gid = np.array(gl)
         cost = np.abs(pred[:, None] - w[None, :])
         r, c = linear_sum_assignment(cost)
         other = gid[:, None] != gid[None, :]
@@ -563,14 +599,16 @@ class _Groups:
         if not np.all(cost[r, c] <= CARRY_FRACTION * gap[r]):
             return None
         m = dict(zip(r.tolist(), c.tolist()))
+        wl = w.tolist()  # Python complex: the same values, exact comparisons without numpy per root
         out = {"airframe": {}, "augmented": {}}
         for kind, nm, idx in sets:
             new = sorted(m[i] for i in idx)
-            z = w[new]
-            if len(new) == 1 and z[0].imag != 0.0:
+            if len(new) == 1 and wl[new[0]].imag != 0.0:
                 return None
-            if len(new) == 2 and not (np.all(z.imag == 0.0) or z[0] == np.conj(z[1])):
-                return None
+            if len(new) == 2:
+                z0, z1 = wl[new[0]], wl[new[1]]
+                if not ((z0.imag == 0.0 and z1.imag == 0.0) or z0 == z1.conjugate()):
+                    return None
             out["airframe" if kind == "a" else "augmented"][nm] = new
         out["ambiguous"] = [sorted(m[i] for i in a) for a in g0.get("ambiguous", [])]
         return out
@@ -707,12 +745,16 @@ class _Plan:
         self.alpha, self.beta, self.gamma, self.delta, self.eta = (np.array([x[i] for x in c], float) for i in range(1, 6))
         self.pw = np.array([x[6] for x in c], int)
         self.floor = np.array([len(x) > 7 for x in c], bool)
+        sz = np.array(sizes, int)
+        self.p2, self.p1 = np.flatnonzero(sz == 2), np.flatnonzero(sz == 1)  # pair and one-root groups
+        self.p2l, self.p1l = self.p2.tolist(), self.p1.tolist()
 
     def evaluate(self, x1, x0, dx1, dx0, size):
         """Values (n_rows,) and Jacobian (n_rows, n_gain) from the group coefficients."""
         scale = np.maximum(np.maximum(self.static, size), 0.02)
-        sc = scale[self.gi] ** self.pw
-        a = self.alpha + np.where(self.floor, (0.05 * scale[self.gi]) ** 2, 0.0)
+        sg = scale[self.gi]
+        sc = sg ** self.pw
+        a = self.alpha + np.where(self.floor, (0.05 * sg) ** 2, 0.0)
         x1r, x0r = x1[self.gi], x0[self.gi]
         sq = np.sqrt(np.maximum(x0r, 1e-12))
         g = (a + self.beta * x1r + self.gamma * x0r + self.delta * sq + self.eta * x1r * x1r) / sc
@@ -720,6 +762,14 @@ class _Plan:
         c0 = self.gamma + self.delta / (2 * sq)
         G = (c1[:, None] * dx1[self.gi] + c0[:, None] * dx0[self.gi]) / sc[:, None]
         return g, G
+
+
+def _above(values, idx, bound):
+    """``numpy.max(values[idx]) > bound`` on a list of floats (False when any of them is NaN, as numpy's max)."""
+    v = [values[i] for i in idx]
+    if any(x != x for x in v):
+        return False
+    return max(v) > bound
 
 
 def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None = None, fresh: bool = False,
@@ -742,24 +792,23 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
     nk, ng = len(k), len(specs)
     x1, x0, size = np.zeros(ng), np.zeros(ng), np.zeros(ng)
     dx1, dx0 = np.zeros((ng, nk)), np.zeros((ng, nk))
-    sz = np.array(plan.sizes, int)
     idx = [list(s[1]) for s in specs]
-    p2 = np.flatnonzero(sz == 2)
-    p1 = np.flatnonzero(sz == 1)
+    p2, p1 = plan.p2, plan.p1
     if p2.size:
-        i1 = np.array([idx[j][0] for j in p2])
-        i2 = np.array([idx[j][1] for j in p2])
+        i1 = np.array([idx[j][0] for j in plan.p2l])
+        i2 = np.array([idx[j][1] for j in plan.p2l])
         l1, l2, d1, d2 = w[i1], w[i2], dw[:, i1].T, dw[:, i2].T
         x1[p2] = -(l1 + l2).real
         x0[p2] = (l1 * l2).real
         dx1[p2] = -(d1 + d2).real
         dx0[p2] = (d1 * l2[:, None] + l1[:, None] * d2).real
     if p1.size:
-        i0 = np.array([idx[j][0] for j in p1])
+        i0 = np.array([idx[j][0] for j in plan.p1l])
         x1[p1] = w[i0].real
         dx1[p1] = dw[:, i0].T.real
+    kl = kappa.tolist()
     for j in range(ng):  # near a coalescence: the invariant-subspace restriction (Schur projector)
-        if np.max(kappa[idx[j]]) > KAPPA_EIG:
+        if _above(kl, idx[j], KAPPA_EIG):
             c = _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx[j])
             if c[0] == "root":
                 x1[j], dx1[j] = c[1], c[2]
@@ -841,8 +890,117 @@ def _solve_qp(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     return _solve_qp_clarabel(k, s, g, G, tr, rho, inset=inset, elastic=elastic, H=H)
 
 
+#: Per thread: the QP matrices of each problem shape ``(nk, nc, ns)`` (:func:`_qp_structure`), refilled per call.
+_QP_LOCAL = threading.local()
+#: Shapes kept per thread before the memo is cleared (a run sees a handful: one per constraint count).
+QP_STRUCTURES_MAX = 64
+
+
+class _QPStructure:
+    """The CSC matrices ``P`` (upper triangle of the ``(nk, nk)`` block) and ``A`` (rows ``[G, -I]``, ``[0, -I]``,
+    ``[I, 0]``, ``[-I, 0]``) of one QP shape, built once with ``scipy.sparse``; a call writes its values into their
+    ``data`` arrays in place (Clarabel copies the matrices when a solver is built). The entries and their order are
+    those :func:`_solve_qp_clarabel_reference` builds at every call."""
+
+    def __init__(self, nk, nc, ns):
+        import scipy.sparse as sp  # noqa: PLC0415
+
+        nx = nk + ns
+        iu = np.triu_indices(nk)
+        order = np.lexsort((iu[0], iu[1]))
+        self.pr, self.pc = iu[0][order], iu[1][order]
+        self.P = sp.csc_matrix((np.zeros(len(self.pr)), self.pr,
+                                np.concatenate([[0], np.cumsum(np.bincount(self.pc, minlength=nx))])), shape=(nx, nx))
+        m = nc + ns + 2 * nk
+        r_d = np.concatenate([np.tile(np.arange(nc), (nk, 1)), (nc + ns + np.arange(nk))[:, None],
+                              (nc + ns + nk + np.arange(nk))[:, None]], axis=1)
+        v_d = np.concatenate([np.zeros((nk, nc)), np.ones((nk, 1)), -np.ones((nk, 1))], axis=1)
+        rows, vals, counts = [r_d.ravel()], [v_d.ravel()], [np.full(nk, nc + 2)]
+        if ns:
+            rows.append(np.stack([np.arange(ns), nc + np.arange(ns)], axis=1).ravel())
+            vals.append(-np.ones(2 * ns))
+            counts.append(np.full(ns, 2))
+        self.A = sp.csc_matrix((np.concatenate(vals), np.concatenate(rows),
+                                np.concatenate([[0], np.cumsum(np.concatenate(counts))])), shape=(m, nx))
+        if self.P.data.size != len(self.pr) or self.A.data.size != nk * (nc + 2) + 2 * ns:
+            raise RuntimeError("QP structure: scipy.sparse changed the number of stored entries")
+        # the G block of A's data, column d_j: entries j * (nc + 2) .. j * (nc + 2) + nc
+        self.gview = self.A.data[:nk * (nc + 2)].reshape(nk, nc + 2)[:, :nc]
+        import clarabel  # noqa: PLC0415
+
+        self.cones = [clarabel.NonnegativeConeT(m)]
+
+
+def _qp_settings():
+    st = getattr(_QP_LOCAL, "settings", None)
+    if st is None:
+        import clarabel  # noqa: PLC0415
+
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
+        st.max_iter = 200
+        _QP_LOCAL.settings = st
+    return st
+
+
+def _qp_structure(nk, nc, ns):
+    memo = getattr(_QP_LOCAL, "shapes", None)
+    if memo is None or len(memo) >= QP_STRUCTURES_MAX:
+        memo = _QP_LOCAL.shapes = {}
+    key = (nk, nc, ns)
+    q = memo.get(key)
+    if q is None:
+        q = memo[key] = _QPStructure(nk, nc, ns)
+    return q
+
+
 def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     """:func:`_solve_qp_ipopt`'s problem with Clarabel: variables ``x = [d, sl]`` (``sl`` only when elastic),
+    ``min x^T P x / 2 + q^T x`` s.t. ``A x + z = b``, ``z >= 0``. A restoration problem that Clarabel finds
+    infeasible is solved again elastic with ``rho = 1e4`` (its least-violation step; IPOPT returned the
+    point where its own restoration stopped). The matrices' sparsity is built once per shape
+    (:class:`_QPStructure`); the same matrices as :func:`_solve_qp_clarabel_reference`, so the same iterates."""
+    import clarabel  # noqa: PLC0415
+
+    k, s, g = np.asarray(k, float), np.asarray(s, float), np.asarray(g, float)
+    nk, nc = len(k), len(g)
+    G = np.asarray(G, float).reshape(nc, nk)
+    tr = np.broadcast_to(np.asarray(tr, float), (nk,))
+    ns = nc if (elastic and nc) else 0
+    q = np.zeros(nk + ns)
+    if elastic and H is not None:
+        Pd = np.asarray(H, float)
+        q[:nk] = 2 * k / s ** 2
+    elif elastic:
+        Pd = np.diag(2 * (1 + 1e-6) / s ** 2)
+        q[:nk] = 2 * k / s ** 2
+    else:
+        Pd = np.diag(2 / s ** 2)
+    q[nk:] = rho
+    qs = _qp_structure(nk, nc, ns)
+    qs.P.data[:] = Pd[qs.pr, qs.pc]
+    qs.gview[:] = G.T
+    b = np.concatenate([-inset - g, np.zeros(ns), tr, tr])
+    try:
+        solver = clarabel.DefaultSolver(qs.P, q, qs.A, b, qs.cones, _qp_settings())
+        sol = solver.solve()
+    except Exception:  # noqa: BLE001
+        return None, None
+    status = str(sol.status)
+    if "Solved" in status:  # Solved or AlmostSolved
+        x, z = np.array(sol.x), np.array(sol.z)
+        if np.all(np.isfinite(x)):
+            return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
+    if not elastic and nc:
+        d, _ = _solve_qp_clarabel(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
+        return d, (np.zeros(nc) if d is not None else None)
+    return None, None
+
+
+def _solve_qp_clarabel_reference(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
+    """The reference of :func:`_solve_qp_clarabel` (the matrices built with ``scipy.sparse`` at every call; the
+    fast path is tested bit for bit against it). :func:`_solve_qp_ipopt`'s problem with Clarabel: variables ``x = [d, sl]`` (``sl`` only when elastic),
     ``min x^T P x / 2 + q^T x`` s.t. ``A x + z = b``, ``z >= 0``. A restoration problem that Clarabel finds
     infeasible is solved again elastic with ``rho = 1e4`` (its least-violation step; IPOPT returned the
     point where its own restoration stopped)."""
@@ -900,7 +1058,7 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
         if np.all(np.isfinite(x)):
             return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
     if not elastic and nc:
-        d, _ = _solve_qp_clarabel(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
+        d, _ = _solve_qp_clarabel_reference(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
         return d, (np.zeros(nc) if d is not None else None)
     return None, None
 
@@ -987,6 +1145,15 @@ class _LoopConstraints:
     def fresh(self, k):
         return _constraints(self.loop, k, self.targets, self.groups, fresh=True, cache=self.cache)[:3]
 
+    def clone(self):
+        """A constraint function in the state this one is in (its naming reference, counts and memo shared by
+        value): evaluating the clone gives what evaluating this one would."""
+        c = _LoopConstraints.__new__(_LoopConstraints)
+        c.loop, c.targets, c.cache = self.loop, self.targets, self.cache  # cache: deterministic memo (bounds, plans)
+        g = c.groups = _Groups(self.groups.names)
+        g.ref, g.since, g.counts = self.groups.ref, self.groups.since, dict(self.groups.counts)
+        return c
+
 
 def _loop_constraints(loop, targets):
     """The constraint function of one loop for :func:`_sqp` (names, values g <= 0, Jacobian)."""
@@ -1044,16 +1211,18 @@ def _sqp_iterations(constraints, k, s, rho, max_iter, tol, soc, H, tr, hist, it,
     return it, status, k, m, J, viol, lin, tr, H
 
 
-def _sqp(constraints, k0, s, *, rho, max_iter, tr0, tol, soc=True, bfgs=True):
+def _sqp(constraints, k0, s, *, rho, max_iter, tr0, tol, soc=True, bfgs=True, first=None):
     """SQP with a trust region on ``min J(k)`` s.t. ``constraints(k)[1] <= 0`` (see the module doc).
 
     ``constraints(k) -> (names, g, G)``: one loop (:func:`_loop_constraints`) or several models'
-    stacked (:mod:`fbwhq.synthesis.structured_multi`). Returns (k, status, iterations, history, violation).
+    stacked (:mod:`fbwhq.synthesis.structured_multi`). ``first``: ``constraints(k0)`` when already computed
+    (``constraints`` then in the state that evaluation left, :func:`_start_evaluations`).
+    Returns (k, status, iterations, history, violation).
     """
     k = np.array(k0, float)
     tr = np.maximum(tr0 * s, 1e-3)
     hist = []
-    m, J, viol, lin = _merit(constraints, k, s, rho)
+    m, J, viol, lin = _merit(constraints if first is None else (lambda _k: first), k, s, rho)
     H = np.diag(2.0 / s ** 2) if bfgs else None
     status = "max_iter"
     it = 0
@@ -1089,6 +1258,37 @@ def _sqp(constraints, k0, s, *, rho, max_iter, tr0, tol, soc=True, bfgs=True):
     if status == "stalled" and viol <= 1e-12:
         status = "trust_collapsed"
     return k, status, it, hist, viol
+
+
+#: The starts' ranking evaluations reused as the first evaluation of each SQP run from them (a clone of the
+#: constraint function in the state the ranking left): the same values, one evaluation with names from scratch
+#: less per run. False: every run evaluates its start again (the reference path, tests/test_sqp_perf.py).
+REUSE_START_EVALUATIONS = True
+
+
+def _start_evaluations(new_path, starts, s, rho):
+    """The starts ranked by merit at their gains: ``([(merit, key)] sorted, {key: (path, (names, g, G))})``;
+    ``new_path()`` gives a fresh constraint function. A start whose evaluation raises is left out."""
+    ranked, evaluated = [], {}
+    for key, k0 in starts.items():
+        path = new_path()
+        try:
+            m, _, _, lin = _merit(path, k0, s, rho)
+        except (ValueError, np.linalg.LinAlgError, RuntimeError):
+            continue
+        ranked.append((m, key))
+        evaluated[key] = (path, lin)
+    ranked.sort()
+    return ranked, evaluated
+
+
+def _start_path(evaluated, key, new_path):
+    """(constraint function, first evaluation) for one SQP run from start ``key``: a clone of the ranking's path
+    and its evaluation (:data:`REUSE_START_EVALUATIONS`), else a fresh path and None."""
+    if REUSE_START_EVALUATIONS and key in evaluated:
+        path, lin = evaluated[key]
+        return path.clone(), lin
+    return new_path(), None
 
 
 def structured_design(A, B, states, targets: DesignTargets, *, inputs, architecture: Architecture | None = None,
@@ -1177,13 +1377,7 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
     rng = np.random.default_rng(seed)
     for j in range(n_random):  # scattered starts: the problem has several local minima
         starts[f"random{j}"] = rng.normal(0.0, 0.5, len(arch.gains)) * s
-    ranked = []
-    for key, k0 in starts.items():
-        try:
-            ranked.append((_merit(_loop_constraints(loop, targets), k0, s, rho)[0], key))
-        except (ValueError, np.linalg.LinAlgError, RuntimeError):
-            continue
-    ranked.sort()
+    ranked, evaluated = _start_evaluations(lambda: _loop_constraints(loop, targets), starts, s, rho)
     best = None
     tried = []
     runs = [(key, v) for _, key in ranked for v in variants]
@@ -1194,8 +1388,9 @@ def structured_design(A, B, states, targets: DesignTargets, *, inputs, architect
 
     def attempt(key, k0, soc, bfgs):
         nonlocal best
-        k, status, it, hist, viol = _sqp(_loop_constraints(loop, targets), k0, s, rho=rho, max_iter=max_iter,
-                                         tr0=trust, tol=tol, soc=soc, bfgs=bfgs)
+        cons, first = _start_path(evaluated, key, lambda: _loop_constraints(loop, targets))
+        k, status, it, hist, viol = _sqp(cons, k0, s, rho=rho, max_iter=max_iter, tr0=trust, tol=tol, soc=soc,
+                                         bfgs=bfgs, first=first)
         key = f"{key} ({'SOC' if soc else 'no SOC'}, {'BFGS' if bfgs else 'exact-J Hessian'})"
         A_cl = loop.A_cl(k)
         ok, v = satisfied(A_cl, loop.names, targets)
