@@ -5,7 +5,7 @@
     PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_design_sqp.py overhead [REPEATS]
         the SQP's overhead cuts (issue 16, second wave) in-process: "before" = the reference paths of
         tests/test_sqp_perf.py patched in (``_solve_qp_clarabel_reference``, the numpy ``_carry``, the previous
-        vectorised ``_constraints``, ``REUSE_START_EVALUATIONS = False``, core's ``spectral_projector``), "after" = the code as it is; the two
+        vectorised ``_constraints``, ``REUSE_START_EVALUATIONS = False``, core's ``_spectral_projector_reference``), "after" = the code as it is; the two
         alternate, medians of REPEATS (default 3); a Markdown table, answers checked equal.
 """
 import os
@@ -23,6 +23,7 @@ import test_sqp_perf as T  # noqa: E402  (the reference paths)
 from fbwhq import load_model  # noqa: E402
 from fbwhq.design import design  # noqa: E402
 from fbwhq.synthesis import structured as st  # noqa: E402
+from fbwhq.core.modes import _spectral_projector_reference  # noqa: E402
 import fbwhq.synthesis.structured_multi  # noqa: E402,F401
 
 REP = int(sys.argv[2]) if len(sys.argv) > 2 else 3
@@ -33,14 +34,14 @@ class _Ref:
 
     def __enter__(self):
         self.saved = (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS,
-                      st._spectral_projector)
+                      st.spectral_projector)
         (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS,
-         st._spectral_projector) = (st._solve_qp_clarabel_reference, T._carry_reference, T._constraints_reference,
-                                    False, T.spectral_projector)
+         st.spectral_projector) = (st._solve_qp_clarabel_reference, T._carry_reference, T._constraints_reference,
+                                    False, _spectral_projector_reference)
 
     def __exit__(self, *exc):
         (st._solve_qp_clarabel, st._Groups._carry, st._constraints, st.REUSE_START_EVALUATIONS,
-         st._spectral_projector) = self.saved
+         st.spectral_projector) = self.saved
 
 
 def timed(f):

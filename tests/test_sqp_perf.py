@@ -6,8 +6,8 @@
 * the continuity naming's checks on Python complex (:meth:`_Groups._carry`) against the numpy version written here;
 * the vectorised constraints with per-plan index arrays (:func:`_constraints`) against the previous vectorised
   evaluation written here, bit for bit;
-* the restriction's Schur projector with its ordering test on Python complex (``_spectral_projector``) against
-  :func:`fbwhq.core.modes.spectral_projector`, bit for bit (seed-case loops and random matrices with repeated roots);
+* the Schur projector with its ordering test on Python complex (:func:`fbwhq.core.modes.spectral_projector`) against
+  the numpy ordering test (``_spectral_projector_reference``), bit for bit (seed-case loops and random matrices with repeated roots);
 * ``_above`` against ``numpy.max(values[idx]) > bound`` (hypothesis, NaN and inf included);
 * whole structured designs (one model and several) with every fast path (also the starts' ranking evaluations
   reused as each run's first, ``REUSE_START_EVALUATIONS``) against every reference path: the same gains, kept
@@ -24,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as hs
 
 from fbwhq import load_model
-from fbwhq.core.modes import spectral_projector
+from fbwhq.core.modes import _spectral_projector_reference, spectral_projector
 from fbwhq.criteria import load_spec
 from fbwhq.grading import resolve_class_category
 from fbwhq.synthesis import structured as st
@@ -139,7 +139,7 @@ def _reference_paths(mp):
     mp.setattr(st._Groups, "_carry", _carry_reference)
     mp.setattr(st, "_constraints", _constraints_reference)
     mp.setattr(st, "REUSE_START_EVALUATIONS", False)
-    mp.setattr(st, "_spectral_projector", spectral_projector)
+    mp.setattr(st, "spectral_projector", _spectral_projector_reference)
 
 
 def _capture_qps(case, monkeypatch, variants=((True, True), (False, False))):
@@ -237,7 +237,7 @@ def test_spectral_projector_with_python_ordering_equals_core_bit_for_bit(case):
         w = np.linalg.eigvals(A)
         for i in range(len(w)):
             for grp in ([i], [i, (i + 1) % len(w)], [i, (i + 1) % len(w), (i + 2) % len(w)]):
-                np.testing.assert_array_equal(st._spectral_projector(A, w, grp), spectral_projector(A, w, grp))
+                np.testing.assert_array_equal(spectral_projector(A, w, grp), _spectral_projector_reference(A, w, grp))
 
 
 @settings(max_examples=60, deadline=None)
@@ -252,7 +252,7 @@ def test_spectral_projector_equals_core_on_random_matrices(seed, n, repeat):
     A = S @ D @ np.linalg.inv(S)
     w = np.linalg.eigvals(A)
     grp = sorted(rng.choice(n, size=int(rng.integers(1, n)), replace=False).tolist())
-    np.testing.assert_array_equal(st._spectral_projector(A, w, grp), spectral_projector(A, w, grp))
+    np.testing.assert_array_equal(spectral_projector(A, w, grp), _spectral_projector_reference(A, w, grp))
 
 
 _floats = hs.one_of(hs.floats(allow_nan=True, allow_infinity=True, width=64), hs.sampled_from([1e4, 1e4 + 1e-12]))

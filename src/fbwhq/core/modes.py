@@ -150,13 +150,54 @@ def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     if k == n:
         return np.eye(n, dtype=complex)
 
+    if np.all(np.isfinite(sel)) and np.all(np.isfinite(rest)):
+        # the ordering test on Python complex: LAPACK calls it once per root, through Python (about 0.1 ms less
+        # per projector than numpy on these sizes; the same selection, so the same Schur form bit for bit)
+        sel_l, rest_l = sel.tolist(), rest.tolist()
+
+        def chosen(z):
+            z = complex(z)
+            d_in = min(abs(x - z) for x in sel_l)
+            d_out = min(abs(x - z) for x in rest_l) if rest_l else math.inf
+            return d_in < d_out
+    else:  # NaN ordering as numpy's min
+        def chosen(z):
+            d_in = np.min(np.abs(sel - z))
+            d_out = np.min(np.abs(rest - z)) if rest.size else np.inf
+            return d_in < d_out
+
+    T, Q, sdim = scipy.linalg.schur(A.astype(complex), output="complex", sort=chosen)
+    if sdim != k:  # ambiguous ordering (coincident roots across groups): fall back to eigenvectors
+        w, R = np.linalg.eig(A)
+        L = np.linalg.pinv(R)
+        idx = [int(np.argmin(np.abs(w - z))) for z in sel]
+        return R[:, idx] @ L[idx, :]
+    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
+    X = scipy.linalg.solve_sylvester(T11, -T22, T12)
+    M = np.zeros((n, n), dtype=complex)
+    M[:k, :k] = np.eye(k)
+    M[:k, k:] = X
+    return Q @ M @ Q.conj().T
+
+
+def _spectral_projector_reference(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
+    """:func:`spectral_projector` with its Schur ordering test on numpy arrays (the earlier code; tests and
+    benchmarks compare the two bit for bit)."""
+    A = np.asarray(A, dtype=float)
+    group = list(group)
+    sel = eigs[group]
+    rest = np.delete(eigs, group)
+    n, k = A.shape[0], len(group)
+    if k == n:
+        return np.eye(n, dtype=complex)
+
     def chosen(z):
         d_in = np.min(np.abs(sel - z))
         d_out = np.min(np.abs(rest - z)) if rest.size else np.inf
         return d_in < d_out
 
     T, Q, sdim = scipy.linalg.schur(A.astype(complex), output="complex", sort=chosen)
-    if sdim != k:  # ambiguous ordering (coincident roots across groups): fall back to eigenvectors
+    if sdim != k:
         w, R = np.linalg.eig(A)
         L = np.linalg.pinv(R)
         idx = [int(np.argmin(np.abs(w - z))) for z in sel]

@@ -370,43 +370,9 @@ def project_gains(loop: _Loop, K_full: np.ndarray, inputs) -> np.ndarray:
 
 # --------------------------------------------------------------------------- constraints
 
-def _spectral_projector(A, eigs, group):
-    """:func:`fbwhq.core.modes.spectral_projector` with its Schur ordering test on Python complex (LAPACK calls
-    it once per root, through Python): the same selection, so the same Schur form and projector bit for bit
-    (tested); about 0.1 ms less per call."""
-    import scipy.linalg  # noqa: PLC0415
-
-    A = np.asarray(A, dtype=float)
-    group = list(group)
-    sel = eigs[group]
-    rest = np.delete(eigs, group)
-    n, k = A.shape[0], len(group)
-    if k == n:
-        return np.eye(n, dtype=complex)
-    sel_l, rest_l = sel.tolist(), rest.tolist()
-
-    def chosen(z):
-        z = complex(z)
-        d_in = min(abs(x - z) for x in sel_l)
-        d_out = min(abs(x - z) for x in rest_l) if rest_l else math.inf
-        return d_in < d_out
-
-    if not (np.all(np.isfinite(sel)) and np.all(np.isfinite(rest))):  # NaN ordering as numpy's min: the reference
-        return spectral_projector(A, eigs, group)
-    T, Q, sdim = scipy.linalg.schur(A.astype(complex), output="complex", sort=chosen)
-    if sdim != k:  # ambiguous ordering (coincident roots across groups): the reference's eigenvector fallback
-        return spectral_projector(A, eigs, group)
-    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
-    X = scipy.linalg.solve_sylvester(T11, -T22, T12)
-    M = np.zeros((n, n), dtype=complex)
-    M[:k, :k] = np.eye(k)
-    M[:k, k:] = X
-    return Q @ M @ Q.conj().T
-
-
 def _restriction(A, w, group):
     """Real bases R, L (L^T R = I) of the invariant subspace of ``w[group]`` and M = L^T A R."""
-    Pc = _spectral_projector(A, w, group)
+    Pc = spectral_projector(A, w, group)
     P = Pc.real
     kdim = len(group)
     U, s, Vt = np.linalg.svd(P)
