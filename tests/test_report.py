@@ -219,6 +219,22 @@ def test_design_section(tmp_path):
         assert (out / src).is_file()
     assert (out / "2e-design-splane.png").is_file()
     assert (out / "2e-design-steps.png").is_file()
+    assert "fbwhq design 2e --target level1 --no-robust: method" in text and "nominal design" in text
+
+
+def test_design_section_robust_is_the_command_line_design(tmp_path):
+    """``build_report(robust=True)`` (what ``fbwhq report --design`` runs) shows the design ``fbwhq design 2e`` gives:
+    the robust choice, its kept method, the same gains."""
+    from fbwhq.design import design
+    from fbwhq.seed.cases import cg_partner
+
+    m = fbwhq.load_model("2e")
+    want = design(m, "level1", robust=True, cg_partner=cg_partner(m))
+    out = build_report(["2e"], tmp_path / "r", design=True, quiet=True, robust=True)
+    text = (out / "2e.html").read_text(encoding="utf-8")
+    kept = want.robustness["robust_design"]["kept"]
+    assert f"fbwhq design 2e --target level1: method {want.method}," in text
+    assert f"robust design: candidates judged on 60 design samples, kept {kept}" in text
 
 
 def test_design_not_available(monkeypatch):

@@ -9,11 +9,13 @@ import fbwhq
 from fbwhq.report import campaign
 
 CALLS = []
+ROBUST = []
 
 
-def fake_design_one(model, partner, target, method, margin, spec):
+def fake_design_one(model, partner, target, method, margin, spec, robust=False):
     """A stand-in for the design of one case (fast): records the call, returns a JSON dict."""
     CALLS.append(model.id)
+    ROBUST.append(robust)
     if model.id == "2f":
         return ("error", "FbwhqError", "2f: no synthesis method produced a controller")
     return {"case": model.id, "target": target, "method": "place", "gain": [[1.0, float("nan")]],
@@ -23,6 +25,7 @@ def fake_design_one(model, partner, target, method, margin, spec):
 @pytest.fixture
 def fake(monkeypatch, tmp_path):
     CALLS.clear()
+    ROBUST.clear()
     monkeypatch.setattr(campaign, "_design_one", fake_design_one)
     return tmp_path / "cache"
 
@@ -44,7 +47,8 @@ def test_cache_hit_miss_and_content_key(fake):
     m2 = ms[0].replace(A=ms[0].A * (1 + 1e-12))
     assert len({k, campaign.design_key(ms[0], ms[1], margin=0.1), campaign.design_key(m2, ms[1]),
                 campaign.design_key(ms[0], ms[1], target="level2"), campaign.design_key(ms[0], None),
-                campaign.design_key(ms[0], ms[1], spec="campos-marques-2021")}) == 6
+                campaign.design_key(ms[0], ms[1], spec="campos-marques-2021"),
+                campaign.design_key(ms[0], ms[1], robust=True)}) == 7
 
 
 def test_corrupted_entry_is_ignored_and_rewritten(fake):
@@ -108,6 +112,26 @@ def test_prefetch_stand_in(fake):
     with pytest.raises(AssertionError):
         fn(ms[0], target="level2", method="auto")  # not prefetched: the real function
     assert campaign.prefetch_designs(None, ms) is None
+
+
+def test_prefetch_robust_designs_are_their_own(fake):
+    """``fbwhq report --design`` designs as ``fbwhq design CASE`` does (robust): the flag reaches the design,
+    is part of the cache key, and a call asking for the other kind is not answered from the prefetched ones."""
+    ms = [fbwhq.load_model(c) for c in ("2e",)]
+    asked = []
+
+    def real(model, **kw):
+        asked.append(kw.get("robust"))
+        return "real"
+
+    fn = campaign.prefetch_designs(real, ms, workers=1, cache_folder=fake, progress=False, robust=True)
+    assert ROBUST == [True]
+    assert fn(ms[0], target="level1", method="auto", cg_partner=None).to_dict()["case"] == "2e"
+    assert fn(ms[0], target="level1", method="auto", robust=True).to_dict()["case"] == "2e"
+    assert fn(ms[0], target="level1", method="auto", robust=False) == "real" and asked == [False]
+    CALLS.clear()
+    campaign.prefetch_designs(real, ms, workers=1, cache_folder=fake, progress=False, robust=False)
+    assert CALLS == ["2e"] and ROBUST[-1] is False  # the nominal design is another cache entry
 
 
 def test_elapsed_notice_only_after_the_delay():

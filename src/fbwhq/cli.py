@@ -459,7 +459,8 @@ def _cmd_report(args) -> int:
 
     with use_cache(args.cache):  # designs cached by their inputs (fbwhq.report.campaign)
         out = build_report(targets, args.out, spec=args.spec, design=args.design, quiet=args.quiet,
-                           variant=args.variant, force=args.force, page_cache=True, workers=os.cpu_count() or 1)
+                           variant=args.variant, force=args.force, page_cache=True, workers=os.cpu_count() or 1,
+                           robust=args.robust)
     print(f"wrote {out / 'index.html'}")
     return 0
 
@@ -859,6 +860,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="every bundled model: the seed's cases and the textbook aircraft (as 'fbwhq cases --all')")
     s.add_argument("--seed", action="store_true", help="the seed study's cases only (as 'fbwhq cases')")
     s.add_argument("--design", action="store_true", help="also design the augmentation of each case")
+    s.add_argument("--no-robust", dest="robust", action="store_false", default=True,
+                   help="with --design: the nominal designs (as 'fbwhq design CASE --no-robust'); default: the "
+                        "robust designs 'fbwhq design CASE' gives")
     s.add_argument("--spec", default="mil-f-8785c", help="criteria spec: bundled name or path")
     s.add_argument("--variant", default=None, help="model variant (published | corrected)")
     s.add_argument("--out", required=True, metavar="DIR", help="output folder (replaced only when complete, and only if it is empty or holds nothing but an "

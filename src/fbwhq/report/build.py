@@ -356,7 +356,7 @@ def _design_function():
 
 def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, quiet: bool = False,
                  progress=None, variant: str | None = None, force: bool = False, page_cache: bool = False,
-                 workers: int | None = None) -> Path:
+                 workers: int | None = None, robust: bool = False) -> Path:
     """Write the handling-qualities report of some cases to the folder ``out_dir``.
 
     Parameters
@@ -371,6 +371,10 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
     design : bool
         Also run ``fbwhq.design.design(model, target="level1", method="auto")`` per case and show
         the closed loop; pages say "design not available in this version" where it does not exist.
+    robust : bool
+        With ``design``: ``design(..., robust=True)``, the robust design that ``fbwhq design CASE`` runs by default
+        (the command line's ``fbwhq report --design`` passes True; ``--no-robust`` False). Default False: the
+        nominal design, as ``fbwhq.design.design``'s own default. The page says which.
     quiet : bool
         No progress output.
     progress : None, bool or callable
@@ -437,7 +441,7 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)
         (tmp / BUILDING).write_text(str(os.getpid()), encoding="ascii")
-        _build(targets, tmp, spec_obj, design, bar, variant, page_cache, workers)
+        _build(targets, tmp, spec_obj, design, bar, variant, page_cache, workers, robust)
         (tmp / BUILDING).unlink()
         _write_manifest(tmp)
         if mode == "merge":
@@ -521,7 +525,7 @@ def _listing(folder: Path) -> set[str]:
 
 
 def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress, variant,
-           page_cache: bool = False, workers: int | None = None) -> None:
+           page_cache: bool = False, workers: int | None = None, robust: bool = False) -> None:
     plots = _LazyPlots()  # matplotlib only when a figure is drawn (not on page-cache hits)
     from ..seed.cases import partner_id  # noqa: PLC0415
     from ..analysis import analyse  # noqa: PLC0415
@@ -531,6 +535,10 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
     bundled = {c["id"]: c for c in list_cases()}
     seed_ids = [c["id"] for c in bundled.values() if c["kind"] == "cases"]
     design_fn, design_reason = _design_function() if design else (None, "")
+    if design_fn is not None and robust:  # the robust design, as `fbwhq design CASE` (one place: every call below)
+        import functools  # noqa: PLC0415
+
+        design_fn = functools.partial(design_fn, robust=True)
 
     # load every target first: a bad target fails the build before anything is drawn
     models = []
@@ -556,7 +564,8 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
     if design_fn is not None:  # every case designed up front, on all cores, cached (fbwhq.report.campaign)
         from .campaign import prefetch_designs  # noqa: PLC0415
 
-        design_fn = prefetch_designs(design_fn, [c.model for c in cases], progress=bar.bar, workers=workers)
+        design_fn = prefetch_designs(design_fn, [c.model for c in cases], progress=bar.bar, workers=workers,
+                                     robust=robust)
     from .campaign import _spec_doc, page_key, read_pages, store_pages  # noqa: PLC0415
 
     spec_doc = _spec_doc(spec) if page_cache else ""   # the loaded Spec's repr (its content)

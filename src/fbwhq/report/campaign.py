@@ -122,7 +122,7 @@ def code_hash() -> str:
 
 
 def design_key(model, partner=None, *, target="level1", method="auto", margin=None, spec="mil-f-8785c",
-               _spec_text=None) -> str:
+               robust=False, _spec_text=None) -> str:
     """SHA-256 (hex) of every input of one design (see the module docstring); ``_spec_text``: the spec's
     :func:`_spec_doc` when the caller has it already (a campaign loads the spec once)."""
     from ..design.result import DEFAULT_MARGIN  # noqa: PLC0415
@@ -130,7 +130,7 @@ def design_key(model, partner=None, *, target="level1", method="auto", margin=No
     doc = {"format": CACHE_FORMAT, "version": __version__, "code": code_hash(), "model": _model_doc(model),
            "cg_partner": _model_doc(partner), "spec": _spec_doc(spec) if _spec_text is None else _spec_text,
            "target": target, "method": method,
-           "margin": DEFAULT_MARGIN if margin is None else float(margin)}
+           "margin": DEFAULT_MARGIN if margin is None else float(margin), "robust": bool(robust)}
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"), default=repr)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -155,7 +155,7 @@ def _write(folder: Path, key: str, case: str, result: dict) -> None:
         pass  # a read-only or full cache folder costs the cache, not the design
 
 
-def _design_one(model, partner, target, method, margin, spec):
+def _design_one(model, partner, target, method, margin, spec, robust=False):
     """One design in a worker: the JSON dict, or ("error", type name, message)."""
     try:
         from ..design import design  # noqa: PLC0415
@@ -163,7 +163,7 @@ def _design_one(model, partner, target, method, margin, spec):
         kw = {} if margin is None else {"margin": margin}
         if spec is not None:
             kw["spec"] = spec
-        res = design(model, target=target, method=method, cg_partner=partner, **kw)
+        res = design(model, target=target, method=method, cg_partner=partner, robust=bool(robust), **kw)
         d = res.to_dict() if hasattr(res, "to_dict") else dict(res)
         return json.loads(json.dumps(_canonical(d)))  # exactly what a cache hit gives back
     except Exception as err:  # noqa: BLE001  (reported per case, like the report does)
@@ -220,7 +220,7 @@ class _Bar:
 
 
 def design_all(models, *, partners=None, target="level1", method="auto", margin=None, spec=None,
-               workers=None, cache=True, cache_folder=None, progress=None) -> list:
+               workers=None, cache=True, cache_folder=None, progress=None, robust=False) -> list:
     """Design every model; results in input order (a JSON dict each, or ``("error", type name, message)``).
 
     Parameters
@@ -228,8 +228,9 @@ def design_all(models, *, partners=None, target="level1", method="auto", margin=
     models : sequence of LinearModel
     partners : sequence of LinearModel or None, optional
         Each model's c.g. partner (default: ``fbwhq.seed.cases.cg_partner(model)``).
-    target, method, margin, spec :
-        As for :func:`fbwhq.design.design` (None: its defaults).
+    target, method, margin, spec, robust :
+        As for :func:`fbwhq.design.design` (None: its defaults; ``robust`` False: the nominal design, the
+        library's default; the command line's ``fbwhq report --design`` passes True, as ``fbwhq design`` does).
     workers : int, optional
         Processes (default ``os.cpu_count()``); 1 designs in this process.
     cache : bool
@@ -247,7 +248,8 @@ def design_all(models, *, partners=None, target="level1", method="auto", margin=
     folder = cache_dir(cache_folder)
     spec_key = "mil-f-8785c" if spec is None else spec
     spec_text = _spec_doc(spec_key)   # loaded once for all the keys
-    keys = [design_key(m, p, target=target, method=method, margin=margin, spec=spec_key, _spec_text=spec_text)
+    keys = [design_key(m, p, target=target, method=method, margin=margin, spec=spec_key, robust=robust,
+                       _spec_text=spec_text)
             for m, p in zip(models, partners)]
     out: list = [None] * len(models)
     todo = []
@@ -269,7 +271,7 @@ def design_all(models, *, partners=None, target="level1", method="auto", margin=
             _write(folder, keys[i], models[i].id, res)
         bar.step(models[i].id, designed=True)
 
-    args = (target, method, margin, spec)
+    args = (target, method, margin, spec, bool(robust))
     try:
         if workers <= 1 or len(todo) <= 1:
             for i in todo:
@@ -305,7 +307,7 @@ class _Stored:
         return self._d
 
 
-def prefetch_designs(design_fn, models, *, progress=None, workers=None, cache=True, cache_folder=None):
+def prefetch_designs(design_fn, models, *, progress=None, workers=None, cache=True, cache_folder=None, robust=False):
     """Design ``models`` with :func:`design_all` and return a stand-in for ``design_fn``.
 
     The stand-in takes the arguments of ``fbwhq.design.design`` and, for a model of the list and
@@ -317,12 +319,14 @@ def prefetch_designs(design_fn, models, *, progress=None, workers=None, cache=Tr
     if design_fn is None:
         return None
     models = list(models)
-    results = design_all(models, progress=progress, workers=workers, cache=cache, cache_folder=cache_folder)
+    results = design_all(models, progress=progress, workers=workers, cache=cache, cache_folder=cache_folder,
+                         robust=robust)
     by_id = {id(m): r for m, r in zip(models, results)}
 
     def stand_in(model, target="level1", method="auto", **kw):
         r = by_id.get(id(model))
-        if r is None or target != "level1" or method != "auto" or set(kw) - {"cg_partner"}:
+        if (r is None or target != "level1" or method != "auto" or set(kw) - {"cg_partner", "robust"}
+                or bool(kw.get("robust", robust)) != bool(robust)):
             return design_fn(model, target=target, method=method, **kw)
         if isinstance(r, tuple):  # the worker's error, under its own type name (as the report prints it)
             raise type(r[1], (Exception,), {})(r[2])

@@ -111,8 +111,12 @@ def _design_blocks(c: _Case) -> list[Block]:
         return out
     d = c.design
     met = "met" if d.get("target_met") else "NOT met"
-    out.append(Block("p", f"fbwhq design {c.model.id} --target {d.get('target', 'level1')}: method {d.get('method')}, "
-                          f"target {met} ({d.get('spec')}, class {d.get('class')}, category {d.get('category')})."))
+    rd = (d.get("robustness") or {}).get("robust_design")
+    how = "" if rd else " --no-robust"
+    kind = (f"robust design: candidates judged on {rd.get('design_samples')} design samples, kept {rd.get('kept')}"
+            if rd else "nominal design: no robust candidates tried")
+    out.append(Block("p", f"fbwhq design {c.model.id} --target {d.get('target', 'level1')}{how}: method {d.get('method')}, "
+                          f"target {met} ({d.get('spec')}, class {d.get('class')}, category {d.get('category')}; {kind})."))
     gain = d.get("gain")
     if gain is not None:
         K = np.atleast_2d(np.asarray(gain, dtype=float))
