@@ -384,8 +384,14 @@ def loop_margins(loop, j, *, w_range=None) -> LoopMargins:
 
 
 # ------------------------------------------------------------------------ multi-loop disk margin
-def _mu_upper(M: np.ndarray, d0=None):
-    """``min_D sigma_max(D M D^-1)`` over positive diagonal ``D`` (convex in log D) and the optimal log D."""
+def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
+    """``min_D sigma_max(D M D^-1)`` over positive diagonal ``D`` (convex in log D) and the optimal log D.
+
+    ``stop_below``: the simplex stops as soon as its best vertex falls below this value (the returned bound is
+    then that vertex, not the minimum; every D gives an upper bound, so the minimum is below it too). The path
+    up to the stop is the one without it (the call-back only reads the best vertex), so a call that does not stop
+    returns the same value as ``stop_below=None``.
+    """
     from scipy.optimize import minimize  # noqa: PLC0415
 
     p = M.shape[0]
@@ -414,7 +420,17 @@ def _mu_upper(M: np.ndarray, d0=None):
         x1 = np.log(e[1:] / e[0])
     if np.all(np.isfinite(x1)) and f(x1) < best[0]:
         best = (f(x1), x1)
-    r = minimize(f, best[1], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000})
+    if stop_below is None:
+        cb = None
+    else:
+        if best[0] < stop_below:
+            return best
+
+        def cb(intermediate_result):
+            if intermediate_result.fun < stop_below:
+                raise StopIteration
+    r = minimize(f, best[1], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000},
+                 callback=cb)
     if r.fun < best[0]:
         best = (float(r.fun), r.x)
     return best
@@ -477,6 +493,74 @@ def _mu_lower(M: np.ndarray, n_phase: int = 180):
     return float(abs(lam)), q / lam
 
 
+#: The frequency sweep of :func:`multiloop_disk_margin` by :func:`_sweep_fast` (bounds screen and cut the
+#: optimisations); False: :func:`_sweep_reference` (every frequency optimised; tests/test_margins_perf.py).
+FAST_SWEEP = True
+#: Relative slack on a screening bound: a frequency is skipped only when a bound times (1 + SCREEN_SLACK) is below
+#: the running maximum (the optimised value of a frequency is the simplex's, above the true minimum by its tolerance).
+SCREEN_SLACK = 1e-9
+
+
+def _sigma_scaled(Mw: np.ndarray, x) -> np.ndarray:
+    """``sigma_max(D M D^-1)`` for every ``M`` of a stack ``(n, p, p)`` at one ``D = diag(1, exp(x))``."""
+    e = np.concatenate([[1.0], np.exp(np.asarray(x, float))])
+    with np.errstate(all="ignore"):
+        v = np.linalg.norm(e[None, :, None] * Mw / e[None, None, :], 2, axis=(1, 2))
+    return np.where(np.isfinite(v), v, np.inf)
+
+
+def _sweep_order(Mw: np.ndarray):
+    """sigma_max of each ``M`` and the order of the reference sweep (descending sigma_max): the maximum of the
+    per-frequency bounds, among equal values the first in this order."""
+    sig = np.linalg.norm(Mw, 2, axis=(1, 2))
+    return sig, np.argsort(-sig)
+
+
+def _sweep_reference(Mw: np.ndarray):
+    """The reference sweep: :func:`_mu_upper` at every frequency; ``(max, index, log D)`` of the first maximum in
+    the order of :func:`_sweep_order`."""
+    _, order = _sweep_order(Mw)
+    best, ibest, dbest = -1.0, None, None
+    for i in order:
+        v, dx = _mu_upper(Mw[i])
+        if v > best:
+            best, ibest, dbest = v, i, dx
+    return best, ibest, dbest
+
+
+def _sweep_fast(Mw: np.ndarray):
+    """:func:`_sweep_reference`'s answer with fewer optimisations: branch and bound over the frequencies.
+
+    Every diagonal ``D`` gives an upper bound ``sigma_max(D M D^-1)`` of mu at every frequency, so each frequency
+    carries the least bound known so far (sigma_max, the Osborne-balanced D, and then the D of every optimisation
+    done, applied to the whole grid). The frequency of largest bound is optimised next; its simplex stops as soon
+    as its best vertex is below the running maximum (its minimum is below that vertex: it cannot be the maximum);
+    the sweep ends when no bound (times 1 + SCREEN_SLACK) reaches the running maximum. The frequencies never
+    finished are those whose optimised value could not have been the reference's first maximum."""
+    n = len(Mw)
+    sig, order = _sweep_order(Mw)
+    rank = np.empty(n, int)
+    rank[order] = np.arange(n)
+    # sigma_max is the value of the simplex's own start (D = I): a bound of its result with no slack; the other
+    # D's bound the true minimum, which the simplex reaches to its tolerance: with the slack
+    bound = np.minimum(sig, _osborne_bounds(Mw) * (1 + SCREEN_SLACK))
+    open_ = np.ones(n, bool)
+    best, ibest, dbest = -1.0, None, None
+    while True:
+        # still open: a bound above the maximum, or equal to it and earlier in the reference order (a tie there wins)
+        alive = open_ & ((bound > best) | ((bound == best) & (rank < (rank[ibest] if ibest is not None else n))))
+        if not alive.any():
+            break
+        i = int(np.flatnonzero(alive)[np.argmax(bound[alive])])
+        open_[i] = False
+        v, dx = _mu_upper(Mw[i], stop_below=best if ibest is not None else None)
+        if v > best or (v == best and rank[i] < rank[ibest]):
+            best, ibest, dbest = v, i, dx
+        if len(dx):
+            bound = np.minimum(bound, _sigma_scaled(Mw, dx) * (1 + SCREEN_SLACK))
+    return best, ibest, dbest
+
+
 def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     """Simultaneous (multi-loop) balanced disk margin at the inputs of a :class:`LoopAtInputs`.
 
@@ -509,23 +593,7 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     # worst perturbation of the mu lower bound (not unique) moves with round-off in them
     Lw = freqresp(loop.A, loop.B, loop.C, loop.D, w)
     Mw = np.linalg.inv(I[None] + Lw) - I[None] / 2
-    # cheap screen: sigma_max (an upper bound of mu) and the Osborne-balanced bound, then the exact bound
-    # at the frequencies whose screen could exceed the best exact value so far
-    sig = np.linalg.norm(Mw, 2, axis=(1, 2))
-    # every D gives an upper bound of mu: the Osborne-balanced D of all frequencies at once (the start
-    # _mu_upper itself tries) tightens the screen, so fewer frequencies need the optimised bound; the
-    # frequencies skipped could not have raised the maximum (same answer as screening by sigma_max alone)
-    screen = np.minimum(sig, _osborne_bounds(Mw) * (1 + 1e-9))
-    order = np.argsort(-sig)
-    best, ibest, dbest = -1.0, None, None
-    for i in order:
-        if sig[i] <= best:
-            break
-        if screen[i] <= best:
-            continue
-        v, dx = _mu_upper(Mw[i])
-        if v > best:
-            best, ibest, dbest = v, i, dx
+    best, ibest, dbest = (_sweep_fast if FAST_SWEEP else _sweep_reference)(Mw)
     # local refinement in frequency
     if w[ibest] > 0:
         wm, m = _maximise(lambda x: _mu_upper(Mof(x), dbest)[0], w, ibest)
