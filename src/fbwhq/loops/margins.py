@@ -557,7 +557,9 @@ def _sweep_fast(Mw: np.ndarray):
         if v > best or (v == best and rank[i] < rank[ibest]):
             best, ibest, dbest = v, i, dx
         if len(dx):
-            bound = np.minimum(bound, _sigma_scaled(Mw, dx) * (1 + SCREEN_SLACK))
+            # the new D's bound where it can still matter (a closed frequency keeps its last bound)
+            j = np.flatnonzero(open_ & (bound >= best))
+            bound[j] = np.minimum(bound[j], _sigma_scaled(Mw[j], dx) * (1 + SCREEN_SLACK))
     return best, ibest, dbest
 
 
