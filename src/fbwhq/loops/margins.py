@@ -544,6 +544,7 @@ def _sweep_fast(Mw: np.ndarray):
     # sigma_max is the value of the simplex's own start (D = I): a bound of its result with no slack; the other
     # D's bound the true minimum, which the simplex reaches to its tolerance: with the slack
     bound = np.minimum(sig, _osborne_bounds(Mw) * (1 + SCREEN_SLACK))
+    bound[np.isnan(bound)] = np.inf  # no bound known: the frequency is optimised, as the reference does
     open_ = np.ones(n, bool)
     best, ibest, dbest = -1.0, None, None
     while True:
