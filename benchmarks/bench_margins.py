@@ -119,6 +119,39 @@ def main():
                 mg.multiloop_disk_margin = new_fn
             kept.setdefault(name, set()).add(res.method)
         print(t_design, flush=True)
+    # every multi-loop margin the non-robust design of each bundled case computes: old, new and reference
+    from fbwhq.model import list_cases
+
+    cases = [c["id"] for c in list_cases() if len(c["id"]) == 2]
+    tot = {"old": 0.0, "new": 0.0, "ref": 0.0}
+    count = {"loops": 0, "equal_ref": 0, "equal_old": 0}
+    worst = [0.0, 0.0]
+
+    def spy(loop, **kw):
+        r_old, dt, _ = _counted(old, loop)
+        tot["old"] += dt
+        r_new, dt, _ = _counted(mg, loop)
+        tot["new"] += dt
+        mg.FAST_SWEEP = False
+        try:
+            r_ref, dt, _ = _counted(mg, loop)
+        finally:
+            mg.FAST_SWEEP = True
+        tot["ref"] += dt
+        count["loops"] += 1
+        count["equal_ref"] += r_new == r_ref
+        count["equal_old"] += r_new == r_old
+        worst[0] = max(worst[0], _diff(r_new, r_old))
+        worst[1] = max(worst[1], _diff(r_new, r_ref))
+        return r_new
+
+    mg.multiloop_disk_margin = spy
+    try:
+        for case in cases:
+            design(load_model(case), "level1")
+            print(case, count, tot, flush=True)
+    finally:
+        mg.multiloop_disk_margin = new_fn
     load1 = os.getloadavg()[0]
     out = ["# Multi-loop disk margin: the frequency sweep before and after", "",
            f"Written by `benchmarks/bench_margins.py` ({time.strftime('%Y-%m-%dT%H:%M:%S', time.gmtime())} UTC, "
@@ -139,7 +172,12 @@ def main():
             f"`multiloop_disk_margin` alternately, 2 runs each: before {mo:.2f} s "
             f"({', '.join(f'{x:.2f}' for x in t_design['old'])}), after {mn:.2f} s "
             f"({', '.join(f'{x:.2f}' for x in t_design['new'])}), saved {mo - mn:.2f} s; kept method "
-            f"{sorted(kept['old'])} before, {sorted(kept['new'])} after.", ""]
+            f"{sorted(kept['old'])} before, {sorted(kept['new'])} after.", "",
+            f"Every multi-loop margin of the non-robust `design(load_model(case), \"level1\")` of the {len(cases)} "
+            f"bundled cases ({', '.join(cases)}): {count['loops']} loops; the whole result dict equal to the "
+            f"reference's in {count['equal_ref']}, to the old sweep's in {count['equal_old']} (largest relative "
+            f"difference {worst[1]:.1e} and {worst[0]:.1e}); total per-call time before {tot['old']:.2f} s, after "
+            f"{tot['new']:.2f} s ({tot['old'] / tot['new']:.1f}x), reference {tot['ref']:.2f} s.", ""]
     (ROOT / "benchmarks" / "results" / "margins.md").write_text("\n".join(out))
     print("\n".join(out))
 

@@ -571,6 +571,10 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     "closed_loop_stable", "method", "citation"}``: ``alpha = 1 / max_w mu(S - I/2)``; ``mu_upper`` and
     ``mu_lower`` are the two bounds at the worst frequency (equal for up to 3 loops, to the optimiser's
     tolerance). An unstable nominal closed loop gives ``alpha = 0``.
+
+    The sweep optimises the D-scaled bound only where it could be the maximum (:func:`_sweep_fast`: every D
+    found bounds mu at every frequency; the answer is the reference's, :func:`_sweep_reference`, which optimises
+    every frequency), then refines the worst frequency by a bounded scalar search.
     """
     p = loop.n_inputs
     Acl = loop.closed_loop()
