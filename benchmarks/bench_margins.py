@@ -56,7 +56,9 @@ def _loop(case, method):
     return caught[0]
 
 
-def _counted(mod, loop):
+def _counted(mod, loop, fn=None):
+    """``(result, seconds, _mu_upper calls)`` of ``mod.multiloop_disk_margin`` (or ``fn``) on ``loop``."""
+    fn = fn or mod.multiloop_disk_margin
     n = [0]
     orig = mod._mu_upper
 
@@ -67,7 +69,7 @@ def _counted(mod, loop):
     mod._mu_upper = f
     try:
         t = time.perf_counter()
-        r = mod.multiloop_disk_margin(loop)
+        r = fn(loop)
         return r, time.perf_counter() - t, n[0]
     finally:
         mod._mu_upper = orig
@@ -130,11 +132,11 @@ def main():
     def spy(loop, **kw):
         r_old, dt, _ = _counted(old, loop)
         tot["old"] += dt
-        r_new, dt, _ = _counted(mg, loop)
+        r_new, dt, _ = _counted(mg, loop, new_fn)   # (mg.multiloop_disk_margin is this spy)
         tot["new"] += dt
         mg.FAST_SWEEP = False
         try:
-            r_ref, dt, _ = _counted(mg, loop)
+            r_ref, dt, _ = _counted(mg, loop, new_fn)
         finally:
             mg.FAST_SWEEP = True
         tot["ref"] += dt
