@@ -85,12 +85,33 @@ def _diff(a, b):
     return max(v)
 
 
+def _slack(loop):
+    """How far above the best bound known is the simplex's value: max over the grid of
+    ``v_i / min_j sigma_max(D_j M_i D_j^-1) - 1`` with ``v_i, D_j`` the optimised bounds and D's of every frequency
+    (what SCREEN_SLACK must cover)."""
+    import numpy as np
+
+    Acl = loop.closed_loop()
+    lo, hi = mg.frequency_range(loop.A, Acl)
+    w = mg._grid(loop.A, lo, hi, n=600)
+    if mg._finite_dc(loop.A):
+        w = np.concatenate([[0.0], w])
+    eye = np.eye(loop.n_inputs)
+    Mw = np.linalg.inv(eye[None] + mg.freqresp(loop.A, loop.B, loop.C, loop.D, w)) - eye[None] / 2
+    res = [mg._mu_upper(M) for M in Mw]
+    v = np.array([r[0] for r in res])
+    bound = np.min([mg._sigma_scaled(Mw, r[1]) for r in res], axis=0)
+    return float(np.max(v / bound - 1))
+
+
 def main():
     old = _old_module()
     load0 = os.getloadavg()[0]
     rows = []
+    slack = {}
     for case, method in LOOPS:
         loop = _loop(case, method)
+        slack[case, method] = _slack(loop)
         _counted(mg, loop)  # warm (imports)
         t_old, t_new = [], []
         for _ in range(REPEATS):
@@ -169,6 +190,9 @@ def main():
     for case, method, a, w, to, no, tn, nn, tr, nr, dold, dref in rows:
         out.append(f"| {case} {method} | {a:.6g} | {w if w is None else f'{w:.4g}'} | {to:.3f} | {no} | {tn:.3f} | "
                    f"{nn} | {to / tn:.1f}x | {tr:.3f} | {nr} | {dold:.1e} | {dref:.1e} |")
+    out += ["", "The screening slack (`SCREEN_SLACK` = 1e-9) covers the simplex stopping above the true minimum. "
+            "Largest `v_i / min_j sigma_max(D_j M_i D_j^-1) - 1` over the grid (v_i, D_j: the optimised bound and D of "
+            "every frequency): " + ", ".join(f"{c} {m} {x:.1e}" for (c, m), x in slack.items()) + "."]
     mo, mn = statistics.median(t_design["old"]), statistics.median(t_design["new"])
     out += ["", f"`design(load_model(\"1g\"), \"level1\")` (non-robust, auto), the old and the new "
             f"`multiloop_disk_margin` alternately, 2 runs each: before {mo:.2f} s "
