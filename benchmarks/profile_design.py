@@ -137,7 +137,7 @@ def stage_run(case: str) -> dict:
     body = str(res)
     t_text = time.perf_counter() - t0
     stages = dict(res.timings or {})
-    design_s = sum(v for k, v in stages.items() if not ("command_path_wait" in stages and k == "command_path"))
+    design_s = sum(stages.values())
     return {"case": case, "rc": rc, "method": res.method, "target_met": bool(res.target_met),
             "imports": t, "main_seconds": main_s, "load_model_seconds": load.get("s", 0.0), "stages": stages,
             "design_seconds": design_s, "attempts": [(a["method"], a.get("seconds")) for a in res.attempts],
@@ -158,11 +158,9 @@ def stage_table(r: dict) -> list:
         lines.append(f"| {k} | {v:.3f} | {v / total:.0%} |")
     lines.append(f"| load the case and its c.g. partner | {r['load_model_seconds']:.3f} | "
                  f"{r['load_model_seconds'] / total:.0%} |")
-    forked = "command_path_wait" in r["stages"]
     for k, v in r["stages"].items():
-        what = " (in the forked child, beside the three checks above: not added)" if forked and k == "command_path" else ""
-        lines.append(f"| design: {k}{what} | {v:.3f} | {v / total:.0%} |")
-    design_s = sum(v for k, v in r["stages"].items() if not (forked and k == "command_path"))
+        lines.append(f"| design: {k} | {v:.3f} | {v / total:.0%} |")
+    design_s = sum(r["stages"].values())
     lines.append(f"| design() total (wall) | {design_s:.3f} | {design_s / total:.0%} |")
     for k, v in r["output_seconds"].items():
         lines.append(f"| output: {k} | {v:.3f} | {v / total:.0%} |")
@@ -179,15 +177,6 @@ def write_md(doc: dict) -> Path:
              "cores are inflated by the load beside them: compare shares.", "", "## Stages (wall time, no profiler)", ""]
     for case in sorted(doc.get("stages", {})):
         lines += stage_table(doc["stages"][case]) + [""]
-    for case, r in sorted(doc.get("parallel_ab", {}).items()):
-        lines += [f"## Forked command path against serial ({case}, in one process, {r['date']}, load "
-                  f"{r['load_average'][0]:.1f} -> {r['load_average'][1]:.1f})", "",
-                  f"`design({case}, robust=False)` alternately with `parallel=False` and `parallel=True`, "
-                  f"{r['repeat']} times each; wall time of step responses + robustness + manoeuvre points + "
-                  f"command path (forked: the child's time excluded, the wait included): serial median "
-                  f"{r['median_serial']:.2f} s, forked {r['median_parallel']:.2f} s, ratio {r['ratio']:.2f} "
-                  f"(runs: serial {', '.join(f'{x:.2f}' for x in r['serial_tail_seconds'])}; forked "
-                  f"{', '.join(f'{x:.2f}' for x in r['parallel_tail_seconds'])}).", ""]
     if doc.get("cprofile"):
         lines += ["## cProfile", ""] + doc["cprofile"]
     path = HERE / "results" / "design-profile.md"
@@ -236,41 +225,12 @@ def cprofile_table(args) -> list:
     return lines + [""]
 
 
-TAIL = ("step_responses", "robustness", "manoeuvre", "command_path", "command_path_wait")
-
-
-def parallel_ab(case: str, repeat: int) -> dict:
-    """In this process: ``design(case, robust=False, checks)`` with ``parallel=False`` and ``parallel=True``
-    alternately, ``repeat`` times each; the wall time of the checks + command path (what the fork overlaps)."""
-    import statistics  # noqa: PLC0415
-
-    from fbwhq import load_model  # noqa: PLC0415
-    from fbwhq.design import design  # noqa: PLC0415
-    from fbwhq.seed.cases import cg_partner  # noqa: PLC0415
-
-    m = load_model(case)
-    p = cg_partner(m)
-    design(m, "level1", cg_partner=p)  # warm: first-use imports, spec caches
-    la0 = os.getloadavg()
-    tail = {False: [], True: []}
-    for _ in range(repeat):
-        for par in (False, True):
-            r = design(m, "level1", cg_partner=p, parallel=par)
-            s = r.timings
-            tail[par].append(sum(s[k] for k in TAIL if k in s) - (s.get("command_path", 0.0) if par else 0.0))
-    ms, mp = statistics.median(tail[False]), statistics.median(tail[True])
-    return {"case": case, "repeat": repeat, "serial_tail_seconds": tail[False], "parallel_tail_seconds": tail[True],
-            "median_serial": ms, "median_parallel": mp, "ratio": mp / ms,
-            "load_average": [la0[0], os.getloadavg()[0]], "date": time.strftime("%Y-%m-%dT%H:%M:%S")}
-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("case", nargs="*", default=["2e"])
     ap.add_argument("--cprofile", action="store_true", help="a cProfile table of the first case instead of stages")
     ap.add_argument("--prof", help="with --cprofile: read this profile instead of running one")
-    ap.add_argument("--parallel-ab", type=int, metavar="N", help="in-process: the checks + command path of "
-                    "design(CASE, robust=False) serial and forked (parallel=True), alternately N times each")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # worker: one stage run, JSON on stdout
     args = ap.parse_args(argv)
     if args.one:
@@ -278,9 +238,7 @@ def main(argv=None) -> int:
         return 0
     path = HERE / "results" / "design-profile.json"
     doc = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
-    if args.parallel_ab:
-        doc.setdefault("parallel_ab", {})[args.case[0]] = parallel_ab(args.case[0], args.parallel_ab)
-    elif args.cprofile:
+    if args.cprofile:
         doc["cprofile"] = cprofile_table(args)
     else:
         env = dict(os.environ)

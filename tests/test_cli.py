@@ -430,24 +430,3 @@ def test_issue15_control_characters_in_names_do_not_break_the_one_line(tmp_path,
     f.write_text('states = ["u","w","q","th\x1b[31meta\u0085x\u2028y"]\nA = [[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,1,0]]\n')
     rc, out, err = run(["analyse", str(f)], capsys)
     assert rc == 2 and len(err.splitlines()) == 1 and "\x1b" not in err and "\\x1b" in err, repr(err)
-
-
-def test_design_forks_its_command_path_only_with_an_idle_core(monkeypatch):
-    """Issue 16: `fbwhq design` computes its command path in a forked child (design(parallel=True), the same
-    result: tests/test_design_orchestration.py) only where another core is idle."""
-    import os
-
-    from fbwhq import cli
-
-    for cpus, load, want in ((2, 0.4, True), (2, 1.0, True), (2, 1.5, False), (2, 9.7, False), (1, 0.0, False),
-                             (None, 0.0, False), (8, 6.9, True)):
-        monkeypatch.setattr(os, "cpu_count", lambda c=cpus: c)
-        monkeypatch.setattr(os, "getloadavg", lambda x=load: (x, x, x))
-        assert cli._spare_core() is want, (cpus, load)
-
-    def no_load():
-        raise OSError("no load average")
-
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    monkeypatch.setattr(os, "getloadavg", no_load)
-    assert cli._spare_core() is False

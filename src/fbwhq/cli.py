@@ -318,19 +318,6 @@ def _check_design_inputs(model) -> None:
                          "expected the control derivatives of at least one input")
 
 
-def _spare_core() -> bool:
-    """True when another core is idle (>= 2 CPUs and the 1-minute load average at most CPUs - 1): then the
-    design computes its command path in a forked child beside its checks (``design(parallel=True)``, the same
-    result). Measured on the shared 2-core machine at load 9-10 the fork was slower (no idle core), hence the
-    load test (benchmarks/results/design-profile.md)."""
-    n = os.cpu_count() or 1
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # no load average (Windows): no fork there either
-        return False
-    return n >= 2 and load <= n - 1
-
-
 def _cmd_design(args) -> int:
     from .design import design, save_design
     from .model import load_model
@@ -346,7 +333,7 @@ def _cmd_design(args) -> int:
         res = design(model, target=args.target_level, method=args.method, spec=args.spec,
                      aircraft_class=args.aircraft_class, category=args.category, margin=args.margin,
                      cg_partner=cg_partner(model), gate=not args.no_gate, robust=args.robust,
-                     robustness_samples=args.samples, parallel=_spare_core())
+                     robustness_samples=args.samples)
     if args.out:
         save_design(res, args.out)
     fam = None

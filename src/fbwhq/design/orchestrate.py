@@ -61,11 +61,9 @@ ROBUST_DESIGN_SEED = 20261217
 #: ``setup`` (spec, open-loop grade, limits), ``attempts`` (the nominal methods and margins, each one also in
 #: ``attempts[i]["seconds"]``), ``robust_choice`` (its candidates and design samples), ``assembly`` (final loop,
 #: reasons, limit checks, margin summary), ``step_responses``, ``robustness``, ``manoeuvre``, ``command_path``;
-#: with ``parallel=True`` the command path runs in a forked process beside the three checks before it
-#: (``command_path`` is then its own time there, ``command_path_wait`` what was left to wait for after them);
 #: a stage not run is absent.
 STAGES = ("setup", "attempts", "robust_choice", "assembly", "step_responses", "robustness", "manoeuvre",
-          "command_path", "command_path_wait")
+          "command_path")
 
 
 class _Stages:
@@ -85,125 +83,6 @@ class _Stages:
     def rounded(self) -> dict:
         """The seconds so far, rounded to the millisecond, in :data:`STAGES` order."""
         return {k: round(self.seconds[k], 3) for k in STAGES if k in self.seconds}
-
-
-def _command_path_fields(out, model) -> dict:
-    """:func:`fbwhq.synthesis.command.command_path_step` of ``out`` as the fields it replaces (the step reads
-    the controller, grades, target, reasons and notes, never the robustness, responses or manoeuvre points)."""
-    t0 = time.perf_counter()
-    r = command_path_step(out, model)
-    return {"fields": {k: getattr(r, k) for k in _COMMAND_PATH_FIELDS}, "seconds": time.perf_counter() - t0}
-
-
-#: The DesignResult fields command_path_step sets (dataclasses.replace in fbwhq.synthesis.command).
-_COMMAND_PATH_FIELDS = ("target_met", "reasons", "notes", "command_path")
-
-
-def _end_with_parent(ppid) -> None:  # pragma: no cover  (in the child)
-    """A daemon thread ending this (child) process once its parent ``ppid`` is gone (e.g. killed by SIGTERM)."""
-    import os
-    import threading
-
-    def watch():
-        while os.getppid() == ppid:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
-class _Forked:
-    """``fn(*args)`` in a forked child process (POSIX), its pickled answer read back by :meth:`result`; the
-    warnings it raised are re-issued in this process. Where fork is not available, or the child fails for any
-    reason but an FbwhqError, :meth:`result` computes ``fn(*args)`` here instead (the same answer, serially)."""
-
-    def __init__(self, fn, *args):
-        import os
-        import pickle  # noqa: F401  (imported before the fork)
-
-        self.fn, self.args, self.pid, self.fd = fn, args, None, None
-        if not hasattr(os, "fork"):
-            return
-        r, w = os.pipe()
-        try:
-            pid = os.fork()
-        except OSError:
-            os.close(r)
-            os.close(w)
-            return
-        if pid == 0:  # pragma: no cover  (the child; exercised by the parallel tests)
-            code = 1
-            try:
-                import signal
-                import warnings
-
-                os.close(r)
-                signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl-C ends the child; the parent reports it
-                signal.signal(signal.SIGTERM, signal.SIG_DFL)
-                _end_with_parent(os.getppid())
-                with warnings.catch_warnings(record=True) as caught:
-                    warnings.simplefilter("always")
-                    try:
-                        msg = ("ok", fn(*args))
-                    except FbwhqError as err:
-                        msg = ("error", err)
-                seen = [(str(x.message), x.category, x.filename, x.lineno) for x in caught]
-                msg = msg + (list(dict.fromkeys(seen)),)  # once per text and place, as the default filter shows them
-                data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
-                with os.fdopen(w, "wb") as f:
-                    f.write(data)
-                code = 0
-            finally:
-                os._exit(code)  # no atexit handlers, no flush of the parent's buffered output
-        os.close(w)
-        self.pid, self.fd = pid, r
-
-    def result(self):
-        import os
-        import pickle
-        import warnings
-
-        if self.pid is None:
-            return self.fn(*self.args)
-        chunks = []
-        try:
-            with os.fdopen(self.fd, "rb") as f:
-                self.fd = None
-                while True:
-                    b = f.read(1 << 20)
-                    if not b:
-                        break
-                    chunks.append(b)
-            os.waitpid(self.pid, 0)  # the pipe is closed: the child is exiting
-            self.pid = None
-        finally:
-            self.close()
-        try:
-            kind, value, caught = pickle.loads(b"".join(chunks))
-        except Exception:  # noqa: BLE001  (the child died or sent nothing: compute here)
-            return self.fn(*self.args)
-        for message, category, filename, lineno in caught:
-            warnings.warn_explicit(message, category, filename, lineno)
-        if kind == "error":
-            raise value
-        return value
-
-    def close(self):
-        """End and reap the child if it still runs (an error in this process before :meth:`result`)."""
-        import os
-        import signal
-
-        if self.fd is not None:
-            os.close(self.fd)
-            self.fd = None
-        if self.pid is not None:
-            try:
-                if os.waitpid(self.pid, os.WNOHANG) == (0, 0):
-                    os.kill(self.pid, signal.SIGKILL)
-                    os.waitpid(self.pid, 0)
-            except ChildProcessError:
-                pass
-            self.pid = None
 
 
 def _applicable_targets(targets_notes, expected, spec_obj):
@@ -302,7 +181,7 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
            checks: bool = True, cg_partner: LinearModel | None = None, gate: bool = True, robust: bool = False,
            robust_models: int = ROBUST_MODELS, robust_seed: int = ROBUST_DESIGN_SEED, robust_rel: float = 0.2,
            robustness_samples: int | None = None, robustness_seed: int | None = None, delays=None, sensors=None,
-           sample_rate: float | None = None, parallel: bool = False) -> DesignResult:
+           sample_rate: float | None = None) -> DesignResult:
     """Design the augmentation of one case, gate it and re-grade the closed loop.
 
     Parameters
@@ -341,11 +220,6 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
         Loop elements of the real aircraft (pure delay per input [s], first-order sensor lag per state
         [s], controller sample rate [Hz]) added to the loop the gate judges
         (:meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`).
-    parallel : bool
-        With ``checks``, compute the command path and equivalent-system step in a forked child process (POSIX)
-        while this one computes the step responses, robustness and manoeuvre points (the command line does,
-        issue 16); the result is the same as without (tests/test_design_orchestration.py). Off by default:
-        a campaign already designs its cases in worker processes.
     """
     from ..criteria import load_spec
     from ..synthesis.from_spec import open_loop_inputs, targets_from_spec
@@ -512,35 +386,25 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
         stages.mark(None)
         return dataclasses.replace(out, timings=stages.rounded())
     eight = tuple(model.states) == CANONICAL_STATES  # issue 12: command path + equivalent-system grading
-    # the command path reads none of the checks below: with `parallel`, a forked child computes it beside them
-    stages.mark("step_responses")  # (with the fork's own cost)
-    child = _Forked(_command_path_fields, out, model) if eight and parallel else None
-    try:
-        responses = _checks.step_responses(model, A_cl, B_cl, names)
-        stages.mark("robustness")
-        robustness = _checks.robustness(model, ctl, limits, spec_obj, cls, cat, level,
-                                        n=robustness_samples or _checks.N_ROBUST, seed=robustness_seed,
-                                        rel=robust_rel, loop_options=loop_options)
-        robustness["aim"] = ROBUST_AIM  # the fraction below which the text cautions (docs/design.md, item 8)
-        if robust:
-            robustness["robust_design"] = {
-                "design_samples": ROBUST_DESIGN_SAMPLES, "design_seed": robust_seed, "aim": ROBUST_AIM,
-                "multi_point_models": robust_models + 1, "kept": chosen["record"]["method"],
-                "note": "candidates judged on design samples (seed design_seed) and multi-point vertices of the "
-                        "same box; the fraction above is on fresh samples (another seed)"}
-        stages.mark("manoeuvre")
-        manoeuvre = _checks.manoeuvre(model, cg_partner, close, names, spec_obj, cls, cat, level)
-        if eight:
-            stages.mark("command_path_wait" if child is not None else "command_path")
-            cp = child.result() if child is not None else _command_path_fields(out, model)
-    finally:
-        if child is not None:
-            child.close()
+    stages.mark("step_responses")
+    responses = _checks.step_responses(model, A_cl, B_cl, names)
+    stages.mark("robustness")
+    robustness = _checks.robustness(model, ctl, limits, spec_obj, cls, cat, level,
+                                    n=robustness_samples or _checks.N_ROBUST, seed=robustness_seed,
+                                    rel=robust_rel, loop_options=loop_options)
+    robustness["aim"] = ROBUST_AIM  # the fraction below which the text cautions (docs/design.md, item 8)
+    if robust:
+        robustness["robust_design"] = {
+            "design_samples": ROBUST_DESIGN_SAMPLES, "design_seed": robust_seed, "aim": ROBUST_AIM,
+            "multi_point_models": robust_models + 1, "kept": chosen["record"]["method"],
+            "note": "candidates judged on design samples (seed design_seed) and multi-point vertices of the "
+                    "same box; the fraction above is on fresh samples (another seed)"}
+    stages.mark("manoeuvre")
+    manoeuvre = _checks.manoeuvre(model, cg_partner, close, names, spec_obj, cls, cat, level)
+    if eight:  # issue 12: it reads the controller, grades, target, reasons and notes, none of the checks above
+        stages.mark("command_path")
+        out = command_path_step(out, model)
     stages.mark(None)
-    if eight:
-        if child is not None:
-            stages.seconds["command_path"] = cp["seconds"]
-        out = dataclasses.replace(out, **cp["fields"])
     out = dataclasses.replace(out, robustness=robustness, responses=responses, manoeuvre=manoeuvre,
                               timings=stages.rounded())
     if not eight:  # issue 17: a 4-state pitch or yaw damper
