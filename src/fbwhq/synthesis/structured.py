@@ -927,8 +927,6 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     infeasible is solved again elastic with ``rho = 1e4`` (its least-violation step; IPOPT returned the
     point where its own restoration stopped). The matrices' sparsity is built once per shape
     (:class:`_QPStructure`); the same matrices as :func:`_solve_qp_clarabel_reference`, so the same iterates."""
-    import clarabel  # noqa: PLC0415
-
     k, s, g = np.asarray(k, float), np.asarray(s, float), np.asarray(g, float)
     nk, nc = len(k), len(g)
     G = np.asarray(G, float).reshape(nc, nk)
@@ -948,20 +946,29 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     qs.P.data[:] = Pd[qs.pr, qs.pc]
     qs.gview[:] = G.T
     b = np.concatenate([-inset - g, np.zeros(ns), tr, tr])
-    try:
-        solver = clarabel.DefaultSolver(qs.P, q, qs.A, b, qs.cones, _qp_settings())
-        sol = solver.solve()
-    except Exception:  # noqa: BLE001
-        return None, None
-    status = str(sol.status)
-    if "Solved" in status:  # Solved or AlmostSolved
-        x, z = np.array(sol.x), np.array(sol.z)
-        if np.all(np.isfinite(x)):
-            return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
+    ans = _clarabel_step(qs.P, q, qs.A, b, qs.cones, _qp_settings(), nk, nc)
+    if ans is not None:
+        return ans
     if not elastic and nc:
         d, _ = _solve_qp_clarabel(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
         return d, (np.zeros(nc) if d is not None else None)
     return None, None
+
+
+def _clarabel_step(P, q, A, b, cones, settings, nk, nc):
+    """One Clarabel solve of a built QP: ``(step, |multipliers of the nc linearised constraints|)`` when it is
+    solved (or almost) with a finite answer, else None (the caller decides on a restoration)."""
+    import clarabel  # noqa: PLC0415
+
+    try:
+        sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+    except Exception:  # noqa: BLE001
+        return None
+    if "Solved" in str(sol.status):  # Solved or AlmostSolved
+        x, z = np.array(sol.x), np.array(sol.z)
+        if np.all(np.isfinite(x)):
+            return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
+    return None
 
 
 def _solve_qp_clarabel_reference(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
@@ -1013,16 +1020,9 @@ def _solve_qp_clarabel_reference(k, s, g, G, tr, rho, inset=1e-6, elastic=True, 
     st.verbose = False
     st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
     st.max_iter = 200
-    try:
-        solver = clarabel.DefaultSolver(P, q, Am, b, [clarabel.NonnegativeConeT(len(b))], st)
-        sol = solver.solve()
-    except Exception:  # noqa: BLE001
-        return None, None
-    status = str(sol.status)
-    if "Solved" in status:  # Solved or AlmostSolved
-        x, z = np.array(sol.x), np.array(sol.z)
-        if np.all(np.isfinite(x)):
-            return x[:nk], np.abs(z[:nc]) if nc else np.zeros(0)
+    ans = _clarabel_step(P, q, Am, b, [clarabel.NonnegativeConeT(len(b))], st, nk, nc)
+    if ans is not None:
+        return ans
     if not elastic and nc:
         d, _ = _solve_qp_clarabel_reference(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
         return d, (np.zeros(nc) if d is not None else None)
