@@ -122,7 +122,7 @@ def _split_clusters(eigs: np.ndarray, atoms: list[list[int]]) -> list[list[int]]
     return sorted(out, key=lambda g: min(g))
 
 
-def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
+def spectral_projector(A: np.ndarray, eigs: np.ndarray, group, *, _python_order: bool = True) -> np.ndarray:
     """Spectral projector of ``A`` onto the invariant subspace of the eigenvalues ``eigs[group]``.
 
     Computed from an ordered complex Schur form ``A = Q T Q^H`` and the Sylvester equation
@@ -150,7 +150,7 @@ def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     if k == n:
         return np.eye(n, dtype=complex)
 
-    if np.all(np.isfinite(sel)) and np.all(np.isfinite(rest)):
+    if _python_order and np.all(np.isfinite(sel)) and np.all(np.isfinite(rest)):
         # the ordering test on Python complex: LAPACK calls it once per root, through Python (about 0.1 ms less
         # per projector than numpy on these sizes; the same selection, so the same Schur form bit for bit)
         sel_l, rest_l = sel.tolist(), rest.tolist()
@@ -183,31 +183,7 @@ def spectral_projector(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
 def _spectral_projector_reference(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
     """:func:`spectral_projector` with its Schur ordering test on numpy arrays (the earlier code; tests and
     benchmarks compare the two bit for bit)."""
-    A = np.asarray(A, dtype=float)
-    group = list(group)
-    sel = eigs[group]
-    rest = np.delete(eigs, group)
-    n, k = A.shape[0], len(group)
-    if k == n:
-        return np.eye(n, dtype=complex)
-
-    def chosen(z):
-        d_in = np.min(np.abs(sel - z))
-        d_out = np.min(np.abs(rest - z)) if rest.size else np.inf
-        return d_in < d_out
-
-    T, Q, sdim = scipy.linalg.schur(A.astype(complex), output="complex", sort=chosen)
-    if sdim != k:
-        w, R = np.linalg.eig(A)
-        L = np.linalg.pinv(R)
-        idx = [int(np.argmin(np.abs(w - z))) for z in sel]
-        return R[:, idx] @ L[idx, :]
-    T11, T12, T22 = T[:k, :k], T[:k, k:], T[k:, k:]
-    X = scipy.linalg.solve_sylvester(T11, -T22, T12)
-    M = np.zeros((n, n), dtype=complex)
-    M[:k, :k] = np.eye(k)
-    M[:k, k:] = X
-    return Q @ M @ Q.conj().T
+    return spectral_projector(A, eigs, group, _python_order=False)
 
 
 #: Largest eigenvalue condition number ``||l|| ||r|| / |l^H r|`` of every root of a group for which the
