@@ -30,12 +30,9 @@ from fbwhq.core.naming import (
     closed_loop_groups,
     closed_loop_modes,
 )
-from fbwhq.criteria import load_spec
-from fbwhq.grading import resolve_class_category
 from fbwhq.model import list_cases, load_model
 from fbwhq.synthesis import lqr as lqr_mod
 from fbwhq.synthesis import structured as st
-from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
 from fbwhq.synthesis.targets import DesignTargets, ModeTarget, _satisfied_reference, satisfied
 
 PART_TOL = 1e-9
@@ -154,17 +151,8 @@ def test_repeated_roots_and_a_defective_root_inside_a_mode_as_the_reference():
 
 # --------------------------------------------------------------------------- closed loops
 
-CASES = ["1a", "1d", "2a", "2e", "2g"]
-
-
-def _problem(case):
-    m = load_model(case)
-    spec = load_spec("mil-f-8785c")
-    cls, cat = resolve_class_category(m, None, None)
-    _, oli = open_loop_inputs(m, spec, cls, cat)
-    tg, _ = targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
-    arch = st.default_architecture(m.B, m.states, m.inputs, m.condition.speed)
-    return m, tg, st._Loop(m.A, m.B, m.states, m.inputs, arch)
+from structured_support import CASES  # noqa: E402
+from structured_support import structured_problem as _problem  # noqa: E402
 
 
 @pytest.mark.parametrize("case", CASES)

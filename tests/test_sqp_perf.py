@@ -23,24 +23,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from fbwhq import load_model
 from fbwhq.core.modes import _spectral_projector_reference, spectral_projector
-from fbwhq.criteria import load_spec
-from fbwhq.grading import resolve_class_category
 from fbwhq.synthesis import structured as st
-from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
 
-CASES = ["1a", "1d", "2a", "2e", "2g"]
-
-
-def _problem(case):
-    m = load_model(case)
-    spec = load_spec("mil-f-8785c")
-    cls, cat = resolve_class_category(m, None, None)
-    _, oli = open_loop_inputs(m, spec, cls, cat)
-    tg, _ = targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
-    arch = st.default_architecture(m.B, m.states, m.inputs, m.condition.speed)
-    return m, tg, st._Loop(m.A, m.B, m.states, m.inputs, arch)
+from structured_support import CASES  # noqa: E402
+from structured_support import structured_problem as _problem  # noqa: E402
 
 
 # --------------------------------------------------------------------------- reference paths (before the cuts)
