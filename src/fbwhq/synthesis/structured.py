@@ -932,16 +932,7 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     G = np.asarray(G, float).reshape(nc, nk)
     tr = np.broadcast_to(np.asarray(tr, float), (nk,))
     ns = nc if (elastic and nc) else 0
-    q = np.zeros(nk + ns)
-    if elastic and H is not None:
-        Pd = np.asarray(H, float)
-        q[:nk] = 2 * k / s ** 2
-    elif elastic:
-        Pd = np.diag(2 * (1 + 1e-6) / s ** 2)
-        q[:nk] = 2 * k / s ** 2
-    else:
-        Pd = np.diag(2 / s ** 2)
-    q[nk:] = rho
+    Pd, q = _qp_objective(k, s, ns, rho, elastic, H)
     qs = _qp_structure(nk, nc, ns)
     qs.P.data[:] = Pd[qs.pr, qs.pc]
     qs.gview[:] = G.T
@@ -953,6 +944,23 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
         d, _ = _solve_qp_clarabel(np.zeros(nk), s, g, G, tr, 1e4, inset=inset, elastic=True, H=np.diag(2 / s ** 2))
         return d, (np.zeros(nc) if d is not None else None)
     return None, None
+
+
+def _qp_objective(k, s, ns, rho, elastic, H):
+    """The QP's objective in ``x = [d, sl]``: the ``(nk, nk)`` block ``Pd`` of ``P`` and ``q``. Elastic: ``J(k + d)``
+    (or, with ``H``, its model ``grad J . d + d^T H d / 2``) ``+ rho sum(sl)``; else the step norm ``d^T diag(2/s^2) d / 2``."""
+    nk = len(k)
+    q = np.zeros(nk + ns)
+    if elastic and H is not None:
+        Pd = np.asarray(H, float)
+        q[:nk] = 2 * k / s ** 2
+    elif elastic:
+        Pd = np.diag(2 * (1 + 1e-6) / s ** 2)
+        q[:nk] = 2 * k / s ** 2
+    else:
+        Pd = np.diag(2 / s ** 2)
+    q[nk:] = rho
+    return Pd, q
 
 
 def _clarabel_step(P, q, A, b, cones, settings, nk, nc):
@@ -986,16 +994,7 @@ def _solve_qp_clarabel_reference(k, s, g, G, tr, rho, inset=1e-6, elastic=True, 
     tr = np.broadcast_to(np.asarray(tr, float), (nk,))
     ns = nc if (elastic and nc) else 0
     nx = nk + ns
-    q = np.zeros(nx)
-    if elastic and H is not None:
-        Pd = np.asarray(H, float)
-        q[:nk] = 2 * k / s ** 2
-    elif elastic:
-        Pd = np.diag(2 * (1 + 1e-6) / s ** 2)
-        q[:nk] = 2 * k / s ** 2
-    else:
-        Pd = np.diag(2 / s ** 2)
-    q[nk:] = rho
+    Pd, q = _qp_objective(k, s, ns, rho, elastic, H)
     # P: the upper triangle of the (nk, nk) block, column by column (CSC)
     iu = np.triu_indices(nk)
     order = np.lexsort((iu[0], iu[1]))
