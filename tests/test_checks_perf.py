@@ -25,19 +25,9 @@ from fbwhq.grading import resolve_class_category
 from fbwhq.loops import responses as rs
 from fbwhq.loops.robustness import uncertainty_from_model
 from fbwhq.manoeuvre import _grid_tests, _hurwitz_minor, _hurwitz_minor_stack, _poly_stack, exact_points
-from fbwhq.synthesis.contract import input_limits
-from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
-from fbwhq.synthesis.registry import get_method
 
 
-def _setup(case, method, **opts):
-    m = load_model(case)
-    spec = load_spec("mil-f-8785c")
-    cls, cat = resolve_class_category(m, None, None)
-    _, oli = open_loop_inputs(m, spec, cls, cat)
-    tg, _ = targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
-    lim = input_limits(m)
-    return m, spec, cls, cat, lim, get_method(method)(m, tg, lim, **opts).controller
+from synthesis_support import designed_controller as _setup  # noqa: E402
 
 
 @pytest.fixture(scope="module")

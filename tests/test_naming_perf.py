@@ -151,8 +151,8 @@ def test_repeated_roots_and_a_defective_root_inside_a_mode_as_the_reference():
 
 # --------------------------------------------------------------------------- closed loops
 
-from structured_support import CASES  # noqa: E402
-from structured_support import structured_problem as _problem  # noqa: E402
+from synthesis_support import CASES  # noqa: E402
+from synthesis_support import structured_problem as _problem  # noqa: E402
 
 
 @pytest.mark.parametrize("case", CASES)

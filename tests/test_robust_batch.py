@@ -10,24 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fbwhq import load_model
-from fbwhq.criteria import load_spec
 from fbwhq.design import checks
-from fbwhq.grading import resolve_class_category
 from fbwhq.loops.robustness import Verdict, pass_fraction, pass_fraction_of, uncertainty_from_model
-from fbwhq.synthesis.contract import input_limits
-from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
-from fbwhq.synthesis.registry import get_method
 
 
-def _setup(case, method, **opts):
-    m = load_model(case)
-    spec = load_spec("mil-f-8785c")
-    cls, cat = resolve_class_category(m, None, None)
-    _, oli = open_loop_inputs(m, spec, cls, cat)
-    tg, _ = targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
-    lim = input_limits(m)
-    return m, spec, cls, cat, lim, get_method(method)(m, tg, lim, **opts).controller
+from synthesis_support import designed_controller as _setup  # noqa: E402
 
 
 @pytest.mark.parametrize("case,method,opts,rel", [("1d", "structured", {"variants": ((True, True),)}, 0.2),

@@ -26,8 +26,8 @@ from hypothesis import strategies as hs
 from fbwhq.core.modes import _spectral_projector_reference, spectral_projector
 from fbwhq.synthesis import structured as st
 
-from structured_support import CASES  # noqa: E402
-from structured_support import structured_problem as _problem  # noqa: E402
+from synthesis_support import CASES  # noqa: E402
+from synthesis_support import structured_problem as _problem  # noqa: E402
 
 
 # --------------------------------------------------------------------------- reference paths (before the cuts)

@@ -19,8 +19,8 @@ import scipy.linalg
 from fbwhq.core.naming import _closed_loop_groups_reference, closed_loop_groups
 from fbwhq.synthesis import structured as st
 
-from structured_support import CASES  # noqa: E402
-from structured_support import structured_problem as _problem  # noqa: E402
+from synthesis_support import CASES  # noqa: E402
+from synthesis_support import structured_problem as _problem  # noqa: E402
 
 
 def _gains(rng, n, count=12):
