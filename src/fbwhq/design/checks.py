@@ -55,18 +55,23 @@ def closed_loop_assessment(A_cl, names, model: LinearModel, spec, aircraft_class
     """
     from ..synthesis.targets import closed_loop_modes
 
-    from ..core.cap import n_alpha
-
     modes, notes = closed_loop_modes(np.asarray(A_cl, float), list(names), return_notes=True, eig=eig)
     air = {k: v for k, v in modes.items() if k in MODE_ORDER}
-    # the CAP's n/alpha is the airframe's (open-loop Z_w): feedback of w to the elevon changes the
-    # closed-loop w'/w entry, not the lift the airframe develops per unit angle of attack
-    na = model.condition.n_alpha
-    if na is None and model.condition.speed is not None and "w" in model.states:  # a lateral 4-state model: no CAP
-        na = n_alpha(float(model.A[model.index("w"), model.index("w")]), model.condition.speed)
     a = grade_modes(air, spec, aircraft_class=aircraft_class, category=category, A=np.asarray(A_cl, float),
-                    states=list(names), speed=model.condition.speed, case=model.id, n_alpha_=na)
+                    states=list(names), speed=model.condition.speed, case=model.id, n_alpha_=_airframe_n_alpha(model))
     return ClosedLoop(modes=modes, assessment=a, notes=list(notes))
+
+
+def _airframe_n_alpha(model: LinearModel):
+    """The n/alpha the closed-loop CAP is graded with [g/rad]: the airframe's (open-loop Z_w; feedback of w to the
+    elevon changes the closed-loop w'/w entry, not the lift the airframe develops per unit angle of attack); the
+    condition's own where given; None for a model without w (a lateral 4-state model: no CAP)."""
+    from ..core.cap import n_alpha
+
+    na = model.condition.n_alpha
+    if na is None and model.condition.speed is not None and "w" in model.states:
+        na = n_alpha(float(model.A[model.index("w"), model.index("w")]), model.condition.speed)
+    return na
 
 
 def _fin(x):
@@ -455,7 +460,6 @@ def _mode_rows(A_cl, names, model: LinearModel, spec_obj, eig=None):
     (:func:`closed_loop_modes`; participation from the eigenvectors ``eig`` when given), the criterion inputs
     (:func:`fbwhq.grading.mode_values`, with the n/alpha :func:`closed_loop_assessment` uses) and their arrays."""
     from ..analysis import MODE_ORDER as _ORDER
-    from ..core.cap import n_alpha
     from ..core.hq import _arrays
     from ..core.quantities import graded_modes
     from ..grading import mode_values
@@ -464,11 +468,8 @@ def _mode_rows(A_cl, names, model: LinearModel, spec_obj, eig=None):
     w = (np.linalg.eigvals(A_cl) if eig is None else eig[0])
     modes = closed_loop_modes(A_cl, names, eig=eig)
     air = {k: v for k, v in modes.items() if k in _ORDER}
-    na = model.condition.n_alpha
-    if na is None and model.condition.speed is not None and "w" in model.states:
-        na = n_alpha(float(model.A[model.index("w"), model.index("w")]), model.condition.speed)
     vals = mode_values(air, A=A_cl, states=names, speed=model.condition.speed,
-                       cap_convention=spec_obj.cap_convention, n_alpha_=na)
+                       cap_convention=spec_obj.cap_convention, n_alpha_=_airframe_n_alpha(model))
     return w, vals, {name: _arrays(name, vals[name]) for name in graded_modes() if name in vals}
 
 

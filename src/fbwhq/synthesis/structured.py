@@ -947,8 +947,9 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
 
 
 def _qp_objective(k, s, ns, rho, elastic, H):
-    """The QP's objective in ``x = [d, sl]``: the ``(nk, nk)`` block ``Pd`` of ``P`` and ``q``. Elastic: ``J(k + d)``
-    (or, with ``H``, its model ``grad J . d + d^T H d / 2``) ``+ rho sum(sl)``; else the step norm ``d^T diag(2/s^2) d / 2``."""
+    """The QP's objective in ``x = [d, sl]``: the ``(nk, nk)`` block ``Pd`` of ``P`` and ``q``. Elastic:
+    ``J(k + d)`` (or, with ``H``, its model ``grad J . d + d^T H d / 2``) ``+ rho sum(sl)``; else the step norm
+    ``d^T diag(2/s^2) d / 2``."""
     nk = len(k)
     q = np.zeros(nk + ns)
     if elastic and H is not None:
