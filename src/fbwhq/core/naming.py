@@ -319,10 +319,15 @@ def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None) -> dict[str, lis
     return {k: modes[k] for k in MODE_ORDER if k in modes}
 
 
-def _make_mode(name, w, idx, part, names) -> Mode:
+def _root_order(w, idx) -> list:
+    """The indices ``idx`` of a mode's roots into ``w`` in the order of ``Mode.eigenvalues`` (real part, then
+    the positive imaginary part first)."""
     idx = list(idx)
-    order = np.lexsort((-w[idx].imag, w[idx].real))
-    idx = [idx[k] for k in order]
+    return [idx[k] for k in np.lexsort((-w[idx].imag, w[idx].real))]
+
+
+def _make_mode(name, w, idx, part, names) -> Mode:
+    idx = _root_order(w, idx)
     eigs = w[idx]
     share = part(idx)
     long_idx = [i for i, s in enumerate(names) if s in LONGITUDINAL_STATES]
@@ -384,7 +389,5 @@ def _named_roots(A_cl: np.ndarray, state_names):
     w = g["eigenvalues"]
     out = {}
     for k, idx in list(g["airframe"].items()) + list(g["augmented"].items()):
-        idx = list(idx)
-        order = np.lexsort((-w[idx].imag, w[idx].real))
-        out[k] = np.asarray(w[[idx[j] for j in order]], dtype=complex)
+        out[k] = np.asarray(w[_root_order(w, idx)], dtype=complex)
     return out, g["notes"]
