@@ -337,6 +337,13 @@ def _identify_reference(A: np.ndarray, states, *, details: bool = True):
     return _identify(A, states, schur=True, details=details)
 
 
+def _root_order(w, idx) -> list:
+    """The indices ``idx`` of a mode's roots into ``w`` in the order of ``Mode.eigenvalues`` (real part, then
+    the positive imaginary part first)."""
+    idx = list(idx)
+    return [idx[k] for k in np.lexsort((-w[idx].imag, w[idx].real))]
+
+
 def _identify(A, states, *, schur: bool, details: bool = True):
     A = np.asarray(A, dtype=float)
     states = list(states)
@@ -382,8 +389,7 @@ def _identify(A, states, *, schur: bool, details: bool = True):
     for name, idx in modes.items():
         if name in why:
             continue
-        order = np.lexsort((-eigs[idx].imag, eigs[idx].real))
-        idx = [idx[k] for k in order]
+        idx = _root_order(eigs, idx)
         if not details:  # the roots only (the target check reads nothing else)
             out[name] = {"indices": idx, "eigenvalues": eigs[idx]}
             continue

@@ -20,6 +20,7 @@ from ..errors import FbwhqError
 from .constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, MODE_ORDER, is_augmented
 from .modes import (
     _atoms,
+    _root_order,
     _cluster_tol,
     _split_clusters,
     _identify,
@@ -317,13 +318,6 @@ def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None) -> dict[str, lis
         long_set, lat_set = [], members
     modes, _ = name_modes(A_cl, w, air_atoms, long_set, lat_set, part, s_of)
     return {k: modes[k] for k in MODE_ORDER if k in modes}
-
-
-def _root_order(w, idx) -> list:
-    """The indices ``idx`` of a mode's roots into ``w`` in the order of ``Mode.eigenvalues`` (real part, then
-    the positive imaginary part first)."""
-    idx = list(idx)
-    return [idx[k] for k in np.lexsort((-w[idx].imag, w[idx].real))]
 
 
 def _make_mode(name, w, idx, part, names) -> Mode:
