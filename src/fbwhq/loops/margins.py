@@ -223,8 +223,11 @@ def _refine(f, a, b):
         return 0.5 * (a + b)
 
 
-def _maximise(f, w, i):
-    """Local refinement of a grid maximum of ``f`` at ``w[i]`` (bounded scalar search in log w)."""
+def _maximise(f, w, i, bound=None):
+    """Local refinement of a grid maximum of ``f`` at ``w[i]`` (bounded scalar search in log w).
+
+    ``bound``: ``bound(x) >= f(x)`` (cheap): where the search's maximum reaches ``bound(w[i])``, it is kept without
+    evaluating ``f(w[i])`` (the comparison below could only keep it too: the same answer)."""
     from scipy.optimize import minimize_scalar  # noqa: PLC0415
 
     lo = w[max(i - 1, 0)]
@@ -233,10 +236,17 @@ def _maximise(f, w, i):
         return w[i], f(w[i])
     r = minimize_scalar(lambda t: -f(math.exp(t)), bounds=(math.log(lo), math.log(hi)), method="bounded",
                         options={"xatol": 1e-10})
+    if bound is not None and SKIP_BOUNDED_END and -r.fun >= bound(w[i]):
+        return math.exp(r.x), -r.fun
     fw = f(w[i])   # once (f is deterministic; for the multi-loop bound each value is an optimisation)
     if -r.fun >= fw:
         return math.exp(r.x), -r.fun
     return w[i], fw
+
+
+#: :func:`_maximise` keeps the search's maximum without the last evaluation at the grid point where a cheap
+#: upper bound of that value shows it cannot win (False: always evaluated, the reference; tests/test_gate_speed.py).
+SKIP_BOUNDED_END = True
 
 
 def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None):
@@ -398,14 +408,7 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     if p == 1:
         return float(abs(M[0, 0])), np.zeros(0)
 
-    svd = np.linalg.svd
-    ed = np.ones(p)
-
-    def f(x):
-        # sigma_max by the singular values directly (= norm(., 2), without its axis handling: called
-        # thousands of times by the simplex)
-        ed[1:] = np.exp(x)
-        return float(svd((ed[:, None] * M) / ed[None, :], compute_uv=False)[0])
+    f = _sigma_of(M)
 
     x0 = np.zeros(p - 1) if d0 is None else d0
     best = (f(x0), x0)
@@ -434,6 +437,46 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     if r.fun < best[0]:
         best = (float(r.fun), r.x)
     return best
+
+
+#: sigma_max of the D-scaled matrix by numpy's own singular-value kernel, called without the wrapper of
+#: :func:`numpy.linalg.svd` (the same LAPACK call on the same numbers: bit for bit, tests/test_gate_speed.py);
+#: False or a numpy without it: :func:`numpy.linalg.svd` (the reference).
+DIRECT_KERNELS = True
+try:  # numpy >= 1.x keeps its gufuncs here; absent: the public functions
+    from numpy.linalg import _umath_linalg as _ul
+    _SVD_N, _EIGVALS = _ul.svd, _ul.eigvals
+except (ImportError, AttributeError):  # pragma: no cover -- another numpy
+    _SVD_N = _EIGVALS = None
+
+
+def _sigma_of(M: np.ndarray):
+    """``f(x) = sigma_max(D M D^-1)``, ``D = diag(1, exp(x))``: the function :func:`_mu_upper` minimises (called
+    thousands of times by the simplex). ``(ed[:, None] * M) / ed[None, :]`` into one buffer (the same two ufuncs on
+    the same numbers), the largest singular value by numpy's kernel directly (:data:`DIRECT_KERNELS`); a result that
+    is not finite (no convergence) is computed again by :func:`numpy.linalg.svd`, which raises as before."""
+    M = np.asarray(M)
+    p = M.shape[0]
+    ed = np.ones(p)
+    svd = np.linalg.svd
+    if not (DIRECT_KERNELS and _SVD_N is not None and M.dtype == np.complex128 and M.ndim == 2):
+        def f(x):
+            ed[1:] = np.exp(x)
+            return float(svd((ed[:, None] * M) / ed[None, :], compute_uv=False)[0])
+        return f
+    buf = np.empty_like(M)
+    col, row = ed[:, None], ed[None, :]
+    mul, div, exp, kernel = np.multiply, np.divide, np.exp, _SVD_N
+
+    def f(x):
+        exp(x, out=ed[1:])
+        mul(col, M, out=buf)
+        div(buf, row, out=buf)
+        s = kernel(buf, signature="D->d")[0]
+        if not math.isfinite(s):
+            return float(svd(buf, compute_uv=False)[0])
+        return float(s)
+    return f
 
 
 def _osborne_bounds(Mw: np.ndarray) -> np.ndarray:
@@ -473,9 +516,20 @@ def _mu_lower(M: np.ndarray, n_phase: int = 180):
     # expression read max(24, ... if p == 3 else 12) before, which is 24 for p >= 4: written out, same values)
     n = n_phase if p == 2 else max(24, int(round(n_phase ** (1 / (p - 1)) * 2))) if p == 3 else 24
 
+    eigvals = np.linalg.eigvals
+    direct = DIRECT_KERNELS and _EIGVALS is not None
+
     def rho(th):
         q = np.exp(1j * np.concatenate([[0.0], th]))
-        return float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
+        X = q[:, None] * M
+        if direct and X.dtype == np.complex128:
+            # numpy's eigenvalue kernel without the wrapper of numpy.linalg.eigvals (same call, same numbers); a
+            # non-finite matrix or result: the wrapper, which raises as before
+            lam = _EIGVALS(X, signature="D->D")
+            r = float(np.max(np.abs(lam)))
+            if math.isfinite(r) and np.isfinite(X).all():
+                return r
+        return float(np.max(np.abs(eigvals(X))))
 
     grid = np.linspace(0, 2 * np.pi, n, endpoint=False)
     # the phase grid at once: one batched eigvals (the same LAPACK call per matrix as rho), the first maximum
@@ -603,7 +657,9 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     best, ibest, dbest = (_sweep_fast if FAST_SWEEP else _sweep_reference)(Mw)
     # local refinement in frequency
     if w[ibest] > 0:
-        wm, m = _maximise(lambda x: _mu_upper(Mof(x), dbest)[0], w, ibest)
+        # bound: the value at the simplex's start (dbest), which _mu_upper's result never exceeds
+        wm, m = _maximise(lambda x: _mu_upper(Mof(x), dbest)[0], w, ibest,
+                          bound=(lambda x: _sigma_of(Mof(x))(dbest)) if p > 1 else None)
     else:
         wm, m = w[ibest], best
     lower, delta = _mu_lower(Mof(wm))
