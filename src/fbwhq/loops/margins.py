@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import FbwhqError
 
-__all__ = ["LoopMargins", "MarginReport", "frequency_range", "freqresp", "siso_margins", "loop_margins",
+__all__ = ["LoopMargins", "MarginReport", "frequency_range", "freqresp", "point_response", "siso_margins", "loop_margins",
            "margins_at_inputs", "disk_margin_siso", "multiloop_disk_margin", "disk_gain_phase", "DISK_CITATION"]
 
 DISK_CITATION = ("Seiler, P.; Packard, A.; Gahinet, P. An Introduction to Disk Margins [Lecture Notes]. "
@@ -53,6 +53,18 @@ W_HI_FACTOR = 10.0      # times the fastest eigenvalue of the loop or the closed
 W_LO_CEIL = 1e-4        # [rad/s]
 N_GRID = 3000
 VERIFY_REL = 1e-4
+
+
+#: numpy's own linear-algebra kernels (singular values, eigenvalues, solve) called without the wrappers of
+#: :func:`numpy.linalg.svd`, :func:`~numpy.linalg.eigvals`, :func:`~numpy.linalg.solve` where they are called thousands
+#: of times on small matrices (:func:`_sigma_of`, :func:`_mu_lower`, :func:`point_response`): the same LAPACK calls on the
+#: same numbers, bit for bit (tests/test_gate_speed.py). False, or a numpy without them: the public functions.
+DIRECT_KERNELS = True
+try:  # numpy >= 1.x keeps its gufuncs here; absent: the public functions
+    from numpy.linalg import _umath_linalg as _ul
+    _SVD_N, _EIGVALS, _SOLVE = _ul.svd, _ul.eigvals, _ul.solve
+except (ImportError, AttributeError):  # pragma: no cover -- another numpy
+    _SVD_N = _EIGVALS = _SOLVE = None
 
 
 def _fin(x):
@@ -82,6 +94,33 @@ def freqresp(A, B, C, D, w) -> np.ndarray:
     M = 1j * w[:, None, None] * np.eye(N)[None] - A[None]
     X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (len(w),) + B.shape))
     return C[None] @ X + D[None]
+
+
+def point_response(A, B, C, D):
+    """``f(x) = freqresp(A, B, C, D, [x])[0]`` for one frequency ``x`` at a time (the refinements call it hundreds
+    of times per loop): the matrices converted once, the same operations as :func:`freqresp` on the same numbers."""
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    C = np.asarray(C, float)
+    D = np.asarray(D, float)
+    N = A.shape[0]
+    # numpy's solve kernel without the wrapper of numpy.linalg.solve (DIRECT_KERNELS; the same call on the same numbers;
+    # a result that is not finite goes through the wrapper, which raises as before)
+    kernel = _SOLVE if DIRECT_KERNELS else None
+    if N == 0 or kernel is None:
+        return lambda x: freqresp(A, B, C, D, [x])[0]
+    eye, A1 = np.eye(N)[None], A[None]
+    Bc = np.broadcast_to(B.astype(complex), (1,) + B.shape)
+    C1, D1 = C[None], D[None]
+    solve = np.linalg.solve
+
+    def f(x):
+        M = 1j * np.array([float(x)])[:, None, None] * eye - A1
+        X = kernel(M, Bc, signature="DD->D")
+        if not np.isfinite(X).all():
+            X = solve(M, Bc)  # singular: raises as freqresp does
+        return (C1 @ X + D1)[0]
+    return f
 
 
 #: The frequency grids of the margins by one eigen-decomposition (:func:`grid_response`); False: by
@@ -265,8 +304,10 @@ def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None)
         lo, hi = frequency_range(A, A - b @ c / (1 + d[0, 0]))
         w = np.concatenate([[0.0], _grid(A, lo, hi)]) if _finite_dc(A) else _grid(A, lo, hi)
 
+    at = point_response(A, b, c, d)
+
     def mu(x):
-        L = freqresp(A, b, c, d, [x])[0, 0, 0]
+        L = at(x)[0, 0]
         return abs((1 - L) / (1 + L)) / 2
 
     if Lw is None or len(Lw) != len(w):
@@ -313,8 +354,10 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     Lw = Lw0[1:] if dc else Lw0
     notes = []
 
+    at = point_response(A, b, c, d)
+
     def L1(x):
-        return freqresp(A, b, c, d, [x])[0, 0, 0]
+        return at(x)[0, 0]
 
     # ---- phase crossovers: Im L = 0 with Re L < 0
     pcs = []
@@ -439,17 +482,6 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     return best
 
 
-#: sigma_max of the D-scaled matrix by numpy's own singular-value kernel, called without the wrapper of
-#: :func:`numpy.linalg.svd` (the same LAPACK call on the same numbers: bit for bit, tests/test_gate_speed.py);
-#: False or a numpy without it: :func:`numpy.linalg.svd` (the reference).
-DIRECT_KERNELS = True
-try:  # numpy >= 1.x keeps its gufuncs here; absent: the public functions
-    from numpy.linalg import _umath_linalg as _ul
-    _SVD_N, _EIGVALS = _ul.svd, _ul.eigvals
-except (ImportError, AttributeError):  # pragma: no cover -- another numpy
-    _SVD_N = _EIGVALS = None
-
-
 def _sigma_of(M: np.ndarray):
     """``f(x) = sigma_max(D M D^-1)``, ``D = diag(1, exp(x))``: the function :func:`_mu_upper` minimises (called
     thousands of times by the simplex). ``(ed[:, None] * M) / ed[None, :]`` into one buffer (the same two ufuncs on
@@ -479,6 +511,12 @@ def _sigma_of(M: np.ndarray):
     return f
 
 
+#: :func:`_osborne_bounds` with the diagonal and the short sums written out (False: ``where(...).sum``, ``sum(1)``,
+#: ``sum(2)``, the reference). They only screen frequencies; the sweep's answer does not depend on them being these
+#: numbers, and they are (tests/test_gate_speed.py).
+OSBORNE_SUMS = True
+
+
 def _osborne_bounds(Mw: np.ndarray) -> np.ndarray:
     """``sigma_max(D M D^-1)`` at the Osborne-balanced ``D`` of each ``M`` of a stack ``(n, p, p)`` (the
     iteration :func:`_mu_upper` starts from, vectorised over the stack): an upper bound of each ``mu``."""
@@ -491,8 +529,18 @@ def _osborne_bounds(Mw: np.ndarray) -> np.ndarray:
     eye = np.eye(p, dtype=bool)
     with np.errstate(all="ignore"):
         for _ in range(30):
-            dg = np.where(eye[None], absM, 0.0).sum(2)
-            r = np.sqrt((absM.sum(1) - dg + 1e-300) / (absM.sum(2) - dg + 1e-300))
+            if OSBORNE_SUMS:
+                # the diagonal itself (the masked row sums add zeros to it: the same numbers) and the column and row
+                # sums added in numpy's order for these short axes (one after the other; tests/test_gate_speed.py)
+                dg = np.diagonal(absM, axis1=1, axis2=2)
+                cs, rs = absM[:, 0, :], absM[:, :, 0]
+                for k in range(1, p):
+                    cs = cs + absM[:, k, :]
+                    rs = rs + absM[:, :, k]
+            else:
+                dg = np.where(eye[None], absM, 0.0).sum(2)
+                cs, rs = absM.sum(1), absM.sum(2)
+            r = np.sqrt((cs - dg + 1e-300) / (rs - dg + 1e-300))
             e = np.clip(e * np.sqrt(r), 1e-150, 1e150)
             absM = absM0 * e[:, :, None] / e[:, None, :]
         x = np.log(e / e[:, :1])
@@ -618,6 +666,39 @@ def _sweep_fast(Mw: np.ndarray):
     return best, ibest, dbest
 
 
+#: ``(jw I - A)^-1 B`` on a frequency grid, kept for the next loop with the same ``A``, ``B`` and grid: the attempts of
+#: one design share the airframe and actuators (a state feedback changes only ``C``); keyed on the bytes. None: off.
+_RESOLVENTS: dict | None = {}
+_RESOLVENTS_KEPT = 4
+
+
+def _grid_loop(loop, w) -> np.ndarray:
+    """``freqresp(loop.A, loop.B, loop.C, loop.D, w)``, its solve ``(jw I - A)^-1 B`` taken from :data:`_RESOLVENTS`
+    when the same ``A``, ``B`` and ``w`` were solved before (the same numbers: freqresp's own last two operations on
+    the same solve; tests/test_gate_speed.py)."""
+    A, B, C, D = (np.asarray(x, float) for x in (loop.A, loop.B, loop.C, loop.D))
+    w = np.atleast_1d(np.asarray(w, float))
+    if _RESOLVENTS is None or A.shape[0] == 0:
+        return freqresp(A, B, C, D, w)
+    import hashlib  # noqa: PLC0415
+
+    h = hashlib.sha1()
+    for x in (A, B, w):
+        h.update(repr(x.shape).encode())
+        h.update(np.ascontiguousarray(x).tobytes())
+    key = h.hexdigest()
+    X = _RESOLVENTS.pop(key, None)
+    if X is None:
+        N = A.shape[0]
+        Mj = 1j * w[:, None, None] * np.eye(N)[None] - A[None]
+        X = np.linalg.solve(Mj, np.broadcast_to(B.astype(complex), (len(w),) + B.shape))
+        X.setflags(write=False)
+    _RESOLVENTS[key] = X
+    while len(_RESOLVENTS) > _RESOLVENTS_KEPT:
+        _RESOLVENTS.pop(next(iter(_RESOLVENTS)))
+    return C[None] @ X + D[None]
+
+
 def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     """Simultaneous (multi-loop) balanced disk margin at the inputs of a :class:`LoopAtInputs`.
 
@@ -646,13 +727,15 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
             w = np.concatenate([[0.0], w])
     I = np.eye(p)
 
+    at = point_response(loop.A, loop.B, loop.C, loop.D)
+
     def Mof(x):
-        L = freqresp(loop.A, loop.B, loop.C, loop.D, [x])[0]
+        L = at(x)
         return np.linalg.inv(I + L) - I / 2
 
     # the solve path (not grid_response): the D-scaling starts of the refinement come from these values, and the
     # worst perturbation of the mu lower bound (not unique) moves with round-off in them
-    Lw = freqresp(loop.A, loop.B, loop.C, loop.D, w)
+    Lw = _grid_loop(loop, w)
     Mw = np.linalg.inv(I[None] + Lw) - I[None] / 2
     best, ibest, dbest = (_sweep_fast if FAST_SWEEP else _sweep_reference)(Mw)
     # local refinement in frequency
