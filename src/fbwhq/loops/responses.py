@@ -229,9 +229,10 @@ def _time(t_end, n):
     return np.linspace(0.0, float(t_end), int(n))
 
 
-def _response(loop, scenario, t, A_cl, E, Dg, rows, Y, ystep) -> Response:
+def _response(loop, scenario, t, A_cl, E, Dg, rows, Y, ystep, *, stable=None) -> Response:
     """The :class:`Response` from the outputs ``Y`` (rows: outputs, deflections, deflection rates without the
-    direct term) of the scenario's input and, for a ramp-step pilot input, the true step's outputs ``ystep``."""
+    direct term) of the scenario's input and, for a ramp-step pilot input, the true step's outputs ``ystep``.
+    ``stable``: whether ``A_cl`` is stable, when the caller knows (:func:`simulate_many`: once for all scenarios)."""
     p = loop.n_inputs
     ny = len(rows)
     outs = {k: Y[i] for i, k in enumerate(rows)}
@@ -249,13 +250,15 @@ def _response(loop, scenario, t, A_cl, E, Dg, rows, Y, ystep) -> Response:
                          "unbounded there); peak rates are those after the jump")
     metrics = {}
     if scenario.kind == "pilot_step":
-        stable = bool(np.all(np.linalg.eigvals(A_cl).real < 0))
+        if stable is None:
+            stable = bool(np.all(np.linalg.eigvals(A_cl).real < 0))
         if scenario.shape == "step":
             ystep = outs
+        x_ss = np.linalg.solve(-A_cl, E[:, 0]) if stable else None   # one solve for every output row
         for k, c in rows.items():
             y_ss = None
             if stable:
-                y_ss = float(c @ np.linalg.solve(-A_cl, E[:, 0]) * scenario.size)
+                y_ss = float(c @ x_ss * scenario.size)
             metrics[k] = step_metrics(t, ystep[k], y_ss)
     return Response(scenario=scenario, t=t, deflection=defl, rate=rate, outputs=outs, metrics=metrics,
                     peak_deflection={u: float(np.max(np.abs(v))) for u, v in defl.items()},
@@ -309,15 +312,24 @@ def _lti_foh(A, E, U, dt):
     Ad = np.empty((S, N, N))
     Bd0 = np.empty((S, N))
     Bd1 = np.empty((S, N))
+    done = {}
     for s in range(S):   # as control.forced_response builds it for a one-input system
+        key = E[:, s].tobytes()
+        if key in done:  # the same column (a ramp-step and its true step): the same exponential
+            j = done[key]
+            Ad[s], Bd1[s], Bd0[s] = Ad[j], Bd1[j], Bd0[j]
+            continue
+        done[key] = s
         Mx = np.block([[A * dt, E[:, [s]] * dt, np.zeros((N, 1))], [np.zeros((1, N + 1)), np.identity(1)],
                        [np.zeros((1, N + 2))]])
         eM = expm(Mx)
         Ad[s] = eM[:N, :N]
         Bd1[s] = eM[:N, N + 1]
         Bd0[s] = eM[:N, N] - Bd1[s]
-    # forcing of step i (1..n-1): F[i-1, s] = Bd0[s] u_s[i-1] + Bd1[s] u_s[i]
-    F = Bd0[None, :, :] * U.T[:-1, :, None] + Bd1[None, :, :] * U.T[1:, :, None]
+    # forcing of step i (1..n-1): F[i-1, s] = Bd0[s] u_s[i-1] + Bd1[s] u_s[i] (the samples time-major first: the
+    # same products on a contiguous copy)
+    Ut = np.ascontiguousarray(U.T)
+    F = Bd0[None, :, :] * Ut[:-1, :, None] + Bd1[None, :, :] * Ut[1:, :, None]
     m = n - 1
     b = max(1, min(_BLOCK, m))
     nb = -(-m // b)
@@ -369,6 +381,7 @@ def simulate_many(loop, scenarios, *, plant_A=None, speed: float | None = None, 
     U = np.array(sigs)
     X = _lti_foh(A_cl, np.array(cols).T, U, t[1] - t[0])
     C_all = np.vstack([Cy, Cd, Cd @ A_cl])
+    stable = bool(np.all(np.linalg.eigvals(A_cl).real < 0))   # once (each _response asked it again)
     out = []
     for sc, E, Dg, k, ks in parts:
         D_all = np.vstack([np.zeros((Cy.shape[0], 1)), Dg, Cd @ E])
@@ -377,7 +390,7 @@ def simulate_many(loop, scenarios, *, plant_A=None, speed: float | None = None, 
         if ks is not None:
             Ys = Cy @ X[:, :, ks].T
             ystep = {name: Ys[i] for i, name in enumerate(rows)}
-        out.append(_response(loop, sc, t, A_cl, E, Dg, rows, Y, ystep))
+        out.append(_response(loop, sc, t, A_cl, E, Dg, rows, Y, ystep, stable=stable))
     return out
 
 
