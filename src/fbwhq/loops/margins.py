@@ -112,11 +112,12 @@ def point_response(A, B, C, D):
     eye, A1 = np.eye(N)[None], A[None]
     Bc = np.broadcast_to(B.astype(complex), (1,) + B.shape)
     C1, D1 = C[None], D[None]
-    solve = np.linalg.solve
+    solve, errstate = np.linalg.solve, np.errstate
 
     def f(x):
         M = 1j * np.array([float(x)])[:, None, None] * eye - A1
-        X = kernel(M, Bc, signature="DD->D")
+        with errstate(invalid="ignore"):   # a singular matrix: NaN here, then the wrapper raises
+            X = kernel(M, Bc, signature="DD->D")
         if not np.isfinite(X).all():
             X = solve(M, Bc)  # singular: raises as freqresp does
         return (C1 @ X + D1)[0]
