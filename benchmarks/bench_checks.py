@@ -3,6 +3,11 @@
 Run by hand (not a test)::
 
     PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py [--before REV] [--repeats 5] [--case 2e]
+    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py --attempts 2e 1a 1d --before 22a9ed0
+
+``--attempts CASE ...`` (session 5): records every ``orchestrate._evaluate`` call of the robust designs and their final
+checks (step responses, limit checks), and replays them on the before and after modules alternately (per attempt,
+per method, in all; the largest relative difference of the assessments). Without it:
 
 1. designs the case as ``fbwhq design CASE --target level1`` does (robust design, the c.g. partner) and records
    the arguments of every call of ``checks.robustness``, ``checks.gate_of`` and ``checks.manoeuvre``;
@@ -106,6 +111,120 @@ def max_rel(a, b, path="") -> tuple[float, str]:
     return (0.0 if a == b else math.inf), path
 
 
+def record_attempts(cases):
+    """Every ``orchestrate._evaluate`` call (one per attempt that produced a controller) and the final checks
+    (``step_responses``, ``margin_summary``, ``limit_checks``) of ``fbwhq design CASE --target level1`` (robust
+    design, the c.g. partner) for each case: ``{case: {"attempts": [(label, args)], "final": {name: [(a, kw)]}}}``."""
+    import types
+
+    from fbwhq import load_model
+    from fbwhq.design import checks, design, orchestrate
+    from fbwhq.seed.cases import cg_partner
+
+    out = {}
+    orig_eval = orchestrate._evaluate
+    finals = ("step_responses", "margin_summary", "limit_checks")
+    orig = {k: getattr(checks, k) for k in finals}
+    for case in cases:
+        evals, fin = [], {k: [] for k in finals}
+
+        def wrap_eval(model, res, spec_obj, cls, cat, level, limits, loop_options):
+            evals.append((model, types.SimpleNamespace(controller=res.controller), spec_obj, cls, cat, level, limits,
+                          loop_options))
+            return orig_eval(model, res, spec_obj, cls, cat, level, limits, loop_options)
+
+        def wrap(k):
+            def f(*a, **kw):
+                fin[k].append((a, kw))
+                return orig[k](*a, **kw)
+            return f
+
+        orchestrate._evaluate = wrap_eval
+        for k in finals:
+            setattr(checks, k, wrap(k))
+        try:
+            m = load_model(case)
+            p = cg_partner(m)
+            r = design(m, "level1", robust=True,
+                       cg_partner=None if p is None else (load_model(p) if isinstance(p, str) else p))
+        finally:
+            orchestrate._evaluate = orig_eval
+            for k in finals:
+                setattr(checks, k, orig[k])
+        labels = [a["method"] for a in r.attempts if "gate_passed" in a]
+        assert len(labels) == len(evals), (labels, len(evals))
+        out[case] = {"attempts": list(zip(labels, evals)), "final": fin, "kept": r.method}
+    return out
+
+
+def attempts_main(args):
+    """``--attempts``: each attempt's evaluation (aircraft loop, closed-loop grades, acceptance gate) and the final
+    checks, before (``--before``) and after, alternately; medians per attempt, per method and in all."""
+    from fbwhq.design import checks as new
+    from fbwhq.design import orchestrate
+
+    load0 = os.getloadavg()
+    rec = record_attempts(args.cases)
+    old = load_before(args.before)["checks"]
+
+    def evaluate(mod, model, res, spec, cls, cat, level, limits, lo):
+        if mod is new:
+            return orchestrate._evaluate(model, res, spec, cls, cat, level, limits, lo)[3].to_dict()
+        loop, _ = mod.aircraft_loop(model, res.controller, limits, **lo)
+        cl = mod.closed_loop_assessment(loop.closed_loop(), list(loop.states), model, spec, cls, cat)
+        return mod.gate_of(model, loop, cl, level, limits).to_dict()
+
+    def final(mod, fin):
+        out = []
+        for name in ("step_responses", "limit_checks"):
+            for a, kw in fin[name]:
+                out.append(getattr(mod, name)(*a, **kw))
+        return out
+
+    times, results = {}, {}
+    for rep in range(args.repeats):
+        order = (("before", old), ("after", new)) if rep % 2 == 0 else (("after", new), ("before", old))
+        for case, d in rec.items():
+            for k, (label, ev) in enumerate(d["attempts"]):
+                for tag, mod in order:
+                    t = time.perf_counter()
+                    results[(case, k, tag)] = evaluate(mod, *ev)
+                    times.setdefault((case, k, label), {"before": [], "after": []})[tag].append(time.perf_counter() - t)
+            for tag, mod in order:
+                t = time.perf_counter()
+                results[(case, "final", tag)] = final(mod, d["final"])
+                times.setdefault((case, "final", "final checks"), {"before": [], "after": []})[tag].append(
+                    time.perf_counter() - t)
+    load1 = os.getloadavg()
+    print(f"cases {' '.join(args.cases)}: the attempts of `fbwhq design CASE --target level1` (robust design), "
+          f"replayed; before = {args.before}; {args.repeats} repeats, medians; load average {load0[0]:.2f} -> "
+          f"{load1[0]:.2f}")
+    print()
+    print("| case | # | attempt | before [ms] | after [ms] | before/after | largest relative difference |")
+    print("|---|---|---|---|---|---|---|")
+    kinds: dict = {}
+    tb = ta = 0.0
+    worst = (0.0, "")
+    for (case, k, label), tt in times.items():
+        b, a = statistics.median(tt["before"]), statistics.median(tt["after"])
+        d, where = max_rel(results[(case, k, "before")], results[(case, k, "after")])
+        worst = max(worst, (d, f"{case} #{k} {where}"))
+        kind = label.split(" ")[0]
+        kb, ka = kinds.get(kind, (0.0, 0.0))
+        kinds[kind] = (kb + b, ka + a)
+        tb, ta = tb + b, ta + a
+        print(f"| {case} | {k} | {label} | {b * 1e3:.1f} | {a * 1e3:.1f} | {b / a:.2f}x | {d:.2g} |")
+    print()
+    print("| attempt kind | before [s] | after [s] | before/after |")
+    print("|---|---|---|---|")
+    for kind, (b, a) in kinds.items():
+        print(f"| {kind} | {b:.3f} | {a:.3f} | {b / a:.2f}x |")
+    print(f"| all | {tb:.3f} | {ta:.3f} | {tb / ta:.2f}x |")
+    print()
+    print(f"largest relative difference over every number of every assessment and final check: {worst[0]:.3g}"
+          + (f" at {worst[1]}" if worst[0] else ""))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--before", default="9ed6903")
@@ -113,7 +232,13 @@ def main(argv=None):
     ap.add_argument("--case", default="2e")
     ap.add_argument("--campaign", action="store_true",
                     help="design as report --all --design does (fbwhq.design.design default: robust=False)")
+    ap.add_argument("--attempts", nargs="*", metavar="CASE", dest="cases", default=None,
+                    help="time each attempt's evaluation (loop, grades, gate) and the final checks of these cases "
+                         "(session 5) instead of the three checks")
     args = ap.parse_args(argv)
+    if args.cases is not None:
+        attempts_main(args)
+        return
     load0 = os.getloadavg()
     rec, res, t_design = record(args.case, robust=not args.campaign)
     from fbwhq.design import checks as new
