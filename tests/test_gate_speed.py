@@ -8,7 +8,6 @@ Each fast path of ``loops.margins`` / ``loops.responses`` is compared with its r
 * ``point_response`` (one frequency) against ``freqresp``;
 * ``_osborne_bounds`` with the short sums written out (``OSBORNE_SUMS``) against ``where(...).sum``/``sum``;
 * ``_maximise`` keeping the search's maximum where a bound shows the grid value cannot win (``SKIP_BOUNDED_END``);
-* the multi-loop grid's solve kept for the next loop with the same ``A``, ``B``, grid (``_RESOLVENTS``);
 * ``_lti_foh`` with repeated input columns (one exponential each) and ``simulate_many`` of several scenarios against
   the same computation one scenario at a time;
 * the whole acceptance gate (``checks.gate_of``) on bundled designs with every switch off: ``to_dict()`` equal.
@@ -27,7 +26,7 @@ from fbwhq.loops import responses as rs
 
 from synthesis_support import designed_controller as _setup  # noqa: E402
 
-SWITCHES = (("DIRECT_KERNELS", False), ("SKIP_BOUNDED_END", False), ("OSBORNE_SUMS", False), ("_RESOLVENTS", None))
+SWITCHES = (("DIRECT_KERNELS", False), ("SKIP_BOUNDED_END", False), ("OSBORNE_SUMS", False))
 
 
 def _reference(monkeypatch):
@@ -135,27 +134,6 @@ def test_maximise_with_a_bound_equals_maximise_without(c, peak, slack):
     assert fast == ref == mg._maximise(f, w, 1)
 
 
-def test_grid_loop_reuses_the_solve_only_for_the_same_a_b_and_grid():
-    rng = np.random.default_rng(7)
-    from fbwhq.loops import LoopAtInputs
-
-    A = rng.normal(size=(6, 6)) - 4 * np.eye(6)
-    B = rng.normal(size=(6, 2))
-    w = np.logspace(-2, 2, 50)
-    mg._RESOLVENTS.clear()
-    for k in range(3):  # the same A, B and grid, a new C each time (a new gain): hit after the first
-        C = rng.normal(size=(2, 6))
-        lp = LoopAtInputs(A=A, B=B, C=C, D=np.zeros((2, 2)), inputs=("a", "b"), states=tuple(f"x{i}" for i in range(6)))
-        assert np.array_equal(mg._grid_loop(lp, w), mg.freqresp(A, B, C, np.zeros((2, 2)), w))
-        assert len(mg._RESOLVENTS) == 1
-    A2 = A.copy()
-    A2[0, 0] += 1e-12   # another airframe: another solve
-    lp2 = LoopAtInputs(A=A2, B=B, C=C, D=np.zeros((2, 2)), inputs=("a", "b"), states=lp.states)
-    assert np.array_equal(mg._grid_loop(lp2, w), mg.freqresp(A2, B, C, np.zeros((2, 2)), w))
-    assert len(mg._RESOLVENTS) == 2
-    assert np.array_equal(mg._grid_loop(lp, w[:-1]), mg.freqresp(A, B, C, np.zeros((2, 2)), w[:-1]))
-
-
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8), steps=st.integers(10, 200))
 def test_lti_foh_repeated_columns_equal_each_column_alone(seed, n, steps):
@@ -187,8 +165,7 @@ def test_simulate_many_equals_one_scenario_at_a_time(designs):
 @pytest.mark.parametrize("name", ["2e-lqr", "1a-structured"])
 def test_gate_equals_the_gate_with_every_switch_off(designs, name, monkeypatch):
     """The acceptance gate of a bundled design (margins, multi-loop disk margin, responses) with the session-5 fast
-    paths and with all of them off: equal dictionaries (every number bit for bit), twice in a row (the second
-    takes the grid solve from the cache)."""
+    paths and with all of them off: equal dictionaries (every number bit for bit), twice in a row."""
     m, spec, cls, cat, lim, ctl = designs[name]
     loop, _ = checks.aircraft_loop(m, ctl, lim)
     cl = checks.closed_loop_assessment(loop.closed_loop(), list(loop.states), m, spec, cls, cat)

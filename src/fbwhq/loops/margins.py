@@ -667,39 +667,6 @@ def _sweep_fast(Mw: np.ndarray):
     return best, ibest, dbest
 
 
-#: ``(jw I - A)^-1 B`` on a frequency grid, kept for the next loop with the same ``A``, ``B`` and grid: the attempts of
-#: one design share the airframe and actuators (a state feedback changes only ``C``); keyed on the bytes. None: off.
-_RESOLVENTS: dict | None = {}
-_RESOLVENTS_KEPT = 4
-
-
-def _grid_loop(loop, w) -> np.ndarray:
-    """``freqresp(loop.A, loop.B, loop.C, loop.D, w)``, its solve ``(jw I - A)^-1 B`` taken from :data:`_RESOLVENTS`
-    when the same ``A``, ``B`` and ``w`` were solved before (the same numbers: freqresp's own last two operations on
-    the same solve; tests/test_gate_speed.py)."""
-    A, B, C, D = (np.asarray(x, float) for x in (loop.A, loop.B, loop.C, loop.D))
-    w = np.atleast_1d(np.asarray(w, float))
-    if _RESOLVENTS is None or A.shape[0] == 0:
-        return freqresp(A, B, C, D, w)
-    import hashlib  # noqa: PLC0415
-
-    h = hashlib.sha1()
-    for x in (A, B, w):
-        h.update(repr(x.shape).encode())
-        h.update(np.ascontiguousarray(x).tobytes())
-    key = h.hexdigest()
-    X = _RESOLVENTS.pop(key, None)
-    if X is None:
-        N = A.shape[0]
-        Mj = 1j * w[:, None, None] * np.eye(N)[None] - A[None]
-        X = np.linalg.solve(Mj, np.broadcast_to(B.astype(complex), (len(w),) + B.shape))
-        X.setflags(write=False)
-    _RESOLVENTS[key] = X
-    while len(_RESOLVENTS) > _RESOLVENTS_KEPT:
-        _RESOLVENTS.pop(next(iter(_RESOLVENTS)))
-    return C[None] @ X + D[None]
-
-
 def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     """Simultaneous (multi-loop) balanced disk margin at the inputs of a :class:`LoopAtInputs`.
 
@@ -736,7 +703,7 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
 
     # the solve path (not grid_response): the D-scaling starts of the refinement come from these values, and the
     # worst perturbation of the mu lower bound (not unique) moves with round-off in them
-    Lw = _grid_loop(loop, w)
+    Lw = freqresp(loop.A, loop.B, loop.C, loop.D, w)
     Mw = np.linalg.inv(I[None] + Lw) - I[None] / 2
     best, ibest, dbest = (_sweep_fast if FAST_SWEEP else _sweep_reference)(Mw)
     # local refinement in frequency
