@@ -60,11 +60,11 @@ VERIFY_REL = 1e-4
 #: of times on small matrices (:func:`_sigma_of`, :func:`_mu_lower`, :func:`point_response`): the same LAPACK calls on the
 #: same numbers, bit for bit (tests/test_gate_speed.py). False, or a numpy without them: the public functions.
 DIRECT_KERNELS = True
-try:  # numpy >= 1.x keeps its gufuncs here; absent: the public functions
+try:  # numpy keeps its gufuncs here (numpy 2: svd; 1.26 names it svd_n, not used); absent: the public functions
     from numpy.linalg import _umath_linalg as _ul
-    _SVD_N, _EIGVALS, _SOLVE = _ul.svd, _ul.eigvals, _ul.solve
-except (ImportError, AttributeError):  # pragma: no cover -- another numpy
-    _SVD_N = _EIGVALS = _SOLVE = None
+except ImportError:  # pragma: no cover -- another numpy
+    _ul = None
+_SVD_N, _EIGVALS, _SOLVE = (getattr(_ul, k, None) for k in ("svd", "eigvals", "solve"))
 
 
 def _fin(x):
