@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import FbwhqError
 
-__all__ = ["LoopMargins", "MarginReport", "frequency_range", "freqresp", "siso_margins", "loop_margins",
+__all__ = ["LoopMargins", "MarginReport", "frequency_range", "freqresp", "point_response", "siso_margins", "loop_margins",
            "margins_at_inputs", "disk_margin_siso", "multiloop_disk_margin", "disk_gain_phase", "DISK_CITATION"]
 
 DISK_CITATION = ("Seiler, P.; Packard, A.; Gahinet, P. An Introduction to Disk Margins [Lecture Notes]. "
@@ -53,6 +53,18 @@ W_HI_FACTOR = 10.0      # times the fastest eigenvalue of the loop or the closed
 W_LO_CEIL = 1e-4        # [rad/s]
 N_GRID = 3000
 VERIFY_REL = 1e-4
+
+
+#: numpy's own linear-algebra kernels (singular values, eigenvalues, solve) called without the wrappers of
+#: :func:`numpy.linalg.svd`, :func:`~numpy.linalg.eigvals`, :func:`~numpy.linalg.solve` where they are called thousands
+#: of times on small matrices (:func:`_sigma_of`, :func:`_mu_lower`, :func:`point_response`): the same LAPACK calls on the
+#: same numbers, bit for bit (tests/test_gate_speed.py). False, or a numpy without them: the public functions.
+DIRECT_KERNELS = True
+try:  # numpy keeps its gufuncs here (numpy 2: svd; 1.26 names it svd_n, not used); absent: the public functions
+    from numpy.linalg import _umath_linalg as _ul
+except ImportError:  # pragma: no cover -- another numpy
+    _ul = None
+_SVD_N, _EIGVALS, _SOLVE = (getattr(_ul, k, None) for k in ("svd", "eigvals", "solve"))
 
 
 def _fin(x):
@@ -82,6 +94,34 @@ def freqresp(A, B, C, D, w) -> np.ndarray:
     M = 1j * w[:, None, None] * np.eye(N)[None] - A[None]
     X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (len(w),) + B.shape))
     return C[None] @ X + D[None]
+
+
+def point_response(A, B, C, D):
+    """``f(x) = freqresp(A, B, C, D, [x])[0]`` for one frequency ``x`` at a time (the refinements call it hundreds
+    of times per loop): the matrices converted once, the same operations as :func:`freqresp` on the same numbers."""
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    C = np.asarray(C, float)
+    D = np.asarray(D, float)
+    N = A.shape[0]
+    # numpy's solve kernel without the wrapper of numpy.linalg.solve (DIRECT_KERNELS; the same call on the same numbers;
+    # a result that is not finite goes through the wrapper, which raises as before)
+    kernel = _SOLVE if DIRECT_KERNELS else None
+    if N == 0 or kernel is None:
+        return lambda x: freqresp(A, B, C, D, [x])[0]
+    eye, A1 = np.eye(N)[None], A[None]
+    Bc = np.broadcast_to(B.astype(complex), (1,) + B.shape)
+    C1, D1 = C[None], D[None]
+    solve, errstate = np.linalg.solve, np.errstate
+
+    def f(x):
+        M = 1j * np.array([float(x)])[:, None, None] * eye - A1
+        with errstate(invalid="ignore"):   # a singular matrix: NaN here, then the wrapper raises
+            X = kernel(M, Bc, signature="DD->D")
+        if not np.isfinite(X).all():
+            X = solve(M, Bc)  # singular: raises as freqresp does
+        return (C1 @ X + D1)[0]
+    return f
 
 
 #: The frequency grids of the margins by one eigen-decomposition (:func:`grid_response`); False: by
@@ -223,8 +263,11 @@ def _refine(f, a, b):
         return 0.5 * (a + b)
 
 
-def _maximise(f, w, i):
-    """Local refinement of a grid maximum of ``f`` at ``w[i]`` (bounded scalar search in log w)."""
+def _maximise(f, w, i, bound=None):
+    """Local refinement of a grid maximum of ``f`` at ``w[i]`` (bounded scalar search in log w).
+
+    ``bound``: ``bound(x) >= f(x)`` (cheap): where the search's maximum reaches ``bound(w[i])``, it is kept without
+    evaluating ``f(w[i])`` (the comparison below could only keep it too: the same answer)."""
     from scipy.optimize import minimize_scalar  # noqa: PLC0415
 
     lo = w[max(i - 1, 0)]
@@ -233,10 +276,17 @@ def _maximise(f, w, i):
         return w[i], f(w[i])
     r = minimize_scalar(lambda t: -f(math.exp(t)), bounds=(math.log(lo), math.log(hi)), method="bounded",
                         options={"xatol": 1e-10})
+    if bound is not None and SKIP_BOUNDED_END and -r.fun >= bound(w[i]):
+        return math.exp(r.x), -r.fun
     fw = f(w[i])   # once (f is deterministic; for the multi-loop bound each value is an optimisation)
     if -r.fun >= fw:
         return math.exp(r.x), -r.fun
     return w[i], fw
+
+
+#: :func:`_maximise` keeps the search's maximum without the last evaluation at the grid point where a cheap
+#: upper bound of that value shows it cannot win (False: always evaluated, the reference; tests/test_gate_speed.py).
+SKIP_BOUNDED_END = True
 
 
 def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None):
@@ -255,8 +305,10 @@ def disk_margin_siso(A, b, c, d, w=None, *, stable: bool | None = None, Lw=None)
         lo, hi = frequency_range(A, A - b @ c / (1 + d[0, 0]))
         w = np.concatenate([[0.0], _grid(A, lo, hi)]) if _finite_dc(A) else _grid(A, lo, hi)
 
+    at = point_response(A, b, c, d)
+
     def mu(x):
-        L = freqresp(A, b, c, d, [x])[0, 0, 0]
+        L = at(x)[0, 0]
         return abs((1 - L) / (1 + L)) / 2
 
     if Lw is None or len(Lw) != len(w):
@@ -303,8 +355,10 @@ def siso_margins(A, b, c, d=None, *, name: str = "loop", w_range=None) -> LoopMa
     Lw = Lw0[1:] if dc else Lw0
     notes = []
 
+    at = point_response(A, b, c, d)
+
     def L1(x):
-        return freqresp(A, b, c, d, [x])[0, 0, 0]
+        return at(x)[0, 0]
 
     # ---- phase crossovers: Im L = 0 with Re L < 0
     pcs = []
@@ -398,14 +452,7 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     if p == 1:
         return float(abs(M[0, 0])), np.zeros(0)
 
-    svd = np.linalg.svd
-    ed = np.ones(p)
-
-    def f(x):
-        # sigma_max by the singular values directly (= norm(., 2), without its axis handling: called
-        # thousands of times by the simplex)
-        ed[1:] = np.exp(x)
-        return float(svd((ed[:, None] * M) / ed[None, :], compute_uv=False)[0])
+    f = _sigma_of(M)
 
     x0 = np.zeros(p - 1) if d0 is None else d0
     best = (f(x0), x0)
@@ -436,6 +483,41 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     return best
 
 
+def _sigma_of(M: np.ndarray):
+    """``f(x) = sigma_max(D M D^-1)``, ``D = diag(1, exp(x))``: the function :func:`_mu_upper` minimises (called
+    thousands of times by the simplex). ``(ed[:, None] * M) / ed[None, :]`` into one buffer (the same two ufuncs on
+    the same numbers), the largest singular value by numpy's kernel directly (:data:`DIRECT_KERNELS`); a result that
+    is not finite (no convergence) is computed again by :func:`numpy.linalg.svd`, which raises as before."""
+    M = np.asarray(M)
+    p = M.shape[0]
+    ed = np.ones(p)
+    svd = np.linalg.svd
+    if not (DIRECT_KERNELS and _SVD_N is not None and M.dtype == np.complex128 and M.ndim == 2):
+        def f(x):
+            ed[1:] = np.exp(x)
+            return float(svd((ed[:, None] * M) / ed[None, :], compute_uv=False)[0])
+        return f
+    buf = np.empty_like(M)
+    col, row = ed[:, None], ed[None, :]
+    mul, div, exp, kernel = np.multiply, np.divide, np.exp, _SVD_N
+
+    def f(x):
+        exp(x, out=ed[1:])
+        mul(col, M, out=buf)
+        div(buf, row, out=buf)
+        s = kernel(buf, signature="D->d")[0]
+        if not math.isfinite(s):
+            return float(svd(buf, compute_uv=False)[0])
+        return float(s)
+    return f
+
+
+#: :func:`_osborne_bounds` with the diagonal and the short sums written out (False: ``where(...).sum``, ``sum(1)``,
+#: ``sum(2)``, the reference). They only screen frequencies; the sweep's answer does not depend on them being these
+#: numbers, and they are (tests/test_gate_speed.py).
+OSBORNE_SUMS = True
+
+
 def _osborne_bounds(Mw: np.ndarray) -> np.ndarray:
     """``sigma_max(D M D^-1)`` at the Osborne-balanced ``D`` of each ``M`` of a stack ``(n, p, p)`` (the
     iteration :func:`_mu_upper` starts from, vectorised over the stack): an upper bound of each ``mu``."""
@@ -448,8 +530,18 @@ def _osborne_bounds(Mw: np.ndarray) -> np.ndarray:
     eye = np.eye(p, dtype=bool)
     with np.errstate(all="ignore"):
         for _ in range(30):
-            dg = np.where(eye[None], absM, 0.0).sum(2)
-            r = np.sqrt((absM.sum(1) - dg + 1e-300) / (absM.sum(2) - dg + 1e-300))
+            if OSBORNE_SUMS:
+                # the diagonal itself (the masked row sums add zeros to it: the same numbers) and the column and row
+                # sums added in numpy's order for these short axes (one after the other; tests/test_gate_speed.py)
+                dg = np.diagonal(absM, axis1=1, axis2=2)
+                cs, rs = absM[:, 0, :], absM[:, :, 0]
+                for k in range(1, p):
+                    cs = cs + absM[:, k, :]
+                    rs = rs + absM[:, :, k]
+            else:
+                dg = np.where(eye[None], absM, 0.0).sum(2)
+                cs, rs = absM.sum(1), absM.sum(2)
+            r = np.sqrt((cs - dg + 1e-300) / (rs - dg + 1e-300))
             e = np.clip(e * np.sqrt(r), 1e-150, 1e150)
             absM = absM0 * e[:, :, None] / e[:, None, :]
         x = np.log(e / e[:, :1])
@@ -473,9 +565,20 @@ def _mu_lower(M: np.ndarray, n_phase: int = 180):
     # expression read max(24, ... if p == 3 else 12) before, which is 24 for p >= 4: written out, same values)
     n = n_phase if p == 2 else max(24, int(round(n_phase ** (1 / (p - 1)) * 2))) if p == 3 else 24
 
+    eigvals = np.linalg.eigvals
+    direct = DIRECT_KERNELS and _EIGVALS is not None
+
     def rho(th):
         q = np.exp(1j * np.concatenate([[0.0], th]))
-        return float(np.max(np.abs(np.linalg.eigvals(q[:, None] * M))))
+        X = q[:, None] * M
+        if direct and X.dtype == np.complex128:
+            # numpy's eigenvalue kernel without the wrapper of numpy.linalg.eigvals (same call, same numbers); a
+            # non-finite matrix or result: the wrapper, which raises as before
+            lam = _EIGVALS(X, signature="D->D")
+            r = float(np.max(np.abs(lam)))
+            if math.isfinite(r) and np.isfinite(X).all():
+                return r
+        return float(np.max(np.abs(eigvals(X))))
 
     grid = np.linspace(0, 2 * np.pi, n, endpoint=False)
     # the phase grid at once: one batched eigvals (the same LAPACK call per matrix as rho), the first maximum
@@ -592,8 +695,10 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
             w = np.concatenate([[0.0], w])
     I = np.eye(p)
 
+    at = point_response(loop.A, loop.B, loop.C, loop.D)
+
     def Mof(x):
-        L = freqresp(loop.A, loop.B, loop.C, loop.D, [x])[0]
+        L = at(x)
         return np.linalg.inv(I + L) - I / 2
 
     # the solve path (not grid_response): the D-scaling starts of the refinement come from these values, and the
@@ -603,7 +708,9 @@ def multiloop_disk_margin(loop, *, w=None, w_range=None) -> dict:
     best, ibest, dbest = (_sweep_fast if FAST_SWEEP else _sweep_reference)(Mw)
     # local refinement in frequency
     if w[ibest] > 0:
-        wm, m = _maximise(lambda x: _mu_upper(Mof(x), dbest)[0], w, ibest)
+        # bound: the value at the simplex's start (dbest), which _mu_upper's result never exceeds
+        wm, m = _maximise(lambda x: _mu_upper(Mof(x), dbest)[0], w, ibest,
+                          bound=(lambda x: _sigma_of(Mof(x))(dbest)) if p > 1 else None)
     else:
         wm, m = w[ibest], best
     lower, delta = _mu_lower(Mof(wm))
