@@ -67,6 +67,27 @@ except ImportError:  # pragma: no cover -- another numpy
 _SVD_N, _EIGVALS, _SOLVE = (getattr(_ul, k, None) for k in ("svd", "eigvals", "solve"))
 
 
+def _checked_kernels(svd, eigvals, solve):
+    """The kernels that give what the public functions give on a small complex matrix (a numpy whose private
+    gufuncs take other arguments, or compute something else, falls back to the public functions, kernel by kernel)."""
+    M = np.array([[1.0 + 0.5j, -2.0], [0.25j, 3.0 - 1.0j]])
+    rhs = np.array([[1.0 + 0.0j], [2.0 - 1.0j]])
+    checks = ((svd, lambda k: k(M, signature="D->d"), lambda: np.linalg.svd(M, compute_uv=False)),
+              (eigvals, lambda k: k(M, signature="D->D"), lambda: np.linalg.eigvals(M)),
+              (solve, lambda k: k(M[None], rhs[None], signature="DD->D")[0], lambda: np.linalg.solve(M, rhs)))
+    out = []
+    for kernel, call, public in checks:
+        try:
+            ok = kernel is not None and np.array_equal(np.asarray(call(kernel)), np.asarray(public()))
+        except Exception:  # noqa: BLE001 -- another signature: not used
+            ok = False
+        out.append(kernel if ok else None)
+    return tuple(out)
+
+
+_SVD_N, _EIGVALS, _SOLVE = _checked_kernels(_SVD_N, _EIGVALS, _SOLVE)
+
+
 def _fin(x):
     return None if x is None or not math.isfinite(x) else float(x)
 
