@@ -146,7 +146,7 @@ def _is_canonical(s: str) -> bool:
     return s in CANONICAL_STATES
 
 
-def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None) -> dict:
+def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None, clusters: bool = True) -> dict:
     """Eigenvalue groups of a closed-loop matrix: named airframe modes and augmented modes.
 
     The participation of a group whose roots all have a condition number up to ``1e4``
@@ -155,7 +155,9 @@ def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None) -> dict:
     ``scipy.linalg.eig(A_cl, left=True, right=True)``), the Schur/Sylvester projector otherwise
     (:class:`fbwhq.core.modes.Participation`). ``eig``: optional ``(w, vl, vr)`` of that call when the caller
     has them (the structured SQP; there only the condition number decides, as before); the indices are into
-    that ``w``.
+    that ``w``. ``clusters`` (default True): the roots of a cluster of coincident roots take the Schur projector
+    whoever computed the eigenvectors (the rule of the open-loop namer); False: the condition number alone decides
+    (the structured SQP's own eigenvectors, as before; with ``eig`` None the rule always applies).
 
     Returns ``{"eigenvalues": w, "airframe": {name: indices}, "augmented": {name: indices},
     "participation": {group key: shares}, "notes": [...]}`` (indices into ``w``).
@@ -178,7 +180,7 @@ def closed_loop_groups(A_cl: np.ndarray, state_names, *, eig=None) -> dict:
     roots, and :func:`satisfied` reports it as a violation. No eigenvalue is ever dropped (a root
     the namer cannot place is reported as ``... (unassigned)``).
     """
-    return _closed_loop_groups(A_cl, state_names, eig=eig, schur=False)
+    return _closed_loop_groups(A_cl, state_names, eig=eig, schur=False, cluster_rule=clusters)
 
 
 def _closed_loop_groups_reference(A_cl: np.ndarray, state_names) -> dict:
@@ -187,7 +189,7 @@ def _closed_loop_groups_reference(A_cl: np.ndarray, state_names) -> dict:
     return _closed_loop_groups(A_cl, state_names, schur=True)
 
 
-def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool) -> dict:
+def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True) -> dict:
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
@@ -198,7 +200,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool) -> dict:
     # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
     tol = _cluster_tol(w)
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(w[a[0]].imag) <= tol)]
-    if eig is None:  # (the SQP's eigenvector path, eig given, keeps its rule: kappa only)
+    if eig is None or cluster_rule:  # (the SQP's eigenvector path, eig given, cluster_rule False: kappa only)
         pp.schur_for(i for c in clusters for i in c)
     can = [i for i, s in enumerate(names) if _is_canonical(s)]
     aug = [i for i, s in enumerate(names) if not _is_canonical(s)]
@@ -330,7 +332,7 @@ def _make_mode(name, w, idx, part, names) -> Mode:
                 longitudinal_share=float(share[long_idx].sum()) if long_idx else 0.0, **mode_parameters(eigs))
 
 
-def closed_loop_modes(A_cl: np.ndarray, state_names, *, return_notes: bool = False, eig=None):
+def closed_loop_modes(A_cl: np.ndarray, state_names, *, return_notes: bool = False, eig=None, clusters: bool = True):
     """Named modes of a closed-loop matrix that may carry augmented states.
 
     Parameters
@@ -346,9 +348,10 @@ def closed_loop_modes(A_cl: np.ndarray, state_names, *, return_notes: bool = Fal
     dict str -> Mode
         The airframe modes (in :data:`fbwhq.core.constants.MODE_ORDER`), then one entry per augmented
         mode named after its dominant augmented state (see :func:`closed_loop_groups`). With
-        ``return_notes`` also the list of notes. ``eig``: as for :func:`closed_loop_groups` (augmented states only).
+        ``return_notes`` also the list of notes. ``eig``, ``clusters``: as for :func:`closed_loop_groups`
+        (augmented states only).
     """
-    return _closed_loop_modes(A_cl, state_names, return_notes=return_notes, eig=eig, schur=False)
+    return _closed_loop_modes(A_cl, state_names, return_notes=return_notes, eig=eig, schur=False, clusters=clusters)
 
 
 def _closed_loop_modes_reference(A_cl: np.ndarray, state_names, *, return_notes: bool = False):
@@ -357,12 +360,12 @@ def _closed_loop_modes_reference(A_cl: np.ndarray, state_names, *, return_notes:
     return _closed_loop_modes(A_cl, state_names, return_notes=return_notes, schur=True)
 
 
-def _closed_loop_modes(A_cl, state_names, *, return_notes=False, eig=None, schur: bool):
+def _closed_loop_modes(A_cl, state_names, *, return_notes=False, eig=None, schur: bool, clusters: bool = True):
     names = list(state_names)
     if all(_is_canonical(s) for s in names) and tuple(names) == tuple(s for s in CANONICAL_STATES if s in names):
         out = _modes_of(A_cl, names, schur=schur)
         return (out, []) if return_notes else out
-    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur)
+    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur, cluster_rule=clusters)
     w, part = g["eigenvalues"], g["part"]
     out = ModeSet({k: _make_mode(k, w, idx, part, names) for k, idx in g["airframe"].items()},
                   unidentified=g["unidentified"])

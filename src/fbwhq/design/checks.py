@@ -528,6 +528,129 @@ def _eig_stack(A_stack):
     return out
 
 
+def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
+    """The levels :func:`_mode_rows` + :func:`_batched_levels` give, for many closed loops at once without building
+    :class:`Mode` objects or per-sample value dicts: each loop's mode groups named as :func:`closed_loop_modes` names
+    them (:func:`fbwhq.core.naming._closed_loop_groups`, the eigenvectors ``eig`` of :func:`_eig_stack`), the
+    airframe modes' roots in ``Mode.eigenvalues`` order and their parameters by the same scalar
+    :func:`fbwhq.core.modes.mode_parameters`; then the criterion inputs of all loops by one
+    :func:`fbwhq.core.hq.mode_values_arrays` call (elementwise: the values :func:`fbwhq.grading.mode_values` gives
+    row by row), ``|phi/beta|`` from the right eigenvectors of the same batched ``eig`` that
+    :func:`fbwhq.grading.phi_beta` repeats per loop (the same LAPACK call on the same matrix), and every graded mode
+    graded once per key set as :func:`_batched_levels` does (a Dutch roll without ``phi_beta`` is a key set of its
+    own, as ``mode_values`` drops the key).
+
+    ``items``: ``[(key, A_cl, names, model, eig)]`` with ``eig`` = ``(w, vl, vr)`` of :func:`_eig_stack` (not None).
+    Returns ``(key -> {mode: level}, key -> eigenvalues, keys left to the per-loop path)``: a loop whose naming
+    raises, whose names are all canonical (another namer), a mode with another number of roots, or a
+    ``time_to_double <= 0`` that ``_arrays`` rejects, is left to :func:`_mode_rows` (which raises or not, as before);
+    a key set whose grading raises: its loops are left too. Tested against :func:`_mode_rows` +
+    :func:`_batched_levels` (tests/test_robust_speed.py)."""
+    from ..core.constants import GRADED, MODE_SIZES
+    from ..core.hq import grade_mode_arrays, mode_values_arrays
+    from ..core.modes import _root_order, mode_parameters
+    from ..core.naming import _closed_loop_groups, _is_canonical
+    from ..core.quantities import graded_modes, inputs_of
+
+    rows, left = [], []
+    for key, A_cl, names, model, eig in items:
+        try:
+            if all(_is_canonical(s) for s in names):
+                raise ValueError("canonical states: the open-loop namer")
+            g = _closed_loop_groups(A_cl, names, eig=eig, schur=False)
+            w = g["eigenvalues"]
+            roots = {}
+            for name, idx in g["airframe"].items():
+                if name in MODE_ORDER:
+                    e = w[_root_order(w, idx)]
+                    if len(e) != MODE_SIZES[name]:
+                        raise ValueError("mode size")
+                    roots[name] = (np.asarray(e, dtype=complex), mode_parameters(e))
+            pb = np.nan
+            speed = model.condition.speed
+            if "dutch_roll" in roots and speed is not None and "phi" in names and "v" in names:
+                # fbwhq.grading.phi_beta on the right vectors of the same eig of A_cl (eig[0], eig[2])
+                i = int(np.argmin(np.abs(eig[0] - roots["dutch_roll"][0][0])))
+                r = eig[2][:, i]
+                beta = abs(r[names.index("v")]) / speed
+                pb = float(abs(r[names.index("phi")]) / beta) if beta > 0 else np.nan
+            na = _airframe_n_alpha(model)
+            if na is None and speed is not None and "w" in names:  # mode_values: -V Z_w / g of the matrix itself
+                from ..core.cap import n_alpha
+
+                na = n_alpha(float(A_cl[names.index("w"), names.index("w")]), speed)
+            rows.append((key, eig[0], roots, np.nan if na is None else float(na), pb))
+        except Exception:  # noqa: BLE001 -- this loop on the per-loop path
+            left.append(key)
+    levels = {r[0]: {} for r in rows}
+    ws = {r[0]: r[1] for r in rows}
+    if not rows:
+        return levels, ws, left
+    n = len(rows)
+    arrays = {}
+    for name in MODE_ORDER:
+        k = MODE_SIZES[name]
+        eigv = np.full((n, k), np.nan + 0j)
+        present = np.zeros(n, bool)
+        osc = np.zeros(n, bool)
+        par = {p: np.full(n, np.nan) for p in ("zeta", "omega_n", "time_to_double", "time_constant")}
+        for j, r in enumerate(rows):
+            m = r[2].get(name)
+            if m is None:
+                continue
+            present[j] = True
+            eigv[j] = m[0]
+            osc[j] = bool(m[1]["oscillatory"])
+            for p in par:
+                v = m[1][p]
+                if v is not None:
+                    par[p][j] = float(v)
+        arrays[name] = {"present": present, "oscillatory": osc, "eigenvalues": eigv, **par}
+    vals = mode_values_arrays(arrays, np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
+                              spec_obj.cap_convention)
+    bad = set()
+    groups = []
+    for name in graded_modes():
+        if name not in GRADED:
+            continue  # (mode_values gives the GRADED modes only)
+        v, graded = vals[name]
+        if name == "roll_spiral":
+            graded = graded & (v["present"] > 0)  # graded only where the coupled oscillation exists
+        sel = np.nonzero(graded)[0]
+        if not sel.size:
+            continue
+        if set(v) - inputs_of(name):
+            bad.update(rows[j][0] for j in sel)  # _arrays would raise: the per-loop path
+            continue
+        if "time_to_double" in v:
+            t2 = v["time_to_double"][sel]
+            bad.update(rows[j][0] for j in sel[t2 <= 0.0])
+        keys = sorted(v)
+        if name == "dutch_roll":
+            nopb = np.isnan(v["phi_beta"][sel])
+            parts = [(keys, sel[~nopb]), ([x for x in keys if x != "phi_beta"], sel[nopb])]
+        else:
+            parts = [(keys, sel)]
+        groups += [(name, ks, idx, v) for ks, idx in parts if idx.size]
+    for name, ks, idx, v in groups:
+        idx = np.array([j for j in idx if rows[j][0] not in bad], int)
+        if not idx.size:
+            continue
+        try:
+            g = grade_mode_arrays(spec_obj, name, {x: np.asarray(v[x], float)[idx] for x in ks}, cls, cat)
+        except Exception:  # noqa: BLE001 -- these loops on the per-loop path
+            bad.update(rows[j][0] for j in idx)
+            continue
+        if not g.evals:
+            continue  # no criterion for this class and category: not graded
+        for jj, j in enumerate(idx):
+            levels[rows[j][0]][name] = int(g.level[jj])
+    for key in bad:
+        levels.pop(key, None)
+        ws.pop(key, None)
+    return levels, ws, left + sorted(bad, key=lambda x: x)
+
+
 class _LoopTemplate:
     """The aircraft's loop of a controller that does not depend on the plant (a state feedback; a structured SAS
     whose signals do not read the plant's matrices), as a template over the perturbed airframes: :meth:`fbwhq.loops.LoopAtInputs.from_state_feedback`
@@ -570,7 +693,7 @@ class _LoopTemplate:
 
 
 def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
-                    loop_options=None) -> list:
+                    loop_options=None, *, fast: bool = True) -> list:
     """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
     (:func:`closed_loop_modes`, participation from eigenvectors) and criterion inputs
     (:func:`fbwhq.grading.mode_values`) are built one by one (:func:`_mode_rows`), then every graded mode is
@@ -610,7 +733,16 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
         for i, e in zip(idx, _eig_stack(np.array([loops[i][2] for i in idx]))):
             eigs[i] = e
     rows, ws = [], {}
-    for i, (pm, lp, A_cl) in loops.items():
+    todo = list(loops)
+    if fast:  # every loop with its eigenvectors named and graded together (_fast_levels); the rest below
+        items = [(i, loops[i][2], list(loops[i][1].states), loops[i][0], eigs[i]) for i in todo
+                 if eigs[i] is not None and not isinstance(eigs[i], Exception)]
+        lv_fast, ws_fast, left = _fast_levels(spec_obj, cls, cat, items)
+        for i in lv_fast:
+            out[i] = _verdict_of(ws_fast[i], lv_fast[i], level, expected)
+        todo = [i for i in todo if out[i] is None]
+    for i in todo:
+        pm, lp, A_cl = loops[i]
         try:
             if isinstance(eigs[i], Exception):
                 raise eigs[i]

@@ -537,7 +537,7 @@ class _Groups:
         return g
 
     def _scratch(self, A, eig):
-        grp = closed_loop_groups(A, self.names, eig=eig)
+        grp = closed_loop_groups(A, self.names, eig=eig, clusters=False)  # (its rule: the condition number alone)
         return {"airframe": {nm: sorted(v) for nm, v in grp["airframe"].items()},
                 "augmented": {nm: sorted(v) for nm, v in grp["augmented"].items()},
                 "ambiguous": [sorted(a) for a in grp.get("ambiguous", [])]}
