@@ -103,6 +103,7 @@ def main(argv=None) -> int:
     print(f"load average at the start: {os.getloadavg()[0]:.2f}")
     print("| case | part | before [s] | after [s] | before / after | same record |")
     print("|---|---|---|---|---|---|")
+    totals: dict = {}
     for case in args.cases:
         res, cap = record(case)
         for part, fn in (("robust choice", replay_choice), ("robustness (200 samples)", replay_robustness)):
@@ -118,8 +119,12 @@ def main(argv=None) -> int:
                         raise AssertionError(f"{case} {part}: a replay gave another record")
             set_fast(True)
             b, f = statistics.median(times[False]), statistics.median(times[True])
+            tb, tf = totals.get(part, (0.0, 0.0))
+            totals[part] = (tb + b, tf + f)
             print(f"| {case} (kept {res.method}) | {part} | {b:.3f} | {f:.3f} | {b / f:.2f}x | "
                   f"{out[False] == out[True]} |", flush=True)
+    for part, (b, f) in totals.items():
+        print(f"| all {len(args.cases)} | {part} | {b:.3f} | {f:.3f} | {b / f:.2f}x | |")
     print(f"load average at the end: {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -46,7 +46,7 @@ def test_fast_levels_equal_the_per_sample_rows(designs, name, rel):
     A, B, _ = uncertainty_from_model(m, rel=rel).sample(30, seed=3)
     loops = _loops(m, ctl, lim, A, B)
     eigs = checks._eig_stack(np.array([x[2] for x in loops]))
-    items = [(i, A_cl, list(lp.states), pm, eigs[i]) for i, (pm, lp, A_cl) in enumerate(loops)]
+    items = [(i, A_cl, list(lp.states), m, pm.A, eigs[i]) for i, (pm, lp, A_cl) in enumerate(loops)]
     levels, ws, left = checks._fast_levels(spec_obj, cls, cat, items)
     rows, ws_ref = [], {}
     for i, (pm, lp, A_cl) in enumerate(loops):
@@ -106,7 +106,7 @@ def test_a_loop_the_fast_path_cannot_name_goes_to_the_per_sample_rows(designs, m
     spec_obj = _load_spec(spec)
     loops = _loops(m, ctl, lim, A, B)
     eigs = checks._eig_stack(np.array([x[2] for x in loops]))
-    _, _, left = checks._fast_levels(spec_obj, cls, cat, [(i, x[2], list(x[1].states), x[0], eigs[i])
+    _, _, left = checks._fast_levels(spec_obj, cls, cat, [(i, x[2], list(x[1].states), m, x[0].A, eigs[i])
                                                            for i, x in enumerate(loops)])
     assert left == [3]
     calls.clear()

@@ -540,12 +540,15 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
     graded once per key set as :func:`_batched_levels` does (a Dutch roll without ``phi_beta`` is a key set of its
     own, as ``mode_values`` drops the key).
 
-    ``items``: ``[(key, A_cl, names, model, eig)]`` with ``eig`` = ``(w, vl, vr)`` of :func:`_eig_stack` (not None).
+    ``items``: ``[(key, A_cl, names, model, A_plant, eig)]``: the closed loop over ``names``, a model with the
+    sample's flight condition (the nominal one), the sample's plant ``A`` (for the n/alpha), ``eig`` = ``(w, vl, vr)``
+    of :func:`_eig_stack` (not None).
     Returns ``(key -> {mode: level}, key -> eigenvalues, keys left to the per-loop path)``: a loop whose naming
     raises, whose names are all canonical (another namer), a mode with another number of roots, or a
     ``time_to_double <= 0`` that ``_arrays`` rejects, is left to :func:`_mode_rows` (which raises or not, as before);
     a key set whose grading raises: its loops are left too. Tested against :func:`_mode_rows` +
     :func:`_batched_levels` (tests/test_robust_speed.py)."""
+    from ..core.cap import n_alpha
     from ..core.constants import GRADED, MODE_SIZES
     from ..core.hq import grade_mode_arrays, mode_values_arrays
     from ..core.modes import _root_order, mode_parameters
@@ -553,7 +556,7 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
     from ..core.quantities import graded_modes, inputs_of
 
     rows, left = [], []
-    for key, A_cl, names, model, eig in items:
+    for key, A_cl, names, model, A_plant, eig in items:
         try:
             if all(_is_canonical(s) for s in names):
                 raise ValueError("canonical states: the open-loop namer")
@@ -574,10 +577,10 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
                 r = eig[2][:, i]
                 beta = abs(r[names.index("v")]) / speed
                 pb = float(abs(r[names.index("phi")]) / beta) if beta > 0 else np.nan
-            na = _airframe_n_alpha(model)
+            na = model.condition.n_alpha  # _airframe_n_alpha of the sample's model (A_plant, the same condition)
+            if na is None and speed is not None and "w" in model.states:
+                na = n_alpha(float(A_plant[model.index("w"), model.index("w")]), speed)
             if na is None and speed is not None and "w" in names:  # mode_values: -V Z_w / g of the matrix itself
-                from ..core.cap import n_alpha
-
                 na = n_alpha(float(A_cl[names.index("w"), names.index("w")]), speed)
             rows.append((key, eig[0], roots, np.nan if na is None else float(na), pb))
         except Exception:  # noqa: BLE001 -- this loop on the per-loop path
@@ -711,9 +714,15 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
     out: list = [None] * n
     loops = {}
     template = None
+    # every sample finite (what LinearModel checks): a templated sample's model is built only where the per-loop
+    # path needs it (its condition is the nominal one, its A the sample's)
+    lazy = fast and B_stack is not None and bool(np.all(np.isfinite(A_stack)) and np.all(np.isfinite(B_stack)))
     for i in range(n):
         Bp = None if B_stack is None else np.asarray(B_stack[i], float)
         try:
+            if template is not None and lazy:
+                loops[i] = (None, template, template.closed_loop_of(np.asarray(A_stack[i], float), Bp))
+                continue
             pm = model.replace(A=np.asarray(A_stack[i], float), B=Bp)
             if template is not None:
                 loops[i] = (pm, template, template.closed_loop_of(pm.A, pm.B))
@@ -735,8 +744,8 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
     rows, ws = [], {}
     todo = list(loops)
     if fast:  # every loop with its eigenvectors named and graded together (_fast_levels); the rest below
-        items = [(i, loops[i][2], list(loops[i][1].states), loops[i][0], eigs[i]) for i in todo
-                 if eigs[i] is not None and not isinstance(eigs[i], Exception)]
+        items = [(i, loops[i][2], list(loops[i][1].states), model, np.asarray(A_stack[i], float), eigs[i])
+                 for i in todo if eigs[i] is not None and not isinstance(eigs[i], Exception)]
         lv_fast, ws_fast, left = _fast_levels(spec_obj, cls, cat, items)
         for i in lv_fast:
             out[i] = _verdict_of(ws_fast[i], lv_fast[i], level, expected)
@@ -744,6 +753,8 @@ def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, leve
     for i in todo:
         pm, lp, A_cl = loops[i]
         try:
+            if pm is None:
+                pm = model.replace(A=np.asarray(A_stack[i], float), B=np.asarray(B_stack[i], float))
             if isinstance(eigs[i], Exception):
                 raise eigs[i]
             w, vals, arr = _mode_rows(A_cl, list(lp.states), pm, spec_obj, eig=eigs[i])
