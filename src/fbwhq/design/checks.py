@@ -697,12 +697,15 @@ class _LoopTemplate:
 
 def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
                     loop_options=None, *, fast: bool = True) -> list:
-    """:func:`robust_verdict` on every sample, with the grading batched: each sample's loop, closed-loop modes
-    (:func:`closed_loop_modes`, participation from eigenvectors) and criterion inputs
-    (:func:`fbwhq.grading.mode_values`) are built one by one (:func:`_mode_rows`), then every graded mode is
-    graded once for all samples (:func:`_batched_levels`). A sample whose batched path raises is judged by
-    :func:`robust_verdict` alone (the same exception handling as :func:`fbwhq.loops.pass_fraction`). The
-    per-sample verdicts are the exact path's (tested on the seed cases)."""
+    """:func:`robust_verdict` on every sample, with the grading batched. Each sample's loop (the nominal loop as a
+    template where it applies, :class:`_LoopTemplate`) and all closed loops' eigen-decompositions at once
+    (:func:`_eig_stack`); then (``fast``, the default) every sample's modes named and all samples' criterion inputs
+    and levels computed together (:func:`_fast_levels`); a sample that path leaves, and every sample with
+    ``fast=False`` (the reference, the path of session 4), by its closed-loop modes and criterion inputs one by
+    one (:func:`_mode_rows`) and every graded mode graded once for those samples (:func:`_batched_levels`). A
+    sample whose batched path raises is judged by :func:`robust_verdict` alone (the same exception handling as
+    :func:`fbwhq.loops.pass_fraction`). The per-sample verdicts are the exact path's (tests/test_robust_batch.py;
+    fast against ``fast=False``: tests/test_robust_speed.py)."""
     from ..grading import _load_spec
     from ..loops.robustness import sample_verdict
 
