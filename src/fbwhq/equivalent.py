@@ -159,10 +159,69 @@ _STARTS = {"dutch_roll_full": 12}
 _STARTS_DEFAULT = 8
 
 
+#: Results of one channel, keyed by the channel's reachable and observable part (:func:`_channel_key`): a
+#: prefilter trial's pilot model (fbwhq.synthesis.command) changes one pilot input's column, and its other
+#: channels are the first model's (their extra states cannot be reached from their input), so their fits,
+#: bandwidth and dropback are those of the first model, not computed again. False = every model from scratch.
+_CHANNEL_MEMO = True
+_MEMO: dict = {}
+#: The switches of fbwhq.loes's fast paths (part of every memo key).
+_LOES_PATHS = ("_ANALYTIC", "_JOIN", "_EIG", "_SCALAR_PULSE")
+
+
+def clear_caches() -> None:
+    """Forget every model's fits (:func:`equivalent_fits`) and every channel's results (:data:`_CHANNEL_MEMO`)."""
+    _CACHE.clear()
+    _MEMO.clear()
+
+
+def _structural_part(A, b, c):
+    """Indices of the states that can be reached from ``b`` and seen in ``c`` through the nonzero pattern of ``A``
+    (structurally: a state outside them does not take part in ``c (sI - A)^-1 b``, whatever the values)."""
+    nz = np.asarray(A) != 0
+
+    def closure(start, adj):
+        seen = start.copy()
+        front = start.copy()
+        while front.any():
+            new = adj[:, front].any(axis=1) & ~seen
+            seen |= new
+            front = new
+        return seen
+    reach = closure(np.asarray(b).reshape(-1) != 0, nz)          # x_j reached from x_i where A[j, i] != 0
+    seen = closure(np.asarray(c).reshape(-1) != 0, nz.T)         # x_j seen through x_i where A[i, j] != 0
+    return np.nonzero(reach & seen)[0]
+
+
+def _channel_key(sysm) -> tuple:
+    """Identity of a channel ``(A, b, c, d)`` by the bytes of its structural part (:func:`_structural_part`)."""
+    A, b, c, d = (np.asarray(x, dtype=float) for x in sysm)
+    k = _structural_part(A, b, c)
+    Ar = np.ascontiguousarray(A[np.ix_(k, k)])
+    return (Ar.shape, Ar.tobytes(), np.ascontiguousarray(b.reshape(-1)[k]).tobytes(),
+            np.ascontiguousarray(c.reshape(-1)[k]).tobytes(), d.tobytes())
+
+
+def _memo(key, compute):
+    """``compute()`` once per key (:data:`_CHANNEL_MEMO`); errors are not kept (raised again each time)."""
+    if not _CHANNEL_MEMO:
+        return compute()
+    key = (key, tuple(getattr(loes, f) for f in _LOES_PATHS))   # a reference path switched on is not served
+    if key in _MEMO:
+        return _MEMO[key]
+    out = compute()
+    if len(_MEMO) >= _CACHE_MAX:
+        _MEMO.clear()
+    _MEMO[key] = out
+    return out
+
+
 def _fit(s, form, **kw):
     key = {"spiral": "roll_spiral", "phugoid": "pitch_phugoid"}
     name = next((key[k] for k, v in kw.items() if v and k in key), form)
-    return loes.fit_loes(s, form, max_starts=_STARTS.get(name, _STARTS_DEFAULT), **kw)
+    opts = tuple(sorted((k, tuple(sorted(v.items())) if isinstance(v, dict) else v) for k, v in kw.items()))
+    return _memo(("fit", _channel_key(s), form, opts),
+                 lambda: loes.fit_loes(s, form, max_starts=_STARTS.get(name, _STARTS_DEFAULT), **kw))
 
 
 def _better(a, b):
@@ -212,13 +271,15 @@ def equivalent_fits(model) -> dict:
         pf = res["pitch"]
         if isinstance(pf, loes.LoesFit):
             try:
-                res["dropback"] = loes.dropback_from_loes(pf) if pf.form == "pitch" else \
+                res["dropback"] = _memo(("dropback", pf.form, tuple(sorted(pf.params.items()))),
+                                         lambda: loes.dropback_from_loes(pf)) if pf.form == "pitch" else \
                     "dropback from the LOES needs the short-term pitch form (the phugoid form was kept)"
             except loes.LoesError as err:
                 res["dropback"] = str(err)
     if "theta" in ch:
         try:
-            res["bandwidth"] = loes.pitch_bandwidth(ch["theta"]["system"])
+            res["bandwidth"] = _memo(("bandwidth", _channel_key(ch["theta"]["system"])),
+                                     lambda: loes.pitch_bandwidth(ch["theta"]["system"]))
         except loes.LoesError as err:
             res["bandwidth"] = f"bandwidth failed: {err}"
     if "roll" in ch:

@@ -782,16 +782,47 @@ def _unwrap(p):
 _ANALYTIC = True
 
 
-def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None):
+#: A start whose iterate comes to an earlier start's end point (every parameter within :data:`JOIN_RTOL` of it,
+#: relative, with the floor :data:`JOIN_FLOOR`) at no lower cost is stopped there: it would end at that point
+#: (to the optimiser's tolerance), which is already counted. False = every start run to its end (the reference).
+_JOIN = True
+#: Relative distance of every parameter from an earlier end point at which a start is taken to have joined it [-]
+#: (over the 18 bundled cases' 100 fits and 820 starts, every start stopped this way with 0.1 instead of this
+#: ended, run on, within 8e-14 of that end point's cost; 1e-2 keeps a factor 10 below that).
+JOIN_RTOL = 1.0e-2
+#: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
+JOIN_FLOOR = 1.0e-2
+
+
+def _joined(ends):
+    """Callback of ``least_squares``: raises StopIteration (the optimiser stops, status -2) once the iterate is
+    within :data:`JOIN_RTOL` of one of ``ends`` (list of (x, cost = f.f)) at a cost not below that end's (to
+    1e-12 relative). It only reads the iterate: the steps taken up to there are those of a start without it."""
+    E = np.array([e[0] for e in ends])
+    ce = np.array([e[1] for e in ends]) * (1.0 - 1e-12)
+    thr = JOIN_RTOL * np.maximum(np.abs(E), JOIN_FLOOR)
+
+    def cb(intermediate_result):
+        x = intermediate_result.x
+        near = (np.abs(x[None, :] - E) <= thr).all(axis=1) & (2.0 * intermediate_result.cost >= ce)
+        if near.any():
+            raise StopIteration
+    return cb
+
+
+def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None, join=None):
     """Generic multi-start least squares.
 
     models: list of (channel name, form, gain key, shared/own parameter mapping)
     data: dict channel -> (omega, h)
     analytic: analytic Jacobian and batched start ranking (default :data:`_ANALYTIC`); False = the
     reference path (finite-difference Jacobian, starts ranked one residual at a time).
+    join: stop a start at an earlier start's end point (default :data:`_JOIN`, with the analytic path).
     Returns best (params dict, cost, n_starts).
     """
     analytic = _ANALYTIC if analytic is None else analytic
+    join = (_JOIN if join is None else join) and analytic
+    ends = {}     # gain signs -> [(x, cost)] of the starts run to their end (each sign set is its own problem)
     prob = _problem(models, data, fixed, phase_weight)
     names, lo, hi, unpack, shapes, gains, resid, jac, log_h = (
         prob[k] for k in ("names", "lo", "hi", "unpack", "shapes", "gains", "resid", "jac", "log_h"))
@@ -822,8 +853,12 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
             sol = optimize.least_squares(prob["resid_fast"] if analytic else resid, np.array(x0),
                                          jac=jac if analytic else "2-point", args=(signs,),
                                          bounds=(lo, hi), x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                                         max_nfev=2000)
+                                         max_nfev=2000,
+                                         callback=_joined(ends[signs]) if join and ends.get(signs) else None)
+            if sol.status == -2:     # joined an earlier end point: it cannot end lower than that (see _JOIN)
+                continue
             sol_x, cost = sol.x, float(sol.fun @ sol.fun)
+            ends.setdefault(signs, []).append((sol_x, cost))
         if best is None or cost < best[1]:
             best = (sol_x, cost, signs)
         if best[1] < 1e-20:          # an exact fit: no other start can improve on it
@@ -855,13 +890,35 @@ def _start_points(models, names, lo, hi, seeds, batched=True):
                 yield {**st, **seed}
 
     if batched and names:
-        # the same candidates, clipped and rounded as one array (elementwise: the same values), de-duplicated
-        # in the same order as the reference loop below
-        C = np.clip(np.array([[full[k] for k in names] for full in merged()], dtype=float), lo + 1e-9, hi - 1e-9)
-        for x0, key in zip(C, map(tuple, np.round(C, 9).tolist())):
-            if key not in seen:
-                seen.add(key)
-                starts.append(x0)
+        # the same candidates as the reference loop below, as arrays: rows = the form starts' product (a row
+        # per combination), each followed by its copies with every pole seed written over (a seed's keys
+        # win, as {**st, **seed}); clipped and rounded elementwise (the same values), the first occurrence
+        # of each rounded row kept, in the order of the loop
+        col = {k: i for i, k in enumerate(names)}
+        base = []
+        for combo in itertools.product(*start_sets):
+            st = {}
+            for d in combo:
+                for k, v in d.items():
+                    st.setdefault(k, v)
+            base.append([st.get(k, math.nan) for k in names])
+        S = np.array(base, dtype=float)
+        sd = [{}] + list(seeds)
+        M = np.zeros((len(sd), len(names)), dtype=bool)
+        V = np.zeros((len(sd), len(names)))
+        for i, seed in enumerate(sd):
+            for k, v in seed.items():
+                if k in col:
+                    M[i, col[k]] = True
+                    V[i, col[k]] = v
+        C = np.where(M[None, :, :], V[None, :, :], S[:, None, :]).reshape(-1, len(names))
+        if np.isnan(C).any():      # a parameter with no start value: the loop below says which (KeyError)
+            return _start_points(models, names, lo, hi, seeds, batched=False)
+        C = np.clip(C, lo + 1e-9, hi - 1e-9)
+        R = np.round(C, 9) + 0.0                       # + 0.0: -0.0 -> 0.0, equal rows have equal bytes
+        _, first = np.unique(np.ascontiguousarray(R).view(np.dtype((np.void, R.dtype.itemsize * R.shape[1]))),
+                             return_index=True)
+        starts = [C[i] for i in np.sort(first)]
     else:
         for full in merged():
             x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
