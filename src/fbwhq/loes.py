@@ -782,32 +782,47 @@ def _unwrap(p):
 _ANALYTIC = True
 
 
-#: A start whose iterate comes to an earlier start's end point (every parameter within :data:`JOIN_RTOL` of it,
-#: relative, with the floor :data:`JOIN_FLOOR`) at no lower cost is stopped there: it would end at that point
-#: (to the optimiser's tolerance), which is already counted. False = every start run to its end (the reference).
+#: A start whose iterate comes to a point an earlier start passed through or ended at (every parameter within
+#: :data:`JOIN_RTOL` of it, relative, with the floor :data:`JOIN_FLOOR`), at no lower cost, is stopped there: from
+#: there it goes where that start went (to the optimiser's tolerance), which is already counted. False = every
+#: start run to its end (the reference). Measured on the 18 bundled cases' pilot loops (100 fits, 820 starts, all
+#: run to their ends): every start this rule stops ended, run on, within 8e-14 relative of the cost of the start
+#: it joined, and the best cost of every fit moved by at most 1.2e-14 relative (the same optimum, reached from
+#: another start: its parameters agree to the optimiser's tolerance on a flat optimum, up to 1.5e-7).
 _JOIN = True
-#: Relative distance of every parameter from an earlier end point at which a start is taken to have joined it [-]
-#: (over the 18 bundled cases' 100 fits and 820 starts, every start stopped this way with 0.1 instead of this
-#: ended, run on, within 8e-14 of that end point's cost; 1e-2 keeps a factor 10 below that).
+#: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-].
 JOIN_RTOL = 1.0e-2
 #: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
 JOIN_FLOOR = 1.0e-2
 
 
-def _joined(ends):
-    """Callback of ``least_squares``: raises StopIteration (the optimiser stops, status -2) once the iterate is
-    within :data:`JOIN_RTOL` of one of ``ends`` (list of (x, cost = f.f)) at a cost not below that end's (to
-    1e-12 relative). It only reads the iterate: the steps taken up to there are those of a start without it."""
-    E = np.array([e[0] for e in ends])
-    ce = np.array([e[1] for e in ends]) * (1.0 - 1e-12)
-    thr = JOIN_RTOL * np.maximum(np.abs(E), JOIN_FLOOR)
+class _Path:
+    """The iterates ``(x, f.f)`` of the starts of one gain-sign set run to their end, and the callback of
+    ``least_squares`` that records a start's iterates and stops it (StopIteration: status -2) once it joins one
+    of them (see :data:`_JOIN`). The callback only reads the iterate: the steps up to there are those without it."""
 
-    def cb(intermediate_result):
-        x = intermediate_result.x
-        near = (np.abs(x[None, :] - E) <= thr).all(axis=1) & (2.0 * intermediate_result.cost >= ce)
-        if near.any():
-            raise StopIteration
-    return cb
+    def __init__(self, n):
+        self.P = np.zeros((0, n))
+        self.C = np.zeros(0)
+
+    def callback(self, join: bool):
+        xs, cs = [], []
+        P, C = self.P, self.C * (1.0 - 1e-12)
+        thr = JOIN_RTOL * np.maximum(np.abs(P), JOIN_FLOOR)
+
+        def cb(intermediate_result):
+            x, c = intermediate_result.x, 2.0 * intermediate_result.cost
+            xs.append(x.copy())
+            cs.append(c)
+            if join and C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
+                raise StopIteration
+        cb.points = (xs, cs)
+        return cb
+
+    def add(self, cb, x_end, cost_end):
+        xs, cs = cb.points
+        self.P = np.vstack([self.P] + [np.asarray(xs).reshape(-1, self.P.shape[1])] + [x_end[None, :]])
+        self.C = np.concatenate([self.C, np.asarray(cs, dtype=float), [cost_end]])
 
 
 def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None, join=None):
@@ -822,7 +837,7 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
     """
     analytic = _ANALYTIC if analytic is None else analytic
     join = (_JOIN if join is None else join) and analytic
-    ends = {}     # gain signs -> [(x, cost)] of the starts run to their end (each sign set is its own problem)
+    paths = {}    # gain signs -> _Path of the starts run to their end (each sign set is its own problem)
     prob = _problem(models, data, fixed, phase_weight)
     names, lo, hi, unpack, shapes, gains, resid, jac, log_h = (
         prob[k] for k in ("names", "lo", "hi", "unpack", "shapes", "gains", "resid", "jac", "log_h"))
@@ -850,15 +865,20 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
         else:
             from scipy import optimize  # lazily: `fbwhq analyse` does not fit LOES (issue 16 startup)
 
+            if join:
+                path = paths.setdefault(signs, _Path(len(names)))
+                cb = path.callback(join=bool(path.C.size))
+            else:
+                cb = None
             sol = optimize.least_squares(prob["resid_fast"] if analytic else resid, np.array(x0),
                                          jac=jac if analytic else "2-point", args=(signs,),
                                          bounds=(lo, hi), x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                                         max_nfev=2000,
-                                         callback=_joined(ends[signs]) if join and ends.get(signs) else None)
-            if sol.status == -2:     # joined an earlier end point: it cannot end lower than that (see _JOIN)
+                                         max_nfev=2000, callback=cb)
+            if sol.status == -2:     # joined an earlier start's path: it ends where that one did (see _JOIN)
                 continue
             sol_x, cost = sol.x, float(sol.fun @ sol.fun)
-            ends.setdefault(signs, []).append((sol_x, cost))
+            if join:
+                path.add(cb, sol_x, cost)
         if best is None or cost < best[1]:
             best = (sol_x, cost, signs)
         if best[1] < 1e-20:          # an exact fit: no other start can improve on it
