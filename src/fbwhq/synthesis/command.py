@@ -595,6 +595,9 @@ def _pilot_step_responses_loop(cp: CommandPath, plant=None, *, steps: dict | Non
 #: Below the limits the pilot-step RK4 step is one linear map (:func:`_rk4_linear`); False = every step by
 #: its four clipped stages (the reference of that shortcut, kept for tests).
 _LINEAR_STEPS = True
+#: The linear steps between two output samples as one block (powers of the step map) where every step's checks
+#: pass (:func:`pilot_step_responses`); False = one linear step at a time (the reference of that shortcut).
+_BLOCK_STEPS = True
 #: A step is taken as linear only where every stage's actuator rate and position stay below (1 - this) of
 #: their limits [-]: far enough that round-off cannot move a stage across a limit.
 LINEAR_MARGIN = 1.0e-6
@@ -629,7 +632,7 @@ def _rk4_linear(A, BU, dt, ia, rv, pv):
 
 
 def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = None, t_end: float = 10.0,
-                         dt: float = 0.002, linear: bool | None = None) -> dict:
+                         dt: float = 0.002, linear: bool | None = None, block: bool | None = None) -> dict:
     """Responses to a step of each pilot input, with actuator position and rate limits applied.
 
     Fixed-step RK4 of ``x' = A x + B c``; the derivative of each first-order ``actuator:<input>``
@@ -639,7 +642,9 @@ def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = No
 
     A step none of whose four stages (nor the new state) comes within :data:`LINEAR_MARGIN` of a limit is
     taken as the one linear map the four unclipped stages make (:func:`_rk4_linear`; the same RK4 step, equal
-    to round-off); ``linear=False`` takes every step by its clipped stages (the reference).
+    to round-off); ``linear=False`` takes every step by its clipped stages (the reference). Between two output
+    samples the linear steps go as one block where all of them stay clear of the limits (:data:`_BLOCK_STEPS`;
+    ``block=False``: one step at a time).
     """
     limits, acts, pos, rate, outs, rows, steps = _step_setup(cp, plant, steps)
     st = list(cp.states)
@@ -684,7 +689,35 @@ def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = No
     if lin is not None:
         Phi, c0, Mx, m0, lim = lin
         Mfull, mfull = np.vstack([Phi, Mx]), np.vstack([c0, m0])     # the step and its checks in one product
-    for i in range(1, nt + 1):
+    blk = None
+    if lin is not None and (_BLOCK_STEPS if block is None else block) and every > 1:
+        # `every` linear steps at once: X_{k+j} = Phi^j X_k + s_j (s_j = Phi s_{j-1} + c0), and the checks of
+        # step j (Mx X_{k+j-1} + m0) stacked for j = 1..every: where every check of the block passes, the
+        # block is those steps (equal to round-off); otherwise its steps are taken one at a time
+        Pj, sj = [np.eye(n)], [np.zeros_like(c0)]
+        for _ in range(every):
+            Pj.append(Phi @ Pj[-1])
+            sj.append(Phi @ sj[-1] + c0)
+        blk = (np.vstack([Mx @ Pj[j] for j in range(every)]), np.vstack([Mx @ sj[j] + m0 for j in range(every)]),
+               np.vstack([lim] * every), Pj[every], sj[every])
+
+    def record(i, X):
+        T.append(i * dt)
+        for y, (c, d) in zip(Ys, crow):
+            y.append(c @ X + d @ U)
+        ACTs.append(X[ia].copy())
+    i = 0
+    while i < nt:
+        if blk is not None and i % every == 0 and i + every <= nt:
+            G, g, limb, Pm, sm = blk
+            Yb = G @ X
+            Yb += g
+            if (np.abs(Yb) <= limb).all():
+                X = Pm @ X + sm
+                i += every
+                record(i, X)
+                continue
+        i += 1
         # where no column (pilot input) has a stage (or the new state) within LINEAR_MARGIN of a rate or
         # position limit, f is linear in all four stages: the RK4 step is Phi X + c0, the same step in one
         # product, and the position clip after it is the identity; otherwise (a limit near or active in any
@@ -705,10 +738,7 @@ def pilot_step_responses(cp: CommandPath, plant=None, *, steps: dict | None = No
                 hit_pos |= np.abs(X[ia]) >= pv * (1 - 1e-9)
                 hit_rate |= np.abs(k1[ia]) >= rv * (1 - 1e-9)
         if i % every == 0:
-            T.append(i * dt)
-            for y, (c, d) in zip(Ys, crow):
-                y.append(c @ X + d @ U)
-            ACTs.append(X[ia].copy())
+            record(i, X)
     res = {}
     for k, (axis, size) in enumerate(axes):
         Y = {o: [float(v[k]) for v in y] for o, y in zip(outs, Ys)}
