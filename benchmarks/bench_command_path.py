@@ -1,26 +1,30 @@
-"""The command path and its equivalent-system fits: fast paths against their reference paths, in one process.
+"""The command-path step of a design: this tree against a base commit's code, in one process.
 
-    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_command_path.py [--repeats N] [CASES...]
+    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_command_path.py [--repeats N] [--base REF] [CASES...]
 
-Designs each case (default 2e 1a 1d) with ``fbwhq.design.design`` (checks on; as ``report --all --design``),
-keeps the arguments of its ``command_path_step`` call, then runs that step alternately with the reference
-paths (``loes._ANALYTIC``, ``loes._EIG``, ``loes._SCALAR_PULSE``, ``command._LINEAR_STEPS`` all False: the
-finite-difference Jacobians and one-residual-per-start ranking, the LAPACK solve per bandwidth frequency, the
-numpy dropback recursion, the four clipped RK4 stages at every step) and the fast paths, ``--repeats`` times
-each (medians), and times the parts the same way. Prints the largest differences between the two results
-(strings and booleans must be identical) and writes benchmarks/results/command-path.md.
+Designs each case (default: all 18 bundled cases) as the campaign does (``fbwhq.design.design(model,
+robust=True, cg_partner=...)``, checks on), keeps the arguments of its ``command_path_step`` call, then runs
+that step alternately with the base commit's ``fbwhq.loes``, ``fbwhq.equivalent`` and
+``fbwhq.synthesis.command`` (``git show REF:path``, loaded under private names beside this tree's modules; the
+modules they import are this tree's, which this work does not change) and with this tree's, ``--repeats`` times
+each (medians). Counts the least-squares starts and residual / Jacobian evaluations of both, prints the largest
+differences between the two results (strings and booleans must be identical; target_met, reasons and notes are
+asserted identical) and writes benchmarks/results/command-path.md.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
+import json
 import math
 import os
 import re
 import statistics
+import subprocess
 import sys
 import time
+import types
+from collections import Counter
 from pathlib import Path
 
 from fbwhq import equivalent, loes
@@ -28,84 +32,87 @@ from fbwhq.design import orchestrate
 from fbwhq.model import load_model
 from fbwhq.synthesis import command
 
-FLAGS = ((loes, "_ANALYTIC"), (loes, "_EIG"), (loes, "_SCALAR_PULSE"), (command, "_LINEAR_STEPS"))
+ROOT = Path(__file__).resolve().parents[1]
+ALL = ("1a", "1b", "1c", "1d", "1e", "1f", "1g", "1h", "1i", "1j", "2a", "2b", "2c", "2d", "2e", "2f", "2g", "2h")
 
 
-@contextlib.contextmanager
-def paths(fast: bool):
-    old = [getattr(mod, name) for mod, name in FLAGS]
-    for mod, name in FLAGS:
-        setattr(mod, name, fast)
-    equivalent._CACHE.clear()
-    try:
-        yield
-    finally:
-        for (mod, name), v in zip(FLAGS, old):
-            setattr(mod, name, v)
-        equivalent._CACHE.clear()
+def load_base(ref: str) -> dict:
+    """The base commit's loes / equivalent / synthesis.command as modules ``fbwhq._base_*`` (each importing the
+    other two base modules)."""
+    def src(path):
+        return subprocess.run(["git", "-C", str(ROOT), "show", f"{ref}:{path}"], check=True, capture_output=True,
+                              text=True).stdout
+    mods = {}
+    for name, path, subs in (
+            ("fbwhq._base_loes", "src/fbwhq/loes.py", []),
+            ("fbwhq._base_equivalent", "src/fbwhq/equivalent.py",
+             [("from . import loes\n", "from . import _base_loes as loes\n")]),
+            ("fbwhq.synthesis._base_command", "src/fbwhq/synthesis/command.py",
+             [("from ..equivalent import grade_equivalent", "from .._base_equivalent import grade_equivalent")])):
+        code = src(path)
+        for a, b in subs:
+            if a not in code:
+                raise SystemExit(f"{ref}:{path}: expected {a!r} to redirect the import")
+            code = code.replace(a, b)
+        m = types.ModuleType(name)
+        m.__file__, m.__package__ = f"<{ref}:{path}>", name.rsplit(".", 1)[0]
+        sys.modules[name] = m
+        exec(compile(code, m.__file__, "exec"), m.__dict__)
+        mods[name.rsplit("._base_", 1)[1]] = m
+    return mods
 
 
 def capture(case):
+    from fbwhq.design import design
+    from fbwhq.seed.cases import cg_partner
+
     got = {}
     real = orchestrate.command_path_step
 
     def spy(result, model, **kw):
         got["args"] = (result, model, kw)
-        return real(result, model, **kw)
+        return result
     orchestrate.command_path_step = spy
     try:
-        from fbwhq.design import design
-
-        design(load_model(case))
+        m = load_model(case)
+        design(m, target="level1", method="auto", cg_partner=cg_partner(m), robust=True)
     finally:
         orchestrate.command_path_step = real
     return got["args"]
 
 
-def parts(result, model):
-    """The pieces of the step: pilot model, command path, pitch channel."""
-    ctl = result.synthesis.controller
-    table = model.extra.get("loop_elements") if isinstance(model.extra, dict) else None
-    elements = command.LoopElements.from_dict(table) if table else command.DEFAULT_LOOP_ELEMENTS
-    cp = command.design_command_path(model, ctl, elements=elements)
-    pm = cp.pilot_model(model)
-    return cp, pm, equivalent.pilot_channels(pm)
+def clear(base):
+    equivalent.clear_caches()
+    base["equivalent"]._CACHE.clear()
 
 
-def count_evaluations(pm, fast):
-    """Residual / Jacobian evaluations and least-squares starts of one ``equivalent_fits(pm)``."""
-    from collections import Counter
-
+def counted(step, lo, result, model, kw):
+    """Starts, starts stopped by the join rule, residual and Jacobian evaluations of one step."""
     from scipy import optimize
 
-    cnt = Counter(resid=0, resid_fast=0, jac=0, starts=0)
-    real_problem, real_ls = loes._problem, optimize.least_squares
+    cnt = Counter()
+    real_problem, real_ls = lo._problem, optimize.least_squares
 
     def problem(*a, **k):
         p = real_problem(*a, **k)
         for key in ("resid", "resid_fast", "jac"):
             def g(*x, _f=p[key], _k=key):
-                cnt[_k] += 1
+                cnt["jac" if _k == "jac" else "resid"] += 1
                 return _f(*x)
             p[key] = g
         return p
 
     def ls(*a, **k):
+        r = real_ls(*a, **k)
         cnt["starts"] += 1
-        return real_ls(*a, **k)
-    loes._problem, optimize.least_squares = problem, ls
+        cnt["stopped"] += r.status == -2
+        return r
+    lo._problem, optimize.least_squares = problem, ls
     try:
-        with paths(fast):
-            equivalent.equivalent_fits(pm)
+        step(result, model, **kw)
     finally:
-        loes._problem, optimize.least_squares = real_problem, real_ls
-    return dict(cnt)
-
-
-def timed(f):
-    t0 = time.perf_counter()
-    out = f()
-    return time.perf_counter() - t0, out
+        lo._problem, optimize.least_squares = real_problem, real_ls
+    return cnt
 
 
 def walk(a, b, path, out):
@@ -119,8 +126,7 @@ def walk(a, b, path, out):
         if len(nums) == len(a) and len(a) > 3:        # a series: difference relative to its largest value
             scale = max(abs(x) for x in a) or 1.0
             d = max(abs(x - y) for x, y in zip(a, b)) / scale
-            key = "series " + re.sub(r"/(pitch_stick|roll_stick|pedals|pitch|roll|dutch_roll|q|nz|y)\b", "/*", path)
-            out["num"].append((d, path, key))
+            out["num"].append((d, path, "series"))
             return
         for i, (x, y) in enumerate(zip(a, b)):
             walk(x, y, f"{path}[{i}]", out)
@@ -130,94 +136,87 @@ def walk(a, b, path, out):
     elif isinstance(a, (int, float)):
         if a == b or (math.isnan(a) and math.isnan(b)):
             return
-        d = abs(a - b) / max(abs(a), abs(b))
         if re.search(r"/tau(_e)?$", path) and max(abs(a), abs(b)) < 1e-12:
             out["num"].append((abs(a - b), path, "tau at its bound 0 (absolute, s)"))
         else:
-            out["num"].append((d, path, "value"))
+            out["num"].append((abs(a - b) / max(abs(a), abs(b)), path, "value"))
     else:
         out["other"].append((path, type(a).__name__, type(b).__name__))
 
 
+def kind(path):
+    """LOES parameters (and what is computed from them: poles, levels' margins, CAP, dropback) vs the rest."""
+    loesish = ("/params/", "/poles/", "/details/", "/values/", "/dropback/", "/bode/gain_loes", "/bode/phase_loes",
+               "/bode/phase_hos", "/prefilter_trials", "mismatch")
+    return "LOES fit and values from it" if any(w in path for w in loesish) else "other (pilot steps, bandwidth, ...)"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("cases", nargs="*", default=["2e", "1a", "1d"])
+    ap.add_argument("cases", nargs="*", default=list(ALL))
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "command-path.md"))
+    ap.add_argument("--base", default="main")
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "command-path.md"))
     a = ap.parse_args(argv)
+    base = load_base(a.base)
+    base_rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", a.base], capture_output=True,
+                              text=True).stdout.strip()
     load0 = os.getloadavg()
-    rows, diffs, counts = [], [], []
+    rows = []
     for case in a.cases:
         result, model, kw = capture(case)
-        cp, pm, ch = parts(result, model)
-        counts.append((case, {fast: count_evaluations(pm, fast) for fast in (False, True)}))
-        fit = None
-        t = {k: {False: [], True: []} for k in ("step", "fits", "bandwidth", "pilot", "dropback")}
-        outs = {}
+        runs = {"base": base["command"].command_path_step, "new": command.command_path_step}
+        t, outs = {"base": [], "new": []}, {}
         for _ in range(a.repeats):
-            for fast in (False, True):
-                with paths(fast):
-                    dt, r = timed(lambda: command.command_path_step(result, model, **kw))
-                    t["step"][fast].append(dt)
-                    outs[fast] = r
-                with paths(fast):
-                    dt, fits = timed(lambda: equivalent.equivalent_fits(pm))
-                    t["fits"][fast].append(dt)
-                    fit = fits["pitch"]
-                with paths(fast):
-                    t["bandwidth"][fast].append(timed(lambda: loes.pitch_bandwidth(ch["theta"]["system"]))[0])
-                with paths(fast):
-                    t["pilot"][fast].append(timed(lambda: command.pilot_step_responses(cp, model))[0])
-                with paths(fast):
-                    if isinstance(fit, loes.LoesFit):
-                        fit2 = fit if fit.form == "pitch" else loes.fit_loes(ch["pitch"]["system"], "pitch")
-                        t["dropback"][fast].append(timed(lambda: loes.dropback_from_loes(fit2))[0])
-        med = {k: {f: statistics.median(v[f]) if v[f] else float("nan") for f in v} for k, v in t.items()}
-        rows.append((case, med))
+            for which, step in runs.items():
+                clear(base)
+                t0 = time.perf_counter()
+                outs[which] = step(result, model, **kw)
+                t[which].append(time.perf_counter() - t0)
+        clear(base)
+        cnt = {"base": counted(runs["base"], base["loes"], result, model, kw)}
+        clear(base)
+        cnt["new"] = counted(runs["new"], loes, result, model, kw)
+        clear(base)
+        r0, r1 = outs["base"], outs["new"]
+        assert (r0.target_met, list(r0.reasons), list(r0.notes)) == (r1.target_met, list(r1.reasons), list(r1.notes)), case
+        d0, d1 = (json.loads(json.dumps(r.to_dict(), default=float)) for r in (r0, r1))
         out = {"num": [], "other": []}
-        r0, r1 = outs[False], outs[True]
-        walk(r0.command_path, r1.command_path, "", out)
-        assert (r0.target_met, list(r0.reasons)) == (r1.target_met, list(r1.reasons)), case
+        walk({"command_path": d0["command_path"], "equivalent": d0["equivalent"]},
+             {"command_path": d1["command_path"], "equivalent": d1["equivalent"]}, "", out)
         worst = {}
-        for d, p, key in out["num"]:
-            if key == "value":
-                key = "value " + (p.rsplit("/", 1)[-1] if ("/params/" in p or "mismatch" in p) else
-                                  re.sub(r"\[\d+\]", "[]", "/".join(p.split("/")[:4])))
+        for d, p, k in out["num"]:
+            key = k if k.startswith("tau") else kind(p)
             if d > worst.get(key, (0.0, ""))[0]:
                 worst[key] = (d, p)
-        diffs.append((case, len(out["other"]), out["other"][:5], sorted(worst.items(), key=lambda kv: -kv[1][0])))
-        print(case, {k: (round(v[False], 4), round(v[True], 4)) for k, v in med.items()}, "strings/bools differing:",
-              len(out["other"]), file=sys.stderr)
+        med = {w: statistics.median(v) for w, v in t.items()}
+        rows.append((case, med, cnt, out["other"], worst))
+        print(case, {w: round(v, 3) for w, v in med.items()}, f"{med['base'] / med['new']:.2f}x",
+              "strings/bools differing:", len(out["other"]), file=sys.stderr, flush=True)
     load1 = os.getloadavg()
-    lines = ["# Command path + equivalent-system fits: fast paths against their reference paths (issue 16)", "",
-             f"`python benchmarks/bench_command_path.py --repeats {a.repeats} {' '.join(a.cases)}` (helper \"loes\", "
-             "session 4): one process, each case designed once (`fbwhq.design.design`, checks on), then its "
-             "`command_path_step` and the parts run alternately with the reference paths and the fast paths; "
-             f"medians of {a.repeats}. Load average (1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
-             f"after {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f} (2 shared cores: compare ratios, not seconds).", "",
-             "| case | part | reference [s] | fast [s] | ratio |", "|---|---|---|---|---|"]
-    label = {"step": "command_path_step (whole step)", "fits": "equivalent_fits (pilot model, incl. bandwidth, dropback)",
-             "bandwidth": "pitch_bandwidth (4000-point grid)", "pilot": "pilot_step_responses (3 inputs, 10 s, 2 ms RK4)",
-             "dropback": "dropback_from_loes (pitch LOES, 2 ms)"}
-    for case, med in rows:
-        for k, v in med.items():
-            lines.append(f"| {case} | {label[k]} | {v[False]:.3f} | {v[True]:.3f} | {v[False] / v[True]:.2f}x |")
-    lines += ["", "Reference = the code before this work, kept as the switchable reference paths; fast = the default. "
-              "Evaluations in one `equivalent_fits` of each pilot loop (residuals include the start ranking's):", ""]
-    lines += [f"- {case}: reference {c[False]['resid']} residuals, {c[False]['starts']} least-squares starts; fast "
-              f"{c[True]['resid_fast'] + c[True]['resid']} residuals + {c[True]['jac']} analytic Jacobians, "
-              f"{c[True]['starts']} starts" for case, c in counts]
+    tb, tn = sum(r[1]["base"] for r in rows), sum(r[1]["new"] for r in rows)
+    lines = ["# The command-path step: this tree against its base (issue 16)", "",
+             f"`python benchmarks/bench_command_path.py --repeats {a.repeats} --base {a.base}` ({a.base} = {base_rev}; "
+             f"helper \"cmdpath\", session 5): one process; each case designed as the campaign does (robust, c.g. "
+             "partner, checks on), then its `command_path_step` run alternately with the base commit's loes / "
+             f"equivalent / synthesis.command and with this tree's; medians of {a.repeats}. Load average "
+             f"(1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, after "
+             f"{load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f} (2 shared cores: compare ratios, not seconds).", "",
+             "| case | base [s] | this tree [s] | ratio | starts | stopped (joined) | residuals base / now | Jacobians base / now |",
+             "|---|---|---|---|---|---|---|---|"]
+    for case, med, cnt, _, _ in rows:
+        b, n = cnt["base"], cnt["new"]
+        lines.append(f"| {case} | {med['base']:.3f} | {med['new']:.3f} | {med['base'] / med['new']:.2f}x | "
+                     f"{b['starts']} / {n['starts']} | {n['stopped']} | {b['resid']} / {n['resid']} | {b['jac']} / {n['jac']} |")
+    lines.append(f"| **all** | **{tb:.2f}** | **{tn:.2f}** | **{tb / tn:.2f}x** | | | | |")
     lines += ["", "## Same answers", "",
-              "Largest differences between the two `command_path` results (fast vs reference) per kind of number; "
-              "series (pilot-step outputs, Bode curves) relative to their largest value, `tau at its bound 0` "
-              "absolute [s], others relative. Strings and booleans (forms, levels, verdicts, limit flags) must be "
-              "identical; `target_met` and the reasons are asserted identical.", ""]
-    for case, n_other, ex, worst in diffs:
-        lines.append(f"- **{case}**: strings/booleans differing: {n_other}{(' ' + str(ex)) if ex else ''}")
-        shown = worst[:10] + [kv for kv in worst[10:] if any(w in kv[0] + kv[1][1] for w in
-                                                            ("mismatch", "bandwidth", "pilot_steps", "tau", "dropback"))]
-        for key, (d, p) in shown:
-            lines.append(f"  - {key}: {d:.2e} (`{p}`)")
+              "Largest differences between the two results (`command_path` and `equivalent` of the design's JSON), "
+              "relative (series: to their largest value; a delay at its bound 0: absolute [s]). Strings and booleans "
+              "(forms, levels, verdicts, limit flags) must be identical; target_met, reasons and notes are asserted "
+              "identical.", ""]
+    for case, _, _, other, worst in rows:
+        lines.append(f"- **{case}**: strings/booleans differing: {len(other)}{(' ' + str(other[:3])) if other else ''}; "
+                     + "; ".join(f"{k}: {d:.2e} (`{p}`)" for k, (d, p) in sorted(worst.items())))
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(a.out).with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")

@@ -245,3 +245,16 @@ def test_blocked_pilot_steps_equal_one_step_at_a_time(case, tight, loops):
                 # seen: <= 9.3e-13 of each series' peak (powers of the step map against the steps)
                 assert np.max(np.abs(a - b)) <= 1e-10 * max(np.max(np.abs(a)), 1e-300), (ax, grp, k)
     assert any(v["rate"] for ax in ref for v in ref[ax]["limits_reached"].values())    # some steps were clipped
+
+
+# ----------------------------------------------------------------------------- the residual's means
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(5, 130), st.integers(1, 8), st.floats(-6, 6), st.integers(0, 2 ** 31 - 1))
+def test_add_reduce_over_n_is_numpy_mean_bit_for_bit(n, k, log_scale, seed):
+    # what loes._problem's resid_fast and jac use in place of np.mean (the same pairwise sum, one division)
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=n) * 10.0 ** log_scale
+    X = rng.normal(size=(n, k)) * 10.0 ** log_scale
+    assert np.add.reduce(x) / n == np.mean(x)
+    assert np.array_equal(np.add.reduce(X, axis=0) / n, X.mean(axis=0))

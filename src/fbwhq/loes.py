@@ -741,7 +741,7 @@ def _problem(models, data, fixed, phase_weight):
             # gain eliminated: r_g = 20 log10|h/S| - mean(...), so d r_g = -(20/ln 10)(Re d ln S - mean);
             # the phase unwrapping and branch are locally constant: d r_p = -sqrt(W_p) (180/pi) Im d ln S
             Dr = D.real
-            blocks.append(np.concatenate([(-scale * kg) * (Dr - Dr.mean(axis=0)), (-scale * kp) * D.imag]))
+            blocks.append(np.concatenate([(-scale * kg) * (Dr - np.add.reduce(Dr, axis=0) / n), (-scale * kp) * D.imag]))
         return np.concatenate(blocks)
     sdat = [(FORMS[form].response, [(pn, pmap.get(pn, pn)) for pn in FORMS[form].params], 1j * data[ch][0],
              data[ch][1], log_h[ch], 20.0 * sc, sc * math.sqrt(phase_weight) * RAD2DEG)
@@ -753,11 +753,14 @@ def _problem(models, data, fixed, phase_weight):
         parts = []
         for (response, keys, s, h, lh, kgain, kphase), sg in zip(sdat, signs):
             S = response({pn: vals[key] for pn, key in keys}, s)
-            g = sg * 10 ** np.mean(lh - np.log10(np.abs(S)))
+            # np.add.reduce(.) / n is what np.mean computes (the same pairwise sum, one division), without its
+            # argument handling
+            n = lh.size
+            g = sg * 10 ** (np.add.reduce(lh - np.log10(np.abs(S))) / n)
             ratio = h / (g * S)
             d = _unwrap(np.angle(ratio))
             parts.append(kgain * np.log10(np.abs(ratio)))
-            parts.append(kphase * (d - 2.0 * math.pi * np.round(np.mean(d) / (2.0 * math.pi))))
+            parts.append(kphase * (d - 2.0 * math.pi * np.round((np.add.reduce(d) / n) / (2.0 * math.pi))))
         return np.concatenate(parts)
 
     return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
