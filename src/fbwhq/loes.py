@@ -44,7 +44,9 @@ two grid points cannot be resolved by any grid that coarse: use more points).
 The fit minimises that cost with scipy's bounded least squares from several starts (the ones of lowest
 initial cost), with the gain eliminated in closed form (mean dB difference) and the analytic Jacobian
 of the residual (d ln H / d p is one term per pole, zero or delay factor, ``_FACTORS``); ``_ANALYTIC =
-False`` is the reference path (2-point finite differences), kept for tests and benchmarks.
+False`` is the reference path (2-point finite differences), kept for tests and benchmarks. A start that
+comes to a point an earlier start passed through, at no lower cost, is stopped there (``_JOIN``: it would
+go where that start went; ``_JOIN = False`` runs every start to its end).
 
 The standard's number of points was not found in any source available to this work: ``n`` is a
 parameter (default 60). A published *bound* on the mismatch was not found either: the value 10
