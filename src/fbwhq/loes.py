@@ -795,7 +795,9 @@ _ANALYTIC = True
 #: it joined, and the best cost of every fit moved by at most 1.2e-14 relative (the same optimum, reached from
 #: another start: its parameters agree to the optimiser's tolerance on a flat optimum, up to 1.5e-7).
 _JOIN = True
-#: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-].
+#: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-]
+#: (the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have ended
+#: 75 % lower than the start it came near).
 JOIN_RTOL = 1.0e-2
 #: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
 JOIN_FLOOR = 1.0e-2
@@ -981,7 +983,7 @@ def _residual_rows(h_hos, h_loes, n, phase_weight):
     """:func:`_residual` of each row of a stack of low-order responses ``h_loes`` (rows, frequencies)."""
     ratio = h_hos[None, :] / h_loes
     rg = 20.0 * np.log10(np.abs(ratio))
-    d = np.unwrap(np.angle(h_hos[None, :] / h_loes), axis=1)
+    d = np.unwrap(np.angle(ratio), axis=1)          # the same quotient as the gain's, formed once
     rp = (d - 2.0 * math.pi * np.round(np.mean(d, axis=1, keepdims=True) / (2.0 * math.pi))) * RAD2DEG
     scale = math.sqrt(20.0 / n)
     return np.concatenate([scale * rg, scale * math.sqrt(phase_weight) * rp], axis=1)
