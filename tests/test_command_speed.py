@@ -258,3 +258,32 @@ def test_add_reduce_over_n_is_numpy_mean_bit_for_bit(n, k, log_scale, seed):
     X = rng.normal(size=(n, k)) * 10.0 ** log_scale
     assert np.add.reduce(x) / n == np.mean(x)
     assert np.array_equal(np.add.reduce(X, axis=0) / n, X.mean(axis=0))
+
+
+# ----------------------------------------------------------------------------- symmetric labels of a fit
+
+def test_symmetric_factors_are_put_slower_first_within_bounds():
+    v = {"inv_T_theta1": 6.18, "inv_T_theta2": 0.183}
+    loes._order_symmetric("pitch_phugoid", v, {})
+    assert v == {"inv_T_theta1": 0.183, "inv_T_theta2": 6.18}
+    v = {"inv_T_theta1": 6.18, "inv_T_theta2": 0.183}
+    loes._order_symmetric("pitch_phugoid", v, {"inv_T_theta2": 0.183})      # one held fixed: left as it is
+    assert v["inv_T_theta1"] == 6.18
+    v = {"inv_T_S": -0.5, "inv_tau_R": 0.3}                 # an unstable spiral: -0.5 outside 1/tau_R's (1e-4, 100)
+    loes._order_symmetric("roll_spiral", v, {})
+    assert v == {"inv_T_S": -0.5, "inv_tau_R": 0.3}
+    v = {"inv_T_b1": 4.0, "inv_T_b2": 1.0, "inv_T_S": 1.5, "inv_tau_R": 0.01}
+    loes._order_symmetric("dutch_roll_full", v, {})
+    assert v == {"inv_T_b1": 1.0, "inv_T_b2": 4.0, "inv_T_S": 0.01, "inv_tau_R": 1.5}
+
+
+@pytest.mark.parametrize("zeros", [(0.2, 5.0), (3.0, 0.15)])
+def test_phugoid_form_fit_names_the_slower_zero_t_theta1(zeros):
+    # an exact pitch_phugoid response: its zeros come back slower first, whichever start found them
+    p = {"K": 2.0, "inv_T_theta1": zeros[0], "inv_T_theta2": zeros[1], "a1_p": 0.1, "a0_p": 0.03,
+         "a1_sp": 4.0, "a0_sp": 9.0, "tau": 0.05}
+    w = loes.default_frequencies()
+    fit = loes.fit_loes((w, loes.loes_response("pitch_phugoid", p, w)), "pitch", phugoid=True, max_starts=8)
+    lo, hi = sorted(zeros)
+    assert fit.params["inv_T_theta1"] == pytest.approx(lo, rel=1e-6)
+    assert fit.params["inv_T_theta2"] == pytest.approx(hi, rel=1e-6)

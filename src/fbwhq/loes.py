@@ -1005,6 +1005,27 @@ def _check_fixed(fixed, allowed):
     return {k: float(v) for k, v in fixed.items()}
 
 
+#: Pairs of a form's first-order factors that enter its response symmetrically (two numerator zeros, or two
+#: poles): the cost cannot tell their labels apart, so which start wins would set them. They are put in one order,
+#: the slower (smaller magnitude) first: 1/T_theta1 the phugoid zero before 1/T_theta2, 1/T_b1 before 1/T_b2, the
+#: spiral 1/T_S before the roll mode 1/tau_R (as the quadratics: the faster one is the short period), where both
+#: values lie inside the other's bounds and neither is held fixed. (Every fit of the 18 bundled designs already had
+#: this order; the order had been left to the winning start.)
+_SYMMETRIC = {"pitch_phugoid": (("inv_T_theta1", "inv_T_theta2"),),
+              "roll_spiral": (("inv_T_S", "inv_tau_R"),), "roll_dutch": (("inv_T_S", "inv_tau_R"),),
+              "dutch_roll_full": (("inv_T_b1", "inv_T_b2"), ("inv_T_S", "inv_tau_R"))}
+
+
+def _order_symmetric(form, vals, fixed):
+    bounds = dict(zip(FORMS[form].params, FORMS[form].bounds))
+    for a, b in _SYMMETRIC.get(form, ()):
+        va, vb = vals[a], vals[b]
+        if (a in fixed or b in fixed or abs(va) <= abs(vb) or not bounds[a][0] <= vb <= bounds[a][1]
+                or not bounds[b][0] <= va <= bounds[b][1]):
+            continue
+        vals[a], vals[b] = vb, va
+
+
 def fit_loes(system, form: str = "pitch", *, input=0, output=0, omega=None,
              n_points: int = N_POINTS, w_min: float = W_MIN, w_max: float = W_MAX,
              delay: float = 0.0, fixed: Mapping[str, float] | None = None,
@@ -1052,6 +1073,7 @@ def fit_loes(system, form: str = "pitch", *, input=0, output=0, omega=None,
         # the form is symmetric in its two quadratics: the faster one is the short period
         for k in ("a1", "a0"):
             vals[k + "_p"], vals[k + "_sp"] = vals[k + "_sp"], vals[k + "_p"]
+    _order_symmetric(form, vals, fixed)
     lo = loes_response(form, vals, w)
     m = mismatch(h, lo, phase_weight=phase_weight)
     return LoesFit(form=form, params=_derived(vals), mismatch=m, mismatch_channels={ch: m}, omega=w,
