@@ -44,7 +44,9 @@ two grid points cannot be resolved by any grid that coarse: use more points).
 The fit minimises that cost with scipy's bounded least squares from several starts (the ones of lowest
 initial cost), with the gain eliminated in closed form (mean dB difference) and the analytic Jacobian
 of the residual (d ln H / d p is one term per pole, zero or delay factor, ``_FACTORS``); ``_ANALYTIC =
-False`` is the reference path (2-point finite differences), kept for tests and benchmarks.
+False`` is the reference path (2-point finite differences), kept for tests and benchmarks. A start that
+comes to a point an earlier start passed through, at no lower cost, is stopped there (``_JOIN``: it would
+go where that start went; ``_JOIN = False`` runs every start to its end).
 
 The standard's number of points was not found in any source available to this work: ``n`` is a
 parameter (default 60). A published *bound* on the mismatch was not found either: the value 10
@@ -741,7 +743,7 @@ def _problem(models, data, fixed, phase_weight):
             # gain eliminated: r_g = 20 log10|h/S| - mean(...), so d r_g = -(20/ln 10)(Re d ln S - mean);
             # the phase unwrapping and branch are locally constant: d r_p = -sqrt(W_p) (180/pi) Im d ln S
             Dr = D.real
-            blocks.append(np.concatenate([(-scale * kg) * (Dr - Dr.mean(axis=0)), (-scale * kp) * D.imag]))
+            blocks.append(np.concatenate([(-scale * kg) * (Dr - np.add.reduce(Dr, axis=0) / n), (-scale * kp) * D.imag]))
         return np.concatenate(blocks)
     sdat = [(FORMS[form].response, [(pn, pmap.get(pn, pn)) for pn in FORMS[form].params], 1j * data[ch][0],
              data[ch][1], log_h[ch], 20.0 * sc, sc * math.sqrt(phase_weight) * RAD2DEG)
@@ -753,11 +755,14 @@ def _problem(models, data, fixed, phase_weight):
         parts = []
         for (response, keys, s, h, lh, kgain, kphase), sg in zip(sdat, signs):
             S = response({pn: vals[key] for pn, key in keys}, s)
-            g = sg * 10 ** np.mean(lh - np.log10(np.abs(S)))
+            # np.add.reduce(.) / n is what np.mean computes (the same pairwise sum, one division), without its
+            # argument handling
+            n = lh.size
+            g = sg * 10 ** (np.add.reduce(lh - np.log10(np.abs(S))) / n)
             ratio = h / (g * S)
             d = _unwrap(np.angle(ratio))
             parts.append(kgain * np.log10(np.abs(ratio)))
-            parts.append(kphase * (d - 2.0 * math.pi * np.round(np.mean(d) / (2.0 * math.pi))))
+            parts.append(kphase * (d - 2.0 * math.pi * np.round((np.add.reduce(d) / n) / (2.0 * math.pi))))
         return np.concatenate(parts)
 
     return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
@@ -782,16 +787,64 @@ def _unwrap(p):
 _ANALYTIC = True
 
 
-def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None):
+#: A start whose iterate comes to a point an earlier start passed through or ended at (every parameter within
+#: :data:`JOIN_RTOL` of it, relative, with the floor :data:`JOIN_FLOOR`), at no lower cost, is stopped there: from
+#: there it goes where that start went (to the optimiser's tolerance), which is already counted. False = every
+#: start run to its end (the reference). Measured on the 18 bundled cases' pilot loops (100 fits, 820 starts, all
+#: run to their ends): every start this rule stops ended, run on, within 8e-14 relative of the cost of the start
+#: it joined, and the best cost of every fit moved by at most 1.2e-14 relative (the same optimum, reached from
+#: another start: its parameters agree to the optimiser's tolerance on a flat optimum, up to 1.5e-7).
+_JOIN = True
+#: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-]
+#: (the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have ended
+#: 75 % lower than the start it came near).
+JOIN_RTOL = 1.0e-2
+#: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
+JOIN_FLOOR = 1.0e-2
+
+
+class _Path:
+    """The iterates ``(x, f.f)`` of the starts of one gain-sign set run to their end, and the callback of
+    ``least_squares`` that records a start's iterates and stops it (StopIteration: status -2) once it joins one
+    of them (see :data:`_JOIN`). The callback only reads the iterate: the steps up to there are those without it."""
+
+    def __init__(self, n):
+        self.P = np.zeros((0, n))
+        self.C = np.zeros(0)
+
+    def callback(self, join: bool):
+        xs, cs = [], []
+        P, C = self.P, self.C * (1.0 - 1e-12)
+        thr = JOIN_RTOL * np.maximum(np.abs(P), JOIN_FLOOR)
+
+        def cb(intermediate_result):
+            x, c = intermediate_result.x, 2.0 * intermediate_result.cost
+            xs.append(x.copy())
+            cs.append(c)
+            if join and C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
+                raise StopIteration
+        cb.points = (xs, cs)
+        return cb
+
+    def add(self, cb, x_end, cost_end):
+        xs, cs = cb.points
+        self.P = np.vstack([self.P] + [np.asarray(xs).reshape(-1, self.P.shape[1])] + [x_end[None, :]])
+        self.C = np.concatenate([self.C, np.asarray(cs, dtype=float), [cost_end]])
+
+
+def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None, join=None):
     """Generic multi-start least squares.
 
     models: list of (channel name, form, gain key, shared/own parameter mapping)
     data: dict channel -> (omega, h)
     analytic: analytic Jacobian and batched start ranking (default :data:`_ANALYTIC`); False = the
     reference path (finite-difference Jacobian, starts ranked one residual at a time).
+    join: stop a start at an earlier start's end point (default :data:`_JOIN`, with the analytic path).
     Returns best (params dict, cost, n_starts).
     """
     analytic = _ANALYTIC if analytic is None else analytic
+    join = (_JOIN if join is None else join) and analytic
+    paths = {}    # gain signs -> _Path of the starts run to their end (each sign set is its own problem)
     prob = _problem(models, data, fixed, phase_weight)
     names, lo, hi, unpack, shapes, gains, resid, jac, log_h = (
         prob[k] for k in ("names", "lo", "hi", "unpack", "shapes", "gains", "resid", "jac", "log_h"))
@@ -819,11 +872,20 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
         else:
             from scipy import optimize  # lazily: `fbwhq analyse` does not fit LOES (issue 16 startup)
 
+            if join:
+                path = paths.setdefault(signs, _Path(len(names)))
+                cb = path.callback(join=bool(path.C.size))
+            else:
+                cb = None
             sol = optimize.least_squares(prob["resid_fast"] if analytic else resid, np.array(x0),
                                          jac=jac if analytic else "2-point", args=(signs,),
                                          bounds=(lo, hi), x_scale="jac", xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                                         max_nfev=2000)
+                                         max_nfev=2000, callback=cb)
+            if sol.status == -2:     # joined an earlier start's path: it ends where that one did (see _JOIN)
+                continue
             sol_x, cost = sol.x, float(sol.fun @ sol.fun)
+            if join:
+                path.add(cb, sol_x, cost)
         if best is None or cost < best[1]:
             best = (sol_x, cost, signs)
         if best[1] < 1e-20:          # an exact fit: no other start can improve on it
@@ -855,13 +917,35 @@ def _start_points(models, names, lo, hi, seeds, batched=True):
                 yield {**st, **seed}
 
     if batched and names:
-        # the same candidates, clipped and rounded as one array (elementwise: the same values), de-duplicated
-        # in the same order as the reference loop below
-        C = np.clip(np.array([[full[k] for k in names] for full in merged()], dtype=float), lo + 1e-9, hi - 1e-9)
-        for x0, key in zip(C, map(tuple, np.round(C, 9).tolist())):
-            if key not in seen:
-                seen.add(key)
-                starts.append(x0)
+        # the same candidates as the reference loop below, as arrays: rows = the form starts' product (a row
+        # per combination), each followed by its copies with every pole seed written over (a seed's keys
+        # win, as {**st, **seed}); clipped and rounded elementwise (the same values), the first occurrence
+        # of each rounded row kept, in the order of the loop
+        col = {k: i for i, k in enumerate(names)}
+        base = []
+        for combo in itertools.product(*start_sets):
+            st = {}
+            for d in combo:
+                for k, v in d.items():
+                    st.setdefault(k, v)
+            base.append([st.get(k, math.nan) for k in names])
+        S = np.array(base, dtype=float)
+        sd = [{}] + list(seeds)
+        M = np.zeros((len(sd), len(names)), dtype=bool)
+        V = np.zeros((len(sd), len(names)))
+        for i, seed in enumerate(sd):
+            for k, v in seed.items():
+                if k in col:
+                    M[i, col[k]] = True
+                    V[i, col[k]] = v
+        C = np.where(M[None, :, :], V[None, :, :], S[:, None, :]).reshape(-1, len(names))
+        if np.isnan(C).any():      # a parameter with no start value: the loop below says which (KeyError)
+            return _start_points(models, names, lo, hi, seeds, batched=False)
+        C = np.clip(C, lo + 1e-9, hi - 1e-9)
+        R = np.round(C, 9) + 0.0                       # + 0.0: -0.0 -> 0.0, equal rows have equal bytes
+        _, first = np.unique(np.ascontiguousarray(R).view(np.dtype((np.void, R.dtype.itemsize * R.shape[1]))),
+                             return_index=True)
+        starts = [C[i] for i in np.sort(first)]
     else:
         for full in merged():
             x0 = np.clip([full[k] for k in names], lo + 1e-9, hi - 1e-9)
@@ -899,7 +983,7 @@ def _residual_rows(h_hos, h_loes, n, phase_weight):
     """:func:`_residual` of each row of a stack of low-order responses ``h_loes`` (rows, frequencies)."""
     ratio = h_hos[None, :] / h_loes
     rg = 20.0 * np.log10(np.abs(ratio))
-    d = np.unwrap(np.angle(h_hos[None, :] / h_loes), axis=1)
+    d = np.unwrap(np.angle(ratio), axis=1)          # the same quotient as the gain's, formed once
     rp = (d - 2.0 * math.pi * np.round(np.mean(d, axis=1, keepdims=True) / (2.0 * math.pi))) * RAD2DEG
     scale = math.sqrt(20.0 / n)
     return np.concatenate([scale * rg, scale * math.sqrt(phase_weight) * rp], axis=1)
@@ -919,6 +1003,27 @@ def _check_fixed(fixed, allowed):
         if not (isinstance(v, (int, float)) and math.isfinite(v)):
             raise LoesError(f"fixed {k} = {v!r}; expected a finite number")
     return {k: float(v) for k, v in fixed.items()}
+
+
+#: Pairs of a form's first-order factors that enter its response symmetrically (two numerator zeros, or two
+#: poles): the cost cannot tell their labels apart, so which start wins would set them. They are put in one order,
+#: the slower (smaller magnitude) first: 1/T_theta1 the phugoid zero before 1/T_theta2, 1/T_b1 before 1/T_b2, the
+#: spiral 1/T_S before the roll mode 1/tau_R (as the quadratics: the faster one is the short period), where both
+#: values lie inside the other's bounds and neither is held fixed. (Every fit of the 18 bundled designs already had
+#: this order; the order had been left to the winning start.)
+_SYMMETRIC = {"pitch_phugoid": (("inv_T_theta1", "inv_T_theta2"),),
+              "roll_spiral": (("inv_T_S", "inv_tau_R"),), "roll_dutch": (("inv_T_S", "inv_tau_R"),),
+              "dutch_roll_full": (("inv_T_b1", "inv_T_b2"), ("inv_T_S", "inv_tau_R"))}
+
+
+def _order_symmetric(form, vals, fixed):
+    bounds = dict(zip(FORMS[form].params, FORMS[form].bounds))
+    for a, b in _SYMMETRIC.get(form, ()):
+        va, vb = vals[a], vals[b]
+        if (a in fixed or b in fixed or abs(va) <= abs(vb) or not bounds[a][0] <= vb <= bounds[a][1]
+                or not bounds[b][0] <= va <= bounds[b][1]):
+            continue
+        vals[a], vals[b] = vb, va
 
 
 def fit_loes(system, form: str = "pitch", *, input=0, output=0, omega=None,
@@ -968,6 +1073,7 @@ def fit_loes(system, form: str = "pitch", *, input=0, output=0, omega=None,
         # the form is symmetric in its two quadratics: the faster one is the short period
         for k in ("a1", "a0"):
             vals[k + "_p"], vals[k + "_sp"] = vals[k + "_sp"], vals[k + "_p"]
+    _order_symmetric(form, vals, fixed)
     lo = loes_response(form, vals, w)
     m = mismatch(h, lo, phase_weight=phase_weight)
     return LoesFit(form=form, params=_derived(vals), mismatch=m, mismatch_channels={ch: m}, omega=w,
