@@ -1194,6 +1194,105 @@ def broken_loop_of(obj, controller=None):
     return LoopAtInputs.from_dict(loop.to_dict())
 
 
+from matplotlib.artist import Artist as _Artist  # noqa: E402  (the log-axis helpers below)
+from matplotlib.lines import Line2D as _Line2D  # noqa: E402
+from matplotlib.ticker import NullLocator as _NullLocator  # noqa: E402
+from matplotlib.transforms import _interval_contains_close  # noqa: E402
+
+
+class _LogMinorTicks(_Artist):
+    """The unlabelled minor ticks of a log x axis and their gridlines, drawn as one gridline path and
+    one tick-mark line instead of one :class:`matplotlib.axis.Tick` (two lines, two texts) per
+    position: what :meth:`matplotlib.axis.Axis._update_ticks` would draw, built again for every
+    layout pass and format (on a 2-decade LOES axis 16 ticks, on a 7-decade loop axis 56).
+
+    At each drawing the positions are those of the axis' own minor locator (a copy, bound to the
+    axis: it reads the view limits and the tick space then), without the ones on a major tick and
+    kept within the view by the tolerance ``Axis`` uses; the styles are copied from the axis' own
+    first minor Tick (grid colour, width, alpha, style; tick marker, size, width, colour; which of
+    the bottom/top marks and the gridline are on). Not part of the layout (unlabelled ticks carry
+    nothing the layout measures)."""
+
+    def __init__(self, ax, locator, tick):
+        super().__init__()
+        self._ax = ax
+        self.locator = locator
+        self.set_zorder(ax.xaxis.get_zorder())   # drawn where the axis draws its ticks (axisbelow)
+        self.set_in_layout(False)
+        self.gridline = _Line2D([], [])
+        self.gridline.update_from(tick.gridline)
+        self.gridline.set_clip_path(ax.patch)
+        self.tick1line = _Line2D([], [])
+        self.tick1line.update_from(tick.tick1line)
+        self.tick2line = _Line2D([], [])
+        self.tick2line.update_from(tick.tick2line)
+        for line, src in ((self.gridline, tick.gridline), (self.tick1line, tick.tick1line),
+                          (self.tick2line, tick.tick2line)):
+            line.set_figure(ax.figure)
+            line.set_visible(src.get_visible() and tick.get_visible())
+            line.set_transform(src.get_transform())
+        self.locs = np.array([])
+
+    def positions(self) -> np.ndarray:
+        """The minor tick positions the axis would draw now [data units]."""
+        axis = self._ax.xaxis
+        minor = np.asarray(self.locator(), float)
+        major = np.asarray(axis.get_majorticklocs(), float)
+        tr = axis.get_transform()
+        lo, hi = sorted(axis.get_view_interval())
+        if minor.size and axis.remove_overlapping_locs:   # as Axis.get_minorticklocs
+            tmin, tmaj = tr.transform(minor), tr.transform(major)
+            a, b = sorted(tr.transform([lo, hi]))
+            tol = (b - a) * 1e-5
+            minor = minor[~np.isclose(tmin[:, None], tmaj[None, :], atol=tol, rtol=0).any(axis=1)]
+        view_t = tr.transform([lo, hi])                     # as Axis._update_ticks
+        return np.array([x for x in minor if _interval_contains_close(view_t, tr.transform(x))], float)
+
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        x = self.locs = self.positions()
+        renderer.open_group("minor-ticks", gid=self.get_gid())
+        if x.size:
+            xs = np.repeat(x, 3)
+            xs[2::3] = np.nan
+            ys = np.tile([0.0, 1.0, np.nan], x.size)
+            self.gridline.set_data(xs, ys)
+            self.tick1line.set_data(x, np.zeros_like(x))
+            self.tick2line.set_data(x, np.ones_like(x))
+            for line in (self.gridline, self.tick1line, self.tick2line):
+                line.draw(renderer)
+        renderer.close_group("minor-ticks")
+        self.stale = False
+
+
+def _light_log_minor_ticks(*axes) -> list[bool]:
+    """Replace the minor ticks of each axes' log x axis by one :class:`_LogMinorTicks` where none of
+    them carries a label at the current view (more than one decade: the log formatter labels only
+    the powers of ten); call it once the x ranges and the grids are set, with all the axes that share
+    an x axis at once (they share its locator). Returns, per axes, whether it did (a view of a
+    decade or less keeps matplotlib's labelled minor ticks)."""
+    import copy  # noqa: PLC0415
+
+    done = []
+    for ax in axes:
+        axis = ax.xaxis
+        if (axis.get_scale() != "log" or isinstance(axis.get_minor_locator(), _NullLocator)
+                or any(axis.minor.formatter.format_ticks(axis.get_minorticklocs()))):
+            done.append(False)
+            continue
+        locator = copy.copy(axis.get_minor_locator())
+        locator.set_axis(axis)
+        art = _LogMinorTicks(ax, locator, axis.get_minor_ticks(1)[0])
+        art.set_gid("log-minor-ticks")
+        ax.add_artist(art)
+        done.append(True)
+    for ax, d in zip(axes, done):
+        if d:
+            ax.xaxis.set_minor_locator(_NullLocator())
+    return done
+
+
 def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500):
     """Bode (magnitude, phase) and Nichols chart of each loop broken at an actuator input, the other
     loops closed, with its margins marked.
@@ -1290,6 +1389,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         for a_ in (am, ap):
             a_.set_xlabel("ω [rad/s]")
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
         t = am.text(0.02, 0.03, "\n".join(lines), transform=am.transAxes, fontsize=7, va="bottom",
                     bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
@@ -1381,6 +1481,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.set_ylim(lo - pad, hi + pad)
             a_.set_xlim(w[0], w[-1])
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _light_log_minor_ticks(ag, ap)
         ch = d.get("channel") or {}
         chan = f"{ch.get('output', '')}/{ch.get('input', '')}" if isinstance(ch, Mapping) and ch.get("output") else ""
         ag.set_title(f"{axis}{': ' + chan if chan else ''}", fontsize=9.5)
