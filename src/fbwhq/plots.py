@@ -1303,9 +1303,10 @@ def _place_grid(fig, axs, *, passes: int = 2) -> None:
     the rc ``wspace``/``hspace`` over the number of columns/rows); the suptitle ``h_pad`` below
     the top edge, the caption ``h_pad`` above the bottom edge, each with a pad around it), measured
     with :meth:`matplotlib.axes.Axes.get_tightbbox` (``for_layout_only``, what constrained layout
-    measures) on the figure's Agg renderer; ``passes`` measurements, the second at the sizes the
-    first gave (the tick labels of a shorter axis can change). Saving then draws each format once,
-    with no layout pass: constrained layout would measure twice per format (4 times per PNG+SVG)."""
+    measures) on the figure's Agg renderer; up to ``passes`` measurements, the next one at the sizes
+    the last gave when an axis' major tick positions changed with its size (else its decorations
+    are the same). Saving then draws each format once, with no layout pass: constrained layout
+    measures twice per format (4 times for PNG + SVG)."""
     import matplotlib as mpl  # noqa: PLC0415
 
     axs = np.atleast_2d(axs)
@@ -1327,7 +1328,16 @@ def _place_grid(fig, axs, *, passes: int = 2) -> None:
         cap.set_y(hp / H)
         cap.set_verticalalignment("bottom")
         bot0 = cap.get_window_extent(r).height + 2 * hp
-    for _ in range(passes):
+
+    def ticks():
+        return [np.asarray(t()).tolist() for a in axs.flat for t in (a.xaxis.get_majorticklocs,
+                                                                      a.yaxis.get_majorticklocs)]
+
+    for k in range(passes):
+        if k:
+            if ticks() == before:   # the same major ticks at the new sizes: the same decorations
+                return
+        before = ticks()
         left, right = np.zeros(nc), np.zeros(nc)
         top, bottom = np.zeros(nr), np.zeros(nr)
         for i in range(nr):
@@ -1617,7 +1627,12 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
 
     spec = _spec(spec)
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
-    fig, ax = _figure(ax, figsize=(6.0, 4.4))
+    own = ax is None
+    if own:     # placed by _place_grid once built (a given axes stays with its figure's layout)
+        fig = Figure(figsize=(6.0, 4.4), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+    fig = ax.figure
     allb = [b for b in getattr(spec, "boundaries", ()) if b.mode == "pitch_bandwidth"]
     mine = sorted((b for b in allb if b.applies_to(aircraft_class, category)), key=lambda b: b.level)
     ref = not mine
@@ -1661,4 +1676,6 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     note = (" " + why) if why else ""
     _caption(fig, "Level regions lie right of (higher ω_BW) and below (lower τp) each curve. Curves: " + src
              + ("; " + shown[0].note if shown and shown[0].note else "") + "." + note, width=95)
+    if own:
+        _place_grid(fig, [[ax]])
     return fig
