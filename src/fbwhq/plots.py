@@ -1303,10 +1303,10 @@ def _place_grid(fig, axs, *, passes: int = 2) -> None:
     the rc ``wspace``/``hspace`` over the number of columns/rows); the suptitle ``h_pad`` below
     the top edge, the caption ``h_pad`` above the bottom edge, each with a pad around it), measured
     with :meth:`matplotlib.axes.Axes.get_tightbbox` (``for_layout_only``, what constrained layout
-    measures) on the figure's Agg renderer; up to ``passes`` measurements, the next one at the sizes
-    the last gave when an axis' major tick positions changed with its size (else its decorations
-    are the same). Saving then draws each format once, with no layout pass: constrained layout
-    measures twice per format (4 times for PNG + SVG)."""
+    measures) on the figure's Agg renderer, ``passes`` times as constrained layout does (the second
+    at the sizes the first gave: tick labels change with an axis' length). Saving then draws each
+    format once, with no layout pass: constrained layout measures twice per format (4 times for
+    PNG + SVG). On the bundled cases the PNG bytes are those of constrained layout (tested)."""
     import matplotlib as mpl  # noqa: PLC0415
 
     axs = np.atleast_2d(axs)
@@ -1328,16 +1328,7 @@ def _place_grid(fig, axs, *, passes: int = 2) -> None:
         cap.set_y(hp / H)
         cap.set_verticalalignment("bottom")
         bot0 = cap.get_window_extent(r).height + 2 * hp
-
-    def ticks():
-        return [np.asarray(t()).tolist() for a in axs.flat for t in (a.xaxis.get_majorticklocs,
-                                                                      a.yaxis.get_majorticklocs)]
-
-    for k in range(passes):
-        if k:
-            if ticks() == before:   # the same major ticks at the new sizes: the same decorations
-                return
-        before = ticks()
+    for _ in range(passes):
         left, right = np.zeros(nc), np.zeros(nc)
         top, bottom = np.zeros(nr), np.zeros(nr)
         for i in range(nr):
