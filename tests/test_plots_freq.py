@@ -1,0 +1,226 @@
+"""The frequency-domain figures (fbwhq.plots: loes_fit_plot, bandwidth_plot, loop_plots) drawn the fast
+way against the reference way, on bundled inputs.
+
+Fast: the unlabelled minor ticks of each log x axis as one artist (``plots._LogMinorTicks``: one
+gridline path, one tick-mark line) and the axes placed once when the figure is built
+(``plots._place_grid``). Reference: what the figures were drawn with before (matplotlib's minor
+``Tick`` objects, constrained layout run at every save), recreated here by switching the two fast
+paths off. Checked: the curves and their gids with the same data, the same axes positions, the same
+major tick labels and minor tick positions, the same PNG bytes, nothing outside the canvas (long titles
+too), the same bytes on a second drawing, and the fallback to labelled minor ticks on short ranges.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from fbwhq import loes, plots  # noqa: E402
+from fbwhq.criteria import load_spec  # noqa: E402
+from fbwhq.loops.broken import LoopAtInputs  # noqa: E402
+from fbwhq.model import load_model  # noqa: E402
+
+
+@contextlib.contextmanager
+def _reference(monkeypatch):
+    """Build figures as before: matplotlib's minor ticks, constrained layout at every save."""
+    with monkeypatch.context() as m:
+        m.setattr(plots, "_light_log_minor_ticks", lambda *axes: [False] * len(axes))
+        m.setattr(plots, "_place_grid", lambda fig, axs, **kw: fig.set_layout_engine("constrained"))
+        yield
+
+
+def _fits():
+    """Three fitted axes (pitch, roll, dutch roll) of made-up high-order responses, as a design gives them."""
+    w = loes.default_frequencies()
+    out = {}
+    p = {"K": 2.0, "a1_sp": 2 * 0.6 * 3.0, "a0_sp": 9.0, "inv_T_theta2": 1.2, "tau": 0.08}
+    out["pitch"] = loes.fit_loes((w, loes.loes_response("pitch", p, w) / (1 + 1j * w / 30.0)), "pitch")
+    hr = 1.5 / (1 + 0.4j * w) / (1 + 1j * w / 25.0)                          # roll: a roll mode and a lag
+    out["roll"] = loes.fit_loes((w, hr), "roll")
+    out["skipped"] = "not fitted: no input"
+    return out
+
+
+def _loop_1a():
+    m = load_model("1a")
+    K = np.zeros((len(m.inputs), len(m.states)))
+    K[m.inputs.index("elevon_sym"), m.states.index("q")] = -0.5     # a pitch damper
+    K[m.inputs.index("rudder"), m.states.index("r")] = -1.0         # a yaw damper
+    return LoopAtInputs.from_state_feedback(m.A, m.B, m.states, m.inputs, K)
+
+
+MAKERS = {
+    "loes": lambda: plots.loes_fit_plot(_fits(), title="Case x design: equivalent low-order systems",
+                                        tau_limits={"pitch": (0.1, "mil-f-8785c-time-delay")}),
+    "bandwidth-A": lambda: plots.bandwidth_plot({"omega_bw": 3.0, "tau_p": 0.08, "limited_by": "phase",
+                                                 "reasons": []}, load_spec("mil-std-1797a"), "A", aircraft_class="IV"),
+    "bandwidth-C": lambda: plots.bandwidth_plot({"omega_bw": 1.5, "tau_p": 0.064, "limited_by": "phase",
+                                                 "reasons": []}, load_spec("mil-std-1797a"), "C",
+                                                aircraft_class="III"),
+    "loops": lambda: plots.loop_plots(_loop_1a(), title="Case 1a: loops broken at the actuator inputs", n=300),
+}
+
+
+def _draw(fig):
+    fig.canvas.draw()
+    return fig.canvas.get_renderer()
+
+
+def _gid_data(fig):
+    out = []
+    for ax in fig.axes:
+        for a in ax.get_children():
+            if a.get_gid() in ("hos", "loes", "loop-curve", "gain-margin", "phase-margin", "boundary", "case"):
+                out.append((a.get_gid(), np.asarray(a.get_xdata(), float).tolist(),
+                            np.asarray(a.get_ydata(), float).tolist()))
+            elif a.get_gid() == "muad":
+                out.append(("muad", [np.asarray(p.vertices).tolist() for p in a.get_paths()]))
+    return out
+
+
+def _drawn_minor_locs(ax):
+    """Minor tick positions drawn on ``ax``'s x axis: the fast artist's, or matplotlib's own ticks'."""
+    fast = [a for a in ax.get_children() if isinstance(a, plots._LogMinorTicks)]
+    if fast:
+        return np.asarray(fast[0].locs, float).tolist()
+    minor = {id(t) for t in ax.xaxis.get_minor_ticks()}
+    return [float(t.get_loc()) for t in ax.xaxis._update_ticks() if id(t) in minor]
+
+
+def _labels(ax):
+    return ([t.get_text() for t in ax.get_xticklabels() if t.get_visible()],
+            [t.get_text() for t in ax.get_yticklabels() if t.get_visible()],
+            [t.get_text() for t in ax.get_xticklabels(minor=True) if t.get_text()])
+
+
+@pytest.mark.parametrize("kind", list(MAKERS))
+def test_fast_figure_says_what_the_reference_figure_says(kind, monkeypatch, tmp_path):
+    make = MAKERS[kind]
+    with _reference(monkeypatch):
+        ref = make()
+        plots.save_png(ref, tmp_path / "ref.png")
+    fast = make()
+    plots.save_png(fast, tmp_path / "fast.png")
+    assert ref.get_layout_engine() is not None and fast.get_layout_engine() is None
+    assert _gid_data(fast) == _gid_data(ref)
+    for a, b in zip(fast.axes, ref.axes, strict=True):
+        np.testing.assert_allclose(a.get_position().bounds, b.get_position().bounds, rtol=0, atol=1e-7)
+        assert _labels(a) == _labels(b)
+        assert a.get_xlim() == b.get_xlim() and a.get_ylim() == b.get_ylim()
+        if a.get_xscale() == "log":
+            assert _drawn_minor_locs(a) == _drawn_minor_locs(b)
+            assert len(_drawn_minor_locs(a)) >= 8            # the log decades do carry minor gridlines
+    # the same pixels: on these inputs the fast path draws the reference bytes
+    assert (tmp_path / "fast.png").read_bytes() == (tmp_path / "ref.png").read_bytes()
+
+
+def test_loes_fit_plot_keeps_its_curves_and_gids():
+    fits = _fits()
+    fig = plots.loes_fit_plot(fits)
+    assert len(fig.axes) == 4                           # two fitted axes, the string entry skipped
+    for j, axis in enumerate(("pitch", "roll")):
+        w, gh, ph, gl, pl = fits[axis].bode()
+        ag, ap = fig.axes[j], fig.axes[2 + j]
+        for ax, hos, lo in ((ag, gh, gl), (ap, ph, pl)):
+            (h,) = [ln for ln in ax.get_lines() if ln.get_gid() == "hos"]
+            (lo_ln,) = [ln for ln in ax.get_lines() if ln.get_gid() == "loes"]
+            np.testing.assert_array_equal(h.get_xdata(), w)
+            np.testing.assert_array_equal(h.get_ydata(), hos)
+            np.testing.assert_array_equal(lo_ln.get_ydata(), lo)
+            assert sum(1 for c in ax.collections if c.get_gid() == "muad") == 1
+            assert ax.xaxis.get_scale() == "log" and ax.get_xlim() == (w[0], w[-1])
+
+
+def _inside_and_apart(fig):
+    r = _draw(fig)
+    tb = fig.get_tightbbox(r)                         # inches
+    W, H = fig.get_size_inches()
+    assert tb.x0 >= -1e-9 and tb.y0 >= -1e-9 and tb.x1 <= W + 1e-9 and tb.y1 <= H + 1e-9, tb
+    boxes = [ax.get_tightbbox(r, for_layout_only=True) for ax in fig.axes]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert a.x1 <= b.x0 + 0.5 or b.x1 <= a.x0 + 0.5 or a.y1 <= b.y0 + 0.5 or b.y1 <= a.y0 + 0.5, (a, b)
+    for t in (fig._suptitle, fig._supxlabel):
+        if t is not None:
+            bb = t.get_window_extent(r)
+            assert all(not bb.overlaps(b) for b in boxes), t.get_text()
+
+
+@pytest.mark.parametrize("kind", list(MAKERS))
+def test_nothing_outside_the_canvas_and_no_axes_overlap(kind):
+    _inside_and_apart(MAKERS[kind]())
+
+
+def test_long_titles_are_given_room():
+    fits = {k: f if isinstance(f, str) else plots._fit_doc(f) for k, f in _fits().items()}
+    for f in fits.values():
+        if not isinstance(f, str):
+            f["channel"] = {"output": "pitch_rate_at_the_pilot_station", "input": "longitudinal_stick_force"}
+    title = "Case x design: equivalent low-order systems\nsecond line of a long title\nand a third"
+    fig = plots.loes_fit_plot(fits, title=title)
+    _inside_and_apart(fig)
+    fig = plots.loop_plots(_loop_1a(), title=title, n=200)
+    _inside_and_apart(fig)
+
+
+@pytest.mark.parametrize("kind", list(MAKERS))
+def test_same_bytes_on_a_second_drawing(kind, tmp_path):
+    a = plots.save_figure(MAKERS[kind](), tmp_path / "a.png")
+    b = plots.save_figure(MAKERS[kind](), tmp_path / "b.png")
+    fig = MAKERS[kind]()
+    c = plots.save_figure(fig, tmp_path / "c.png")
+    d = plots.save_figure(fig, tmp_path / "d.png")            # the same figure saved twice
+    for x in (b, c, d):
+        assert [p.read_bytes() for p in x] == [p.read_bytes() for p in a]
+
+
+def test_a_decade_or_less_keeps_matplotlibs_labelled_minor_ticks():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    short, long_ = fig.subplots(1, 2)
+    for ax, (lo, hi) in ((short, (1.0, 5.0)), (long_, (0.1, 10.0))):
+        ax.semilogx([lo, hi], [0, 1])
+        ax.set_xlim(lo, hi)
+        ax.grid(True, which="both")
+    labels = [t for t in short.xaxis.minor.formatter.format_ticks(short.xaxis.get_minorticklocs()) if t]
+    assert labels                                               # matplotlib labels minor ticks here
+    assert plots._light_log_minor_ticks(short, long_) == [False, True]
+    assert not isinstance(short.xaxis.get_minor_locator(), plots._NullLocator)
+    assert isinstance(long_.xaxis.get_minor_locator(), plots._NullLocator)
+    _draw(fig)
+    assert _drawn_minor_locs(long_) == [float(k * 10.0 ** e) for e in (-1, 0) for k in range(2, 10)]
+
+
+@settings(max_examples=25, deadline=None)
+@given(lo_exp=st.floats(-5.0, 2.0), decades=st.floats(1.05, 12.0), width=st.floats(2.0, 14.0),
+       grid=st.booleans())
+def test_minor_tick_artist_draws_where_matplotlib_draws_minor_ticks(lo_exp, decades, width, grid):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, 3.0))
+    FigureCanvasAgg(fig)
+    ref, fast = fig.subplots(1, 2)
+    for ax in (ref, fast):
+        ax.semilogx([10.0 ** lo_exp, 10.0 ** (lo_exp + decades)], [0, 1])
+        ax.grid(grid, which="both")
+    plots._light_log_minor_ticks(fast)
+    _draw(fig)
+    assert _drawn_minor_locs(fast) == _drawn_minor_locs(ref)
+    art = [a for a in fast.get_children() if isinstance(a, plots._LogMinorTicks)]
+    if art:
+        ref_tick = ref.xaxis.get_minor_ticks(1)[0]
+        assert art[0].gridline.get_visible() == ref_tick.gridline.get_visible() == grid
+        assert art[0].tick1line.get_markersize() == ref_tick.tick1line.get_markersize()
+        assert art[0].tick1line.get_marker() == ref_tick.tick1line.get_marker()
