@@ -1197,7 +1197,6 @@ def broken_loop_of(obj, controller=None):
 from matplotlib.artist import Artist as _Artist  # noqa: E402  (the log-axis helpers below)
 from matplotlib.lines import Line2D as _Line2D  # noqa: E402
 from matplotlib.ticker import NullLocator as _NullLocator  # noqa: E402
-from matplotlib.transforms import _interval_contains_close  # noqa: E402
 
 
 class _LogMinorTicks(_Artist):
@@ -1238,15 +1237,16 @@ class _LogMinorTicks(_Artist):
         axis = self._ax.xaxis
         minor = np.asarray(self.locator(), float)
         major = np.asarray(axis.get_majorticklocs(), float)
+        if not minor.size:
+            return minor
         tr = axis.get_transform()
-        lo, hi = sorted(axis.get_view_interval())
-        if minor.size and axis.remove_overlapping_locs:   # as Axis.get_minorticklocs
-            tmin, tmaj = tr.transform(minor), tr.transform(major)
-            a, b = sorted(tr.transform([lo, hi]))
-            tol = (b - a) * 1e-5
-            minor = minor[~np.isclose(tmin[:, None], tmaj[None, :], atol=tol, rtol=0).any(axis=1)]
-        view_t = tr.transform([lo, hi])                     # as Axis._update_ticks
-        return np.array([x for x in minor if _interval_contains_close(view_t, tr.transform(x))], float)
+        a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
+        t = tr.transform(minor)
+        if axis.remove_overlapping_locs and major.size:    # as Axis.get_minorticklocs
+            keep = ~np.isclose(t[:, None], tr.transform(major)[None, :], atol=(b - a) * 1e-5, rtol=0).any(axis=1)
+            minor, t = minor[keep], t[keep]
+        slack = (b - a) * 1e-10                             # as Axis._update_ticks: the view, 1e-10 wider
+        return minor[(t >= a - slack) & (t <= b + slack)]
 
     def draw(self, renderer):
         if not self.get_visible():
