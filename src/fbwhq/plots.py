@@ -1194,6 +1194,170 @@ def broken_loop_of(obj, controller=None):
     return LoopAtInputs.from_dict(loop.to_dict())
 
 
+from matplotlib.artist import Artist as _Artist  # noqa: E402  (the log-axis helpers below)
+from matplotlib.lines import Line2D as _Line2D  # noqa: E402
+from matplotlib.ticker import NullLocator as _NullLocator  # noqa: E402
+
+
+class _LogMinorTicks(_Artist):
+    """The unlabelled minor ticks of a log x axis and their gridlines, drawn as one gridline path and
+    one tick-mark line instead of one :class:`matplotlib.axis.Tick` (two lines, two texts) per
+    position: what :meth:`matplotlib.axis.Axis._update_ticks` would draw, built again for every
+    layout pass and format (on a 2-decade LOES axis 16 ticks, on a 7-decade loop axis 56).
+
+    At each drawing the positions are those of the axis' own minor locator (a copy, bound to the
+    axis: it reads the view limits and the tick space then), without the ones on a major tick and
+    kept within the view by the tolerance ``Axis`` uses; the styles are copied from the axis' own
+    first minor Tick (grid colour, width, alpha, style; tick marker, size, width, colour; which of
+    the bottom/top marks and the gridline are on). Not part of the layout (unlabelled ticks carry
+    nothing the layout measures)."""
+
+    def __init__(self, ax, locator, tick):
+        super().__init__()
+        self._ax = ax
+        self.locator = locator
+        self.set_zorder(ax.xaxis.get_zorder())   # drawn where the axis draws its ticks (axisbelow)
+        self.set_in_layout(False)
+        self.gridline = _Line2D([], [])
+        self.gridline.update_from(tick.gridline)
+        self.gridline.set_clip_path(ax.patch)
+        self.tick1line = _Line2D([], [])
+        self.tick1line.update_from(tick.tick1line)
+        self.tick2line = _Line2D([], [])
+        self.tick2line.update_from(tick.tick2line)
+        for line, src in ((self.gridline, tick.gridline), (self.tick1line, tick.tick1line),
+                          (self.tick2line, tick.tick2line)):
+            line.set_figure(ax.figure)
+            line.set_visible(src.get_visible() and tick.get_visible())
+            line.set_transform(src.get_transform())
+        self.locs = np.array([])
+
+    def positions(self) -> np.ndarray:
+        """The minor tick positions the axis would draw now [data units]."""
+        axis = self._ax.xaxis
+        minor = np.asarray(self.locator(), float)
+        major = np.asarray(axis.get_majorticklocs(), float)
+        if not minor.size:
+            return minor
+        tr = axis.get_transform()
+        a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
+        t = tr.transform(minor)
+        if axis.remove_overlapping_locs and major.size:    # as Axis.get_minorticklocs
+            keep = ~np.isclose(t[:, None], tr.transform(major)[None, :], atol=(b - a) * 1e-5, rtol=0).any(axis=1)
+            minor, t = minor[keep], t[keep]
+        slack = (b - a) * 1e-10                             # as Axis._update_ticks: the view, 1e-10 wider
+        return minor[(t >= a - slack) & (t <= b + slack)]
+
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        x = self.locs = self.positions()
+        renderer.open_group("minor-ticks", gid=self.get_gid())
+        if x.size:
+            xs = np.repeat(x, 3)
+            xs[2::3] = np.nan
+            ys = np.tile([0.0, 1.0, np.nan], x.size)
+            self.gridline.set_data(xs, ys)
+            self.tick1line.set_data(x, np.zeros_like(x))
+            self.tick2line.set_data(x, np.ones_like(x))
+            for line in (self.gridline, self.tick1line, self.tick2line):
+                line.draw(renderer)
+        renderer.close_group("minor-ticks")
+        self.stale = False
+
+
+def _light_log_minor_ticks(*axes) -> list[bool]:
+    """Replace the minor ticks of each axes' log x axis by one :class:`_LogMinorTicks` where none of
+    them carries a label at the current view (more than one decade: the log formatter labels only
+    the powers of ten); call it once the x ranges and the grids are set, with all the axes that share
+    an x axis at once (they share its locator). Returns, per axes, whether it did (a view of a
+    decade or less keeps matplotlib's labelled minor ticks)."""
+    import copy  # noqa: PLC0415
+
+    done = []
+    for ax in axes:
+        axis = ax.xaxis
+        if (axis.get_scale() != "log" or isinstance(axis.get_minor_locator(), _NullLocator)
+                or any(axis.minor.formatter.format_ticks(axis.get_minorticklocs()))):
+            done.append(False)
+            continue
+        locator = copy.copy(axis.get_minor_locator())
+        locator.set_axis(axis)
+        art = _LogMinorTicks(ax, locator, axis.get_minor_ticks(1)[0])
+        art.set_gid("log-minor-ticks")
+        ax.add_artist(art)
+        done.append(True)
+    for ax, d in zip(axes, done):
+        if d:
+            ax.xaxis.set_minor_locator(_NullLocator())
+    return done
+
+
+def _place_grid(fig, axs, *, passes: int = 2) -> None:
+    """Place a rows x columns grid of axes (a figure without a layout engine, with its suptitle and
+    ``supxlabel`` caption) the way constrained layout places it, once, when the figure is built.
+
+    The model is constrained layout's (rcParams ``figure.constrained_layout.h_pad``/``w_pad``; equal
+    inner axes sizes; each column's left and right margin the largest of its axes' decorations
+    there, each row's top and bottom likewise, plus a pad on every side (between axes at least half
+    the rc ``wspace``/``hspace`` over the number of columns/rows); the suptitle ``h_pad`` below
+    the top edge, the caption ``h_pad`` above the bottom edge, each with a pad around it), measured
+    with :meth:`matplotlib.axes.Axes.get_tightbbox` (``for_layout_only``, what constrained layout
+    measures) on the figure's Agg renderer, ``passes`` times as constrained layout does (the second
+    at the sizes the first gave: tick labels change with an axis' length). Saving then draws each
+    format once, with no layout pass: constrained layout measures twice per format (4 times for
+    PNG + SVG). On the bundled cases the PNG bytes are those of constrained layout (tested)."""
+    import matplotlib as mpl  # noqa: PLC0415
+
+    axs = np.atleast_2d(axs)
+    nr, nc = axs.shape
+    W, H = fig.bbox.width, fig.bbox.height
+    hp = mpl.rcParams["figure.constrained_layout.h_pad"] * fig.dpi
+    wp = mpl.rcParams["figure.constrained_layout.w_pad"] * fig.dpi
+    # between axes the pad is at least half the rc spacing shared among the columns (rows), as there
+    wpi = np.full(nc, max(wp, mpl.rcParams["figure.constrained_layout.wspace"] / 2 / nc * W))
+    hpi = np.full(nr, max(hp, mpl.rcParams["figure.constrained_layout.hspace"] / 2 / nr * H))
+    r = fig.canvas.get_renderer()
+    sup, cap = getattr(fig, "_suptitle", None), getattr(fig, "_supxlabel", None)
+    top0 = bot0 = 0.0
+    if sup is not None and sup.get_text():
+        sup.set_y(1.0 - hp / H)
+        sup.set_verticalalignment("top")
+        top0 = sup.get_window_extent(r).height + 2 * hp
+    if cap is not None and cap.get_text():
+        cap.set_y(hp / H)
+        cap.set_verticalalignment("bottom")
+        bot0 = cap.get_window_extent(r).height + 2 * hp
+    for _ in range(passes):
+        left, right = np.zeros(nc), np.zeros(nc)
+        top, bottom = np.zeros(nr), np.zeros(nr)
+        for i in range(nr):
+            for j in range(nc):
+                a = axs[i, j]
+                pos = a.get_position().transformed(fig.transFigure)
+                bb = a.get_tightbbox(r, for_layout_only=True)
+                if bb is None:
+                    continue
+                left[j] = max(left[j], pos.x0 - bb.x0)
+                right[j] = max(right[j], bb.x1 - pos.x1)
+                top[i] = max(top[i], bb.y1 - pos.y1)
+                bottom[i] = max(bottom[i], pos.y0 - bb.y0)
+        left, right, top, bottom = left + wpi, right + wpi, top + hpi, bottom + hpi
+        left[0] += wp - wpi[0]
+        right[-1] += wp - wpi[-1]
+        top[0] += hp - hpi[0]
+        bottom[-1] += hp - hpi[-1]
+        aw = (W - left.sum() - right.sum()) / nc
+        ah = (H - top0 - bot0 - top.sum() - bottom.sum()) / nr
+        if aw <= 0 or ah <= 0:
+            return          # no room: leave matplotlib's default grid (as constrained layout gives up)
+        x = np.cumsum(left) + np.concatenate([[0.0], np.cumsum(right + aw)[:-1]])
+        y = H - top0 - np.cumsum(top) - np.concatenate([[0.0], np.cumsum(bottom + ah)[:-1]]) - ah
+        for i in range(nr):
+            for j in range(nc):
+                axs[i, j].set_position([x[j] / W, y[i] / H, aw / W, ah / H])
+
+
 def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500):
     """Bode (magnitude, phase) and Nichols chart of each loop broken at an actuator input, the other
     loops closed, with its margins marked.
@@ -1224,7 +1388,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
     loop = broken_loop_of(obj, controller)
     names = list(loop.inputs)
     k = len(names)
-    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")
+    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100)   # placed by _place_grid once built
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(k, 3, squeeze=False))
     w_lo, w_hi = frequency_range(loop.A, loop.closed_loop())
@@ -1290,6 +1454,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         for a_ in (am, ap):
             a_.set_xlabel("ω [rad/s]")
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
         t = am.text(0.02, 0.03, "\n".join(lines), transform=am.transAxes, fontsize=7, va="bottom",
                     bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
@@ -1300,6 +1465,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
                   "▼ GM: the factor by which the loop gain may rise before instability; ▲ GM: may fall (a negative "
                   "dB value: the loop needs at least that much of its gain). ● PM at the gain crossover, arrow to "
                   "-180°. Curves: python-control frequency_response; margins: fbwhq.loops.margins.", width=150)
+    _place_grid(fig, axs)
     return fig
 
 
@@ -1354,7 +1520,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     if not docs:
         raise ValueError(f"no LOES fit with a frequency response among {list(fits)}")
     n = len(docs)
-    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")
+    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100)   # placed by _place_grid once built
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(2, n, squeeze=False, sharex="col"))
     for j, (axis, d) in enumerate(docs.items()):
@@ -1381,6 +1547,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.set_ylim(lo - pad, hi + pad)
             a_.set_xlim(w[0], w[-1])
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _light_log_minor_ticks(ag, ap)
         ch = d.get("channel") or {}
         chan = f"{ch.get('output', '')}/{ch.get('input', '')}" if isinstance(ch, Mapping) and ch.get("output") else ""
         ag.set_title(f"{axis}{': ' + chan if chan else ''}", fontsize=9.5)
@@ -1421,6 +1588,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                   "coefficients via C. Regan LoesBound.m and a second public MATLAB source; MIL-STD-1797A itself "
                   "not read): the HOS should stay inside. The mismatch guidance 10 is not a published bound.",
              width=60 * n + 40)
+    _place_grid(fig, axs)
     return fig
 
 
@@ -1450,7 +1618,12 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
 
     spec = _spec(spec)
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
-    fig, ax = _figure(ax, figsize=(6.0, 4.4))
+    own = ax is None
+    if own:     # placed by _place_grid once built (a given axes stays with its figure's layout)
+        fig = Figure(figsize=(6.0, 4.4), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+    fig = ax.figure
     allb = [b for b in getattr(spec, "boundaries", ()) if b.mode == "pitch_bandwidth"]
     mine = sorted((b for b in allb if b.applies_to(aircraft_class, category)), key=lambda b: b.level)
     ref = not mine
@@ -1494,4 +1667,6 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     note = (" " + why) if why else ""
     _caption(fig, "Level regions lie right of (higher ω_BW) and below (lower τp) each curve. Curves: " + src
              + ("; " + shown[0].note if shown and shown[0].note else "") + "." + note, width=95)
+    if own:
+        _place_grid(fig, [[ax]])
     return fig
