@@ -375,6 +375,31 @@ def _extent(zs, pad=0.12):
     return x0, x1, -y1, y1
 
 
+def _bound_key(bd) -> str:
+    """A bound dict's content as a key (bounds of a lower level recur in every higher region)."""
+    return repr(sorted((k, repr(v)) for k, v in dict(bd).items()))
+
+
+def _bound_masks(regions, zeta, wn) -> dict:
+    """{bound key: :func:`_met` grid} of every distinct bound of ``regions``: the pole quantities
+    derived once for the grid and each distinct bound evaluated once, by the same rule as :func:`_met`
+    (:func:`fbwhq.core.hq.evaluate_criterion`, whose ``passed`` does not depend on ``margins``); the regions are cumulative, so :func:`_met` per region
+    and bound evaluated the Level 3 bounds three times and derived the quantities each time."""
+    from .core.hq import evaluate_criterion
+
+    q = None
+    out: dict = {}
+    for reg in regions:
+        for bd in reg.get("bounds", ()):
+            k = _bound_key(bd)
+            if k in out:
+                continue
+            if q is None:
+                q = _pole_quantities(zeta, wn)
+            out[k] = (evaluate_criterion(_criterion_of(bd), q, margins=False).passed != 0).reshape(np.shape(zeta))
+    return out
+
+
 def _draw_regions(ax, regions, box):
     x0, x1, y0, y1 = box
     n = 301
@@ -382,10 +407,11 @@ def _draw_regions(ax, regions, box):
     wn = np.hypot(X, Y)
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = np.where(wn > 0, -X / wn, 0.0)
+    met = _bound_masks(regions, zeta, wn)
     for reg in sorted(regions, key=lambda r: -r.get("level", 3)):
         mask = np.ones(X.shape, dtype=bool)
         for bd in reg.get("bounds", ()):
-            mask &= _met(bd, zeta, wn)
+            mask &= met[_bound_key(bd)]
         if not mask.any():
             continue
         ax.contourf(X, Y, mask.astype(float), levels=[0.5, 1.5],
@@ -410,6 +436,36 @@ def _settle(fig):
     if fig.get_layout_engine() is not None:
         fig.get_layout_engine().execute(fig)
         fig.set_layout_engine("none")
+
+
+def _inside_axes(fig, artists) -> bool:
+    """Every artist's layout box (pixels, Agg renderer) lies inside its axes' box: adding it left
+    every axes' tight box, hence the constrained layout, as it was."""
+    if not artists:
+        return True
+    if not isinstance(fig.canvas, FigureCanvasAgg):
+        return False
+    renderer = fig.canvas.get_renderer()
+    for a in artists:
+        bb, box = a.get_tightbbox(renderer), a.axes.bbox
+        if bb is not None and not (bb.x0 >= box.x0 and bb.y0 >= box.y0 and bb.x1 <= box.x1 and bb.y1 <= box.y1):
+            return False
+    return True
+
+
+def _freeze(fig, added=()):
+    """Finish a figure whose constrained layout was run before ``added`` (labels placed in pixels)
+    were drawn into it: the layout is run once more unless every added artist lies inside its axes
+    (then it would come out the same), and frozen, so that saving it (PNG and SVG) lays nothing out
+    again. Only for figures the plot function made itself (a caller's figure keeps its engine)."""
+    from matplotlib.layout_engine import ConstrainedLayoutEngine  # noqa: PLC0415
+
+    eng = fig.get_layout_engine()
+    if not isinstance(eng, ConstrainedLayoutEngine):
+        return
+    if not _inside_axes(fig, added):
+        eng.execute(fig)
+    fig.set_layout_engine("none")
 
 
 def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
@@ -656,6 +712,7 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
     """
     cases = [a for a in assessments if mode in a.grades]
     q = quantity or _deciding_quantity(cases, mode)
+    own = ax is None
     fig, ax = _figure(ax, figsize=(max(7.5, 0.45 * len(cases) + 3.0), 4.6))
     xs = np.arange(len(cases))
     vals = [_value(a, mode, q) for a in cases]
@@ -744,11 +801,14 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
         fig.get_layout_engine().execute(fig)
     marks = [(x, v if (v is not None and math.isfinite(v)) else hi) for x, v in zip(xs, vals)]
     taken: list[tuple] = []
+    n0 = len(ax.texts)
     for i, j, labels, last in pending:
         if last:   # the right margin, where no case is drawn
             _stacked_labels(ax, j + 0.47, labels, ha="left", above=False)
         else:
             _labels_clear_of_markers(ax, labels, [k - 0.45 for k in range(i, j + 1)] + [j + 0.1], marks, taken)
+    if own:
+        _freeze(fig, ax.texts[n0:])
     return fig
 
 
@@ -813,6 +873,7 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     cases = [a for a in assessments if a.category == category and "dutch_roll" in a.values]
     cls = aircraft_class or (cases[0].aircraft_class if cases else "III")
     bounds = spec_level_bounds(spec, "dutch_roll", cls, category)
+    own = ax is None
     fig, ax = _figure(ax, figsize=(7.0, 5.2))
     pts = [(a.case, a.values["dutch_roll"].get("zeta"), a.values["dutch_roll"].get("omega_n"),
             a.levels.get("dutch_roll")) for a in cases]
@@ -878,7 +939,10 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     _caption(fig, "Boundaries: " + "; ".join(sources) + "."
              + (" Regions drawn without the ωn²|φ/β| increment of the ζωn minima; marker colour is the graded "
                 "level, which includes it." if inc else ""))
+    n0 = len(ax.texts)
     _label_points(ax, drawn)
+    if own:
+        _freeze(fig, ax.texts[n0:])
     return fig
 
 
@@ -919,6 +983,7 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
     cls = aircraft_class or (cases[0].aircraft_class if cases else "III")
     cap_b = spec_level_bounds(spec, "cap", cls, category)
     sp_b = spec_level_bounds(spec, "short_period", cls, category)
+    own = ax is None
     fig, ax = _figure(ax, figsize=(7.0, 5.2))
     pts = []
     for a in cases:
@@ -981,7 +1046,10 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
     if missing:
         cap += f" No CAP (not drawn): {', '.join(missing)}."
     _caption(fig, cap)
+    n0 = len(ax.texts)
     _label_points(ax, drawn)
+    if own:
+        _freeze(fig, ax.texts[n0:])
     return fig
 
 
@@ -1018,6 +1086,7 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     lo, hi = float(min(cg_range)), float(max(cg_range))
     xs = np.linspace(lo, hi, n)
     eig = np.array([np.linalg.eigvals(a.A + (x - x1) * dA) for x in xs])
+    own = ax is None
     fig, ax = _figure(ax, figsize=(7.5, 7.0))
     norm = Normalize(lo, hi)
     X = np.repeat(xs, eig.shape[1])
@@ -1082,6 +1151,9 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
         text += " Outside the c.g. range drawn: " + ", ".join(
             f"{MODE_LABELS.get(p.mode, p.mode)} kind {p.kind} ({p.method}) x = {p.cg:.3f}" for p in outside) + "."
     _caption(fig, text)
+    if own:   # laid out once here, not again for each format saved
+        fig.get_layout_engine().execute(fig)
+        fig.set_layout_engine("none")
     return fig
 
 
