@@ -322,12 +322,14 @@ def _level_map(bounds: Mapping[int, Sequence[dict]], zeta, wn):
 def _graded_level_map(spec, mode: str, aircraft_class: str, category: str, zeta, wn):
     """Level grid of ``mode`` at (zeta, omega_n): the grader itself
     (:func:`fbwhq.core.hq.grade_mode_arrays`) on every grid point, as a mode with these parameters
-    and no |phi/beta| (so increments that need it are not applied)."""
+    and no |phi/beta| (so increments that need it are not applied). Levels only: no margins are
+    computed (the grader's levels do not depend on them)."""
     from .core.hq import grade_mode_arrays
 
     z = np.asarray(zeta, dtype=float).ravel()
     g = grade_mode_arrays(spec, mode, {"zeta": z, "omega_n": np.asarray(wn, dtype=float).ravel(),
-                                       "time_to_double": np.full(z.size, np.nan)}, aircraft_class, category)
+                                       "time_to_double": np.full(z.size, np.nan)}, aircraft_class, category,
+                          margins=False)
     return g.level.reshape(np.shape(zeta)).astype(int)
 
 
