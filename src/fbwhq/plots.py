@@ -455,17 +455,19 @@ def _inside_axes(fig, artists) -> bool:
     return True
 
 
-def _freeze(fig, added=()):
-    """Finish a figure whose constrained layout was run before ``added`` (labels placed in pixels)
-    were drawn into it: the layout is run once more unless every added artist lies inside its axes
-    (then it would come out the same), and frozen, so that saving it (PNG and SVG) lays nothing out
-    again. Only for figures the plot function made itself (a caller's figure keeps its engine)."""
+def _freeze(fig, added=(), *, laid_out=True):
+    """Lay a finished figure out once and freeze the layout, so that saving it (PNG and SVG) lays
+    nothing out again. ``laid_out``: the constrained layout was run before ``added`` (labels placed
+    in pixels) were drawn into it; it is run once more unless every added artist lies inside its
+    axes (then it would come out the same). Only for figures the plot function made itself (a
+    caller's figure keeps its engine). The SVG is then laid out with the Agg text metrics, as the
+    PNG is (the s-plane's :func:`_settle` did so already)."""
     from matplotlib.layout_engine import ConstrainedLayoutEngine  # noqa: PLC0415
 
     eng = fig.get_layout_engine()
     if not isinstance(eng, ConstrainedLayoutEngine):
         return
-    if not _inside_axes(fig, added):
+    if not laid_out or not _inside_axes(fig, added):
         eng.execute(fig)
     fig.set_layout_engine("none")
 
@@ -1154,8 +1156,7 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
             f"{MODE_LABELS.get(p.mode, p.mode)} kind {p.kind} ({p.method}) x = {p.cg:.3f}" for p in outside) + "."
     _caption(fig, text)
     if own:   # laid out once here, not again for each format saved
-        fig.get_layout_engine().execute(fig)
-        fig.set_layout_engine("none")
+        _freeze(fig, laid_out=False)
     return fig
 
 

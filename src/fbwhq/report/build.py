@@ -847,20 +847,30 @@ def _run_design(c: _Case, design_fn, reason: str, folder: Path, plots) -> None:
     resp = d.get("responses")
     if resp:
         try:
-            from matplotlib.figure import Figure  # noqa: PLC0415
-
-            chans = list(resp.values())
-            fig = Figure(figsize=(7.0, 2.6 * len(chans)))
-            axs = np.atleast_1d(fig.subplots(len(chans), 1))
-            for ax, ch in zip(axs, chans):
-                pair = {f"open loop{'' if ch['open']['stable'] else ' (unstable)'}": (ch["t"], ch["open"]["y"]),
-                        "closed loop": (ch["t"], ch["closed"]["y"])}
-                plots.step_plot(pair, ax=ax, ylabel=ch["label"].split(" to ")[0] + " per rad", title=ch["label"])
-            fig.tight_layout()
+            fig = _steps_figure(plots, resp)
             plots.save_figure(fig, folder / f"{c.slug}-design-steps.png")
             c.design_lines.append(("steps", f"{c.slug}-design-steps.png"))
         except (KeyError, TypeError, ValueError, IndexError) as err:
             c.design_lines.append(("note", f"step responses not drawn: {err}"))
+
+
+def _steps_figure(plots, resp: dict):
+    """The design's step responses, one panel per channel (open loop dashed, closed loop solid).
+    The Agg canvas is attached before the layout, so that the layout and the PNG drawing share one
+    renderer and its text-metrics cache (the same bytes as a layout on a throwaway renderer)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: PLC0415
+    from matplotlib.figure import Figure  # noqa: PLC0415
+
+    chans = list(resp.values())
+    fig = Figure(figsize=(7.0, 2.6 * len(chans)))
+    FigureCanvasAgg(fig)
+    axs = np.atleast_1d(fig.subplots(len(chans), 1))
+    for ax, ch in zip(axs, chans):
+        pair = {f"open loop{'' if ch['open']['stable'] else ' (unstable)'}": (ch["t"], ch["open"]["y"]),
+                "closed loop": (ch["t"], ch["closed"]["y"])}
+        plots.step_plot(pair, ax=ax, ylabel=ch["label"].split(" to ")[0] + " per rad", title=ch["label"])
+    fig.tight_layout()
+    return fig
 
 
 def _equivalent_figures(c: _Case, d: dict, folder: Path, plots) -> dict:
