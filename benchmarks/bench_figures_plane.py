@@ -96,7 +96,8 @@ def setup(case_ids, designs_dir):
             lo_m, hi_m = sorted((cases[cid]["model"], cases[pid]["model"]), key=lambda x: x.condition.cg)
             d = hi_m.condition.cg - lo_m.condition.cg
             pts = manoeuvre_points(lo_m, hi_m, method="exact") + manoeuvre_points(lo_m, hi_m, method="paper")
-            cases[cid]["cg"] = (lo_m, hi_m, pts, (round(lo_m.condition.cg - 1.5 * d, 6), round(hi_m.condition.cg + 1.5 * d, 6)))
+            rng = (round(lo_m.condition.cg - 1.5 * d, 6), round(hi_m.condition.cg + 1.5 * d, 6))
+            cases[cid]["cg"] = (lo_m, hi_m, pts, rng)
     return spec, cases
 
 
@@ -107,7 +108,8 @@ def jobs(spec, cases, case_ids):
         c = cases[cid]
         if "cg" in c:
             lo_m, hi_m, pts, rng = c["cg"]
-            out.append(("cg", f"{cid}-cg", lambda P, new, a=lo_m, b=hi_m, p=pts, r=rng: P.root_locus_cg_plot(a, b, p, r)))
+            out.append(("cg", f"{cid}-cg",
+                        lambda P, new, a=lo_m, b=hi_m, p=pts, r=rng: P.root_locus_cg_plot(a, b, p, r)))
 
         def sp(P, new, c=c, cid=cid):
             g = c["assessment"].grades

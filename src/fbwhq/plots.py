@@ -385,8 +385,9 @@ def _bound_key(bd) -> str:
 def _bound_masks(regions, zeta, wn) -> dict:
     """{bound key: :func:`_met` grid} of every distinct bound of ``regions``: the pole quantities
     derived once for the grid and each distinct bound evaluated once, by the same rule as :func:`_met`
-    (:func:`fbwhq.core.hq.evaluate_criterion`, whose ``passed`` does not depend on ``margins``); the regions are cumulative, so :func:`_met` per region
-    and bound evaluated the Level 3 bounds three times and derived the quantities each time."""
+    (:func:`fbwhq.core.hq.evaluate_criterion`, whose ``passed`` does not depend on ``margins``). The
+    regions are cumulative: :func:`_met` per region and bound (the reference, tests/test_plots_plane.py)
+    evaluated the Level 3 bounds three times and derived the quantities each time."""
     from .core.hq import evaluate_criterion
 
     q = None
