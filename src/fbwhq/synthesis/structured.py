@@ -301,6 +301,14 @@ class _Loop:
             C.append(c)
         self.E = np.array(E)
         self.C = np.array(C)
+        # each E_i has one nonzero row (the actuator row of its input): the eigenvalue gradients need only those
+        # rows (:func:`_eig_gradients`); None when some E_i has more than one (a loop built otherwise)
+        rows = [np.flatnonzero(np.any(Ei != 0, axis=1)) for Ei in self.E]
+        if all(len(r) <= 1 for r in rows):
+            self.E_row = np.array([int(r[0]) if len(r) else 0 for r in rows], int)
+            self.E_rows = self.E[np.arange(len(rows)), self.E_row, :] if len(rows) else np.zeros((0, N))
+        else:
+            self.E_row = self.E_rows = None
 
     def A_cl(self, k):
         return self.A0 + np.tensordot(np.asarray(k, float), self.E, axes=1)
@@ -486,7 +494,9 @@ def _eig_lr(A):
             raise np.linalg.LinAlgError("eigenvector matrix singular")
         vl = vlh.conj().T
         den = np.ones(len(w), complex)
-        kappa = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
+        # np.linalg.norm(v, axis=0) as numpy computes it (its vector 2-norm branch), without its dispatch
+        kappa = np.sqrt(np.add.reduce((vl.conj() * vl).real, axis=0)) * np.sqrt(np.add.reduce((vr.conj() * vr).real,
+                                                                                             axis=0))
         return w, vl, vr, den, kappa
     except np.linalg.LinAlgError:
         import scipy.linalg  # noqa: PLC0415
@@ -515,6 +525,7 @@ class _Groups:
         self.ref = None
         self.since = 0
         self.counts = {"scratch": 0, "carried": 0}
+        self._sets_of = None  # (reference naming, root count, its index sets and other-group mask)
 
     @staticmethod
     def _index_sets(g):
@@ -542,24 +553,36 @@ class _Groups:
                 "augmented": {nm: sorted(v) for nm, v in grp["augmented"].items()},
                 "ambiguous": [sorted(a) for a in grp.get("ambiguous", [])]}
 
-    def _carry(self, k, w):
-        from scipy.optimize import linear_sum_assignment  # noqa: PLC0415
-
-        k0, w0, dw0, kap0, g0 = self.ref
-        if len(w0) != len(w):
-            return None
-        pred = w0 + np.where(kap0 <= KAPPA_EIG, (np.asarray(k, float) - k0) @ dw0, 0.0)
+    def _reference_sets(self, g0, n):
+        """``(sets, other)`` of the reference naming ``g0`` over ``n`` roots: its index sets and the mask of root
+        pairs in different groups; None when a root is in no group. Kept for the last ``g0`` seen."""
+        last = self._sets_of
+        if last is not None and last[0] is g0 and last[1] == n:
+            return last[2]
         sets = self._index_sets(g0)
-        gl = [-1] * len(w0)
+        gl = [-1] * n
         for j, (_, _, idx) in enumerate(sets):
             for i in idx:
                 gl[i] = j
         if min(gl, default=0) < 0:
+            out = None
+        else:
+            gid = np.array(gl)
+            out = (sets, gid[:, None] != gid[None, :])
+        self._sets_of = (g0, n, out)
+        return out
+
+    def _carry(self, k, w):
+        k0, w0, dw0, kap0, g0 = self.ref
+        if len(w0) != len(w):
             return None
-        gid = np.array(gl)
+        pred = w0 + np.where(kap0 <= KAPPA_EIG, (np.asarray(k, float) - k0) @ dw0, 0.0)
+        ref = self._reference_sets(g0, len(w0))
+        if ref is None:
+            return None
+        sets, other = ref
         cost = np.abs(pred[:, None] - w[None, :])
-        r, c = linear_sum_assignment(cost)
-        other = gid[:, None] != gid[None, :]
+        r, c = _assignment(cost)
         dp = np.abs(pred[:, None] - pred[None, :])
         gap = np.where(other, dp, np.inf).min(axis=1)
         if not np.all(cost[r, c] <= CARRY_FRACTION * gap[r]):
@@ -578,6 +601,30 @@ class _Groups:
             out["airframe" if kind == "a" else "augmented"][nm] = new
         out["ambiguous"] = [sorted(m[i] for i in a) for a in g0.get("ambiguous", [])]
         return out
+
+
+#: The nearest-root assignment is taken as the minimum-cost one (:func:`_assignment`) when every row's nearest
+#: column is unique and closer than its second nearest by more than this fraction of the largest cost.
+ASSIGNMENT_MARGIN = 1e-9
+
+
+def _assignment(cost):
+    """``scipy.optimize.linear_sum_assignment(cost)`` of a square cost matrix: where each row's nearest column is a
+    different column and nearer than the row's second nearest by more than :data:`ASSIGNMENT_MARGIN` times the
+    largest entry, that nearest-column permutation is the unique minimum (any other permutation moves at least
+    two rows to a column at least that margin dearer), which the solver returns (tested against it); otherwise
+    the solver."""
+    n = cost.shape[0]
+    if n >= 2 and cost.shape == (n, n):
+        two = np.partition(cost, 1, axis=1)
+        top = float(cost.max())
+        c = cost.argmin(axis=1)
+        if (math.isfinite(top) and len(set(c.tolist())) == n
+                and bool(np.all(two[:, 1] - two[:, 0] > ASSIGNMENT_MARGIN * top))):
+            return np.arange(n), c
+    from scipy.optimize import linear_sum_assignment  # noqa: PLC0415
+
+    return linear_sum_assignment(cost)
 
 
 def _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx):
@@ -738,42 +785,79 @@ def _above(values, idx, bound):
     return max(v) > bound
 
 
-def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None = None, fresh: bool = False,
-                 cache: dict | None = None):
-    """All constraints g_j(k) <= 0 (scaled) with gradients, from the current mode groups.
+def _eig_gradients(loop: _Loop, vl, vr, den):
+    """``d lambda_i / d k`` = ``l_i^H E r_i / (l_i^H r_i)`` for every gain (rows) and root (columns).
 
-    ``groups``: a :class:`_Groups` carrying the names along an SQP path (None: named from scratch);
-    ``cache``: a dict kept by the caller for the same ``targets`` (bounds and :class:`_Plan` per structure)."""
-    A = loop.A_cl(k)
-    w, vl, vr, den, kappa = _eig_lr(A)
+    Each ``E_k`` has one nonzero row ``j_k`` (:class:`_Loop`), so the sum ``sum_j sum_l conj(l_ji) E_kjl r_li`` has
+    nonzero terms only at ``j = j_k``: the einsum over those rows adds the same products in the same order as the
+    einsum over all of them (bit for bit, tests/test_structured_speed.py), with 1/N of the work."""
     with np.errstate(all="ignore"):
-        dw = np.einsum("ji,kjl,li->ki", vl.conj(), loop.E, vr) / den
-    grp = (groups or _Groups(loop.names))(A, k, (w, vl, vr), dw, kappa, fresh=fresh)
-    cache = {} if cache is None else cache
+        if loop.E_rows is not None:
+            return np.einsum("ki,kl,li->ki", vl.conj()[loop.E_row, :], loop.E_rows, vr) / den
+        return np.einsum("ji,kjl,li->ki", vl.conj(), loop.E, vr) / den
+
+
+#: Group structures memoised per constraint cache (then cleared): :func:`_structure`.
+STRUCTURES_MAX = 256
+
+
+def _structure(grp, targets, cache):
+    """``(plan, notes, idx, i1, i2, i0)`` of one naming ``grp``: its :func:`_group_specs` (``notes``), their
+    :class:`_Plan` (shared by every structure with the same tags and sizes, as before), the group index lists
+    and the index arrays of the pair and one-root groups. A function of the naming's index sets and the targets
+    only, so memoised in ``cache`` (kept by the caller for the same targets) by those index sets."""
+    skey = (tuple((nm, tuple(v)) for nm, v in grp["airframe"].items()),
+            tuple((nm, tuple(v)) for nm, v in grp["augmented"].items()),
+            tuple(tuple(a) for a in grp.get("ambiguous", [])))
+    memo = cache.get("structures")
+    if memo is None or len(memo) >= STRUCTURES_MAX:
+        memo = cache["structures"] = {}
+    hit = memo.get(skey)
+    if hit is not None:
+        return hit
     specs, notes = _group_specs(grp, targets, cache.setdefault("bounds", {}))
     key = tuple((tag, len(idx)) for tag, idx, _ in specs)
     plan = cache.get(key)
     if plan is None:
         plan = cache[key] = _Plan(specs)
-    nk, ng = len(k), len(specs)
+    idx = [list(s[1]) for s in specs]
+    i1 = np.array([idx[j][0] for j in plan.p2l]) if plan.p2.size else None
+    i2 = np.array([idx[j][1] for j in plan.p2l]) if plan.p2.size else None
+    i0 = np.array([idx[j][0] for j in plan.p1l]) if plan.p1.size else None
+    hit = memo[skey] = (plan, tuple(notes), idx, i1, i2, i0)
+    return hit
+
+
+def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None = None, fresh: bool = False,
+                 cache: dict | None = None):
+    """All constraints g_j(k) <= 0 (scaled) with gradients, from the current mode groups.
+
+    ``groups``: a :class:`_Groups` carrying the names along an SQP path (None: named from scratch);
+    ``cache``: a dict kept by the caller for the same ``targets`` (bounds, :class:`_Plan` and index arrays per
+    structure, :func:`_structure`)."""
+    A = loop.A_cl(k)
+    w, vl, vr, den, kappa = _eig_lr(A)
+    dw = _eig_gradients(loop, vl, vr, den)
+    grp = (groups or _Groups(loop.names))(A, k, (w, vl, vr), dw, kappa, fresh=fresh)
+    cache = {} if cache is None else cache
+    plan, notes, idx, i1, i2, i0 = _structure(grp, targets, cache)
+    nk, ng = len(k), len(idx)
     x1, x0, size = np.zeros(ng), np.zeros(ng), np.zeros(ng)
     dx1, dx0 = np.zeros((ng, nk)), np.zeros((ng, nk))
-    idx = [list(s[1]) for s in specs]
     p2, p1 = plan.p2, plan.p1
     if p2.size:
-        i1 = np.array([idx[j][0] for j in plan.p2l])
-        i2 = np.array([idx[j][1] for j in plan.p2l])
         l1, l2, d1, d2 = w[i1], w[i2], dw[:, i1].T, dw[:, i2].T
         x1[p2] = -(l1 + l2).real
         x0[p2] = (l1 * l2).real
         dx1[p2] = -(d1 + d2).real
         dx0[p2] = (d1 * l2[:, None] + l1[:, None] * d2).real
     if p1.size:
-        i0 = np.array([idx[j][0] for j in plan.p1l])
         x1[p1] = w[i0].real
         dx1[p1] = dw[:, i0].T.real
-    kl = kappa.tolist()
-    for j in range(ng):  # near a coalescence: the invariant-subspace restriction (Schur projector)
+    # near a coalescence (some root's kappa above KAPPA_EIG, or NaN): the invariant-subspace restriction (Schur
+    # projector) for the groups concerned; with every kappa at most KAPPA_EIG no group is
+    kl = None if kappa.max() <= KAPPA_EIG else kappa.tolist()
+    for j in range(ng if kl is not None else 0):
         if _above(kl, idx[j], KAPPA_EIG):
             c = _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx[j])
             if c[0] == "root":
@@ -783,7 +867,7 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
     size[p2] = np.sqrt(np.abs(x0[p2]))
     size[p1] = np.abs(x1[p1])
     g, G = plan.evaluate(x1, x0, dx1, dx0, size)
-    return list(plan.names), g, G.reshape(len(g), nk), notes
+    return list(plan.names), g, G.reshape(len(g), nk), list(notes)
 
 
 def _constraints_by_rows(loop: _Loop, k, targets: DesignTargets):
@@ -930,7 +1014,9 @@ def _solve_qp_clarabel(k, s, g, G, tr, rho, inset=1e-6, elastic=True, H=None):
     k, s, g = np.asarray(k, float), np.asarray(s, float), np.asarray(g, float)
     nk, nc = len(k), len(g)
     G = np.asarray(G, float).reshape(nc, nk)
-    tr = np.broadcast_to(np.asarray(tr, float), (nk,))
+    tr = np.asarray(tr, float)
+    if tr.shape != (nk,):
+        tr = np.broadcast_to(tr, (nk,))
     ns = nc if (elastic and nc) else 0
     Pd, q = _qp_objective(k, s, ns, rho, elastic, H)
     qs = _qp_structure(nk, nc, ns)
