@@ -7,6 +7,15 @@
         tests/test_sqp_perf.py patched in (``_solve_qp_clarabel_reference``, the numpy ``_carry``, the previous
         vectorised ``_constraints``, ``REUSE_START_EVALUATIONS = False``, core's ``_spectral_projector_reference``), "after" = the code as it is; the two
         alternate, medians of REPEATS (default 3); a Markdown table, answers checked equal.
+    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_design_sqp.py against REV [REPEATS] [CASE,...]
+        session 5: the registry's ``structured`` synthesis (``get_method("structured")(model, targets, limits)`` with
+        the targets and limits ``design()`` builds: Level 1, margin 0.2; ``CASE@0.1`` for another margin) with
+        ``src/fbwhq/synthesis/structured.py`` of git revision REV (loaded beside the tree's as
+        ``fbwhq.synthesis._structured_before``) against the tree's, alternating, medians of REPEATS (default 5) of
+        CPU seconds (``time.process_time``: less sensitive to the load of the shared machine than wall time) and
+        wall seconds, the start-gain memos warm (the SQP alone); then every case once more with the memos cleared
+        (cold, as a campaign's first attempt). Every answer is compared: gains, status, violations, kept start,
+        per-start records, iteration histories, notes; the largest relative gain difference is printed.
 """
 import os
 import statistics
@@ -177,8 +186,99 @@ def seed_cases():
     json.dump(out, open(sys.argv[1], "w"), indent=1)
 
 
+ALL_CASES = ["1a", "1b", "1c", "1d", "1e", "1f", "1g", "1h", "1i", "1j", "2a", "2b", "2c", "2d", "2e", "2f", "2g",
+             "2h", "1d@0.1"]
+
+
+def _design_problem(case, margin):
+    """``(model, targets, limits)`` as ``fbwhq.design.orchestrate.design`` builds them for the nominal attempts."""
+    from fbwhq.criteria import load_spec
+    from fbwhq.design import checks
+    from fbwhq.design.orchestrate import _applicable_targets
+    from fbwhq.grading import resolve_class_category
+    from fbwhq.synthesis.contract import input_limits
+    from fbwhq.synthesis.from_spec import open_loop_inputs, targets_from_spec
+
+    m = load_model(case)
+    spec = load_spec("mil-f-8785c")
+    cls, cat = resolve_class_category(m, None, None)
+    _, oli = open_loop_inputs(m, spec, cls, cat)
+    tg, _ = _applicable_targets(targets_from_spec(spec, cls, cat, 1, margin=margin, **oli),
+                                checks.expected_modes(m.states), spec)
+    return m, tg, input_limits(m)
+
+
+def _answer(r):
+    d = r.details
+    return {"gains": d.gains, "status": d.status, "ok": d.ok, "violations": list(d.violations), "margin_ok": d.margin_ok,
+            "iterations": d.iterations, "start": d.start, "starts": d.starts, "history": d.history,
+            "result": (r.status, list(r.violations), list(r.notes), r.ok)}
+
+
+def against():
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    rev = sys.argv[2]
+    rep = int(sys.argv[3]) if len(sys.argv) > 3 else 5
+    cases = sys.argv[4].split(",") if len(sys.argv) > 4 else ALL_CASES
+    root = os.path.join(os.path.dirname(__file__), "..")
+    src = subprocess.run(["git", "-C", root, "show", f"{rev}:src/fbwhq/synthesis/structured.py"], check=True,
+                         capture_output=True, text=True).stdout
+    with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as f:
+        f.write(src)
+    spec = importlib.util.spec_from_file_location("fbwhq.synthesis._structured_before", f.name)
+    old = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = old
+    spec.loader.exec_module(old)
+    os.unlink(f.name)
+    print(f"load average {os.getloadavg()}; before = structured.py of {rev}, after = the tree's")
+    print("| case | CPU before [s] | CPU after [s] | ratio | wall before [s] | wall after [s] | ratio |")
+    print("|---|---|---|---|---|---|---|")
+    worst, sums = 0.0, [0.0, 0.0, 0.0, 0.0]
+    for case in cases:
+        cid, _, mg = case.partition("@")
+        m, tg, lim = _design_problem(cid, float(mg) if mg else 0.2)
+        a, b = _answer(old.run(m, tg, lim)), _answer(st.run(m, tg, lim))  # (start-gain memos warm from here on)
+        for g in a["gains"]:
+            if a["gains"][g] != b["gains"][g]:
+                worst = max(worst, abs(a["gains"][g] - b["gains"][g]) / max(abs(a["gains"][g]), 1e-300))
+        if a != b:
+            sys.exit(f"{case}: the answers differ")
+        cb, ca, wb, wa = [], [], [], []
+        for _ in range(rep):
+            for fn, cl, wl in ((old.run, cb, wb), (st.run, ca, wa)):
+                c0, w0 = time.process_time(), time.perf_counter()
+                fn(m, tg, lim)
+                cl.append(time.process_time() - c0)
+                wl.append(time.perf_counter() - w0)
+        row = [statistics.median(x) for x in (cb, ca, wb, wa)]
+        sums = [x + y for x, y in zip(sums, row)]
+        print(f"| {case} | {row[0]:.3f} | {row[1]:.3f} | {row[0] / row[1]:.2f} | {row[2]:.3f} | {row[3]:.3f} | "
+              f"{row[2] / row[3]:.2f} |", flush=True)
+    print(f"| sum | {sums[0]:.3f} | {sums[1]:.3f} | {sums[0] / sums[1]:.2f} | {sums[2]:.3f} | {sums[3]:.3f} | "
+          f"{sums[2] / sums[3]:.2f} |")
+    print(f"largest relative gain difference: {worst:.3g}")
+    # cold: the start gains (place_modes, lqr_design) computed in the first call, as in a campaign's first attempt
+    cold = [0.0, 0.0]
+    for case in cases:
+        cid, _, mg = case.partition("@")
+        m, tg, lim = _design_problem(cid, float(mg) if mg else 0.2)
+        for i, mod in enumerate((old, st)):
+            mod._START_CACHE.clear()
+            c0 = time.process_time()
+            mod.run(m, tg, lim)
+            cold[i] += time.process_time() - c0
+    print(f"cold (start-gain memos cleared before each call), CPU seconds over the cases: before {cold[0]:.2f}, "
+          f"after {cold[1]:.2f}, ratio {cold[0] / cold[1]:.2f}")
+    print(f"load average {os.getloadavg()}")
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "overhead":
         main()
+    elif len(sys.argv) > 2 and sys.argv[1] == "against":
+        against()
     else:
         seed_cases()
