@@ -35,7 +35,7 @@ from fbwhq.synthesis import structured as st  # noqa: E402
 from fbwhq.core.modes import _spectral_projector_reference  # noqa: E402
 import fbwhq.synthesis.structured_multi  # noqa: E402,F401
 
-REP = int(sys.argv[2]) if len(sys.argv) > 2 else 3
+REP = int(sys.argv[2]) if len(sys.argv) > 2 and sys.argv[1] == "overhead" else 3
 
 
 class _Ref:

@@ -245,8 +245,10 @@ def test_assignment_equals_linear_sum_assignment_on_a_design(monkeypatch):
         costs.append(cost.copy())
         return real(cost)
 
-    monkeypatch.setattr(st, "_assignment", spy)
-    st.structured_design(m.A, m.B, m.states, tg, inputs=m.inputs, speed=m.condition.speed, variants=((True, True),))
+    with monkeypatch.context() as mp:
+        mp.setattr(st, "_assignment", spy)
+        st.structured_design(m.A, m.B, m.states, tg, inputs=m.inputs, speed=m.condition.speed,
+                             variants=((True, True),))
     assert len(costs) > 50
     for cost in costs:
         _check_assignment(cost)
