@@ -210,8 +210,8 @@ def _design_problem(case, margin):
 
 def _answer(r):
     d = r.details
-    return {"gains": d.gains, "status": d.status, "ok": d.ok, "violations": list(d.violations), "margin_ok": d.margin_ok,
-            "iterations": d.iterations, "start": d.start, "starts": d.starts, "history": d.history,
+    return {"gains": d.gains, "status": d.status, "ok": d.ok, "violations": list(d.violations),
+            "margin_ok": d.margin_ok, "iterations": d.iterations, "start": d.start, "starts": d.starts, "history": d.history,
             "result": (r.status, list(r.violations), list(r.notes), r.ok)}
 
 

@@ -45,7 +45,9 @@ where the single-root derivatives blow up) from the restriction ``M`` above - th
 first-order predicted roots matched by minimum-cost assignment, as :func:`fbwhq.batch.track_modes`), named
 from scratch when that match is ambiguous, every :data:`RENAME_EVERY` evaluations and at the end of every SQP
 run (which goes on from there when the names from scratch differ); the rows of all groups are evaluated as
-arrays (:class:`_Plan`).
+arrays (:class:`_Plan`). Each ``E_i`` has one nonzero row (the actuator row of its input), so the gradients
+``l^H E_i r`` are summed over that row only (:func:`_eig_gradients`: the same products in the same order, 1/N of
+the work); the specs, plan and index arrays of a naming are memoised by its index sets (:func:`_structure`).
 Each iteration linearises the constraints at the current gains and solves a convex QP with
 elastic slacks (penalty ``rho``) and a trust region with Clarabel (:data:`QP_SOLVER`); a step is
 accepted on the exact merit ``J + rho sum max(0, g)``, after a second-order correction (the
