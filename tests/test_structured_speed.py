@@ -318,3 +318,24 @@ def test_structured_multi_equals_the_previous_paths(monkeypatch):
         prev = structured_multi_design(models, tg, **kw)
     assert (fast.gains, fast.start, fast.iterations, fast.status, fast.starts, fast.ok_per_model) == \
         (prev.gains, prev.start, prev.iterations, prev.status, prev.starts, prev.ok_per_model)
+
+
+@settings(max_examples=100, deadline=None)
+@given(n=hs.integers(1, 13), nk=hs.integers(1, 9), seed=hs.integers(0, 2 ** 32 - 1))
+def test_loop_matrix_equals_tensordot(n, nk, seed):
+    rng = np.random.default_rng(seed)
+    loop = st._Loop.__new__(st._Loop)
+    loop.A0 = rng.normal(size=(n, n))
+    loop.E = rng.normal(size=(nk, n, n)) * (rng.random((nk, n, n)) < 0.3)
+    for k in (rng.normal(size=nk), rng.normal(size=nk) * 1e6, np.zeros(nk)):
+        assert _same_bytes(loop.A_cl(k), loop.A0 + np.tensordot(k, loop.E, axes=1))
+        assert _same_bytes(loop.A_cl(list(k)), loop.A0 + np.tensordot(k, loop.E, axes=1))
+    loop.E = loop.E * 2.0  # a new E: the row view is rebuilt
+    assert _same_bytes(loop.A_cl(k), loop.A0 + np.tensordot(k, loop.E, axes=1))
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_loop_matrix_of_the_seed_cases_equals_tensordot(case):
+    _, _, loop = _problem(case)
+    for k in _walk(loop, 47, count=10):
+        assert _same_bytes(loop.A_cl(k), loop.A0 + np.tensordot(k, loop.E, axes=1))

@@ -313,7 +313,16 @@ class _Loop:
             self.E_row = self.E_rows = None
 
     def A_cl(self, k):
-        return self.A0 + np.tensordot(np.asarray(k, float), self.E, axes=1)
+        """``A0 + sum_i k_i E_i``: ``numpy.tensordot(k, E, axes=1)``'s own product (``dot`` of ``k`` as a row with
+        ``E`` as an ``(n_gain, N*N)`` view), without its axis bookkeeping; bytes equal (tested)."""
+        k = np.asarray(k, float)
+        E = self.E
+        E2 = getattr(self, "_E2", None)
+        if E2 is None or E2.base is not E or k.shape != (E.shape[0],):
+            if k.shape != (E.shape[0],) or not E.flags.c_contiguous:
+                return self.A0 + np.tensordot(k, E, axes=1)
+            E2 = self._E2 = E.reshape(E.shape[0], -1)
+        return self.A0 + np.dot(k.reshape(1, -1), E2).reshape(E.shape[1:])
 
 
 def architecture_from(arch) -> Architecture:
