@@ -71,8 +71,48 @@ def _cluster_tol(eigs: np.ndarray) -> float:
     return 1e-7 * scale
 
 
-def _atoms(eigs: np.ndarray) -> list[list[int]]:
+def _atoms(eigs: np.ndarray, tol: float | None = None) -> list[list[int]]:
     """Group eigenvalue indices into atoms: conjugate pairs, and clusters of coincident roots.
+
+    An atom is never split between modes: a complex root goes with its conjugate, and roots equal
+    to within round-off (a repeated or defective eigenvalue) have no separate invariant subspaces.
+    ``tol``: :func:`_cluster_tol` of ``eigs`` when the caller has it (the same number).
+    """
+    if tol is None:
+        tol = _cluster_tol(eigs)
+    n = len(eigs)
+    # the pairs (i < j) that join: coincident within max(tol, 1e-4 sqrt(|lambda_i| tol)), or conjugate within tol
+    # (all pairs at once; the groups are the connected components, whatever the order of the unions; the same
+    # comparisons on the same numbers as _atoms_reference, the upper triangle read in Python)
+    z = np.asarray(eigs, dtype=complex)
+    lim = np.maximum(tol, 1e-4 * np.abs(z) ** 0.5 * tol ** 0.5)[:, None]
+    d = z[:, None] - z[None, :]
+    join = np.abs(d) <= lim
+    cplx = np.abs(z.imag) > tol
+    if cplx.any():
+        join |= cplx[:, None] & (np.abs(z[:, None] - z.conj()[None, :]) <= tol)
+    ii, jj = np.nonzero(join)
+    pairs = [(i, j) for i, j in zip(ii.tolist(), jj.tolist()) if i < j]
+    if not pairs:
+        return [[i] for i in range(n)]
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in pairs:
+        parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def _atoms_reference(eigs: np.ndarray) -> list[list[int]]:
+    """:func:`_atoms` as written in session 4 (kept for the tests: the same atoms).
 
     An atom is never split between modes: a complex root goes with its conjugate, and roots equal
     to within round-off (a repeated or defective eigenvalue) have no separate invariant subspaces.
@@ -255,6 +295,40 @@ class Participation:
                 d = np.abs(np.diag(spectral_projector(self.A, self.w, key)).real)
             self._cache[key] = d
         return d
+
+    def shares(self, groups) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`raw` of several groups at once, normalised: ``(S, t)`` with ``S[g] = raw / t[g]`` (``raw`` where
+        ``t[g]`` is 0) and ``t[g] = raw.sum()``, row by row the numbers of ``d = raw(group); d / d.sum()``.
+
+        The groups of one or two roots that take the eigenvector form are computed together (the same additions
+        of the same two columns' real parts, the same row sums: a C-ordered row of ``S`` is summed as the 1-D
+        ``raw``); the others one by one by :meth:`raw`. Each group's ``raw`` is cached as :meth:`raw` caches it.
+        """
+        keys = [tuple(sorted(g)) for g in groups]
+        n = self.A.shape[0]
+        D = np.empty((len(keys), n))
+        if self._diag is not None:
+            ok = self._ok.tolist()
+            one = [j for j, k in enumerate(keys) if len(k) == 1 and ok[k[0]]]
+            two = [j for j, k in enumerate(keys) if len(k) == 2 and ok[k[0]] and ok[k[1]]]
+        else:
+            one, two = [], []
+        rest = sorted(set(range(len(keys))) - set(one) - set(two))
+        if one or two:
+            R = self._diag.real.T   # row i: Re diag of r_i l_i^H / (l_i^H r_i)
+            if one:
+                D[one] = np.abs(R[[keys[j][0] for j in one]])
+            if two:
+                D[two] = np.abs(R[[keys[j][0] for j in two]] + R[[keys[j][1] for j in two]])
+            for j in one + two:
+                self._cache.setdefault(keys[j], D[j])
+        for j in rest:
+            D[j] = self.raw(keys[j])
+        t = D.sum(axis=1)
+        S = D.copy()
+        pos = t > 0
+        S[pos] = D[pos] / t[pos, None]
+        return S, t
 
 
 def group_participation(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:

@@ -11,6 +11,7 @@ synthesis all use these functions; nothing here imports above :mod:`fbwhq.core`.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass, field
 
@@ -20,6 +21,7 @@ from ..errors import FbwhqError
 from .constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, MODE_ORDER, is_augmented
 from .modes import (
     _atoms,
+    _atoms_reference,
     _root_order,
     _cluster_tol,
     _split_clusters,
@@ -189,23 +191,35 @@ def _closed_loop_groups_reference(A_cl: np.ndarray, state_names) -> dict:
     return _closed_loop_groups(A_cl, state_names, schur=True)
 
 
-def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True) -> dict:
+def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True,
+                        batched: bool = True) -> dict:
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
         raise NamingError(f"A_cl is {A.shape}, expected {len(names)}x{len(names)} for states {names}")
     pp = Participation(A, eig=eig, schur=schur)
     w = pp.w
-    atoms = _atoms(w)
     # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
     tol = _cluster_tol(w)
+    atoms = _atoms(w, tol) if batched else _atoms_reference(w)
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(w[a[0]].imag) <= tol)]
     if eig is None or cluster_rule:  # (the SQP's eigenvector path, eig given, cluster_rule False: kappa only)
         pp.schur_for(i for c in clusters for i in c)
-    can = [i for i, s in enumerate(names) if _is_canonical(s)]
-    aug = [i for i, s in enumerate(names) if not _is_canonical(s)]
+    can, aug = _state_split(tuple(names))
     cache: dict[tuple, np.ndarray] = {}
     amp: dict[tuple, float] = {}
+    if batched:
+        # every atom's participation at once (Participation.shares: the numbers part() gives one by one below, the
+        # batched=False reference path) and the atoms' augmented shares as one row sum
+        S, t = pp.shares(atoms)
+        share_aug = S[:, aug].sum(axis=1).tolist() if aug else [0.0] * len(atoms)
+        tl = t.tolist()
+        aug_share = {}
+        for j, a in enumerate(atoms):
+            key = tuple(a)   # (atoms are sorted)
+            cache[key] = S[j]
+            amp[key] = tl[j] / len(key)
+            aug_share[key] = share_aug[j]
 
     def part(group):
         key = tuple(sorted(group))
@@ -222,7 +236,8 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
 
     notes: list[str] = []
     ambiguous: list[list[int]] = []
-    aug_share = {tuple(a): float(part(a)[aug].sum()) if aug else 0.0 for a in atoms}
+    if not batched:
+        aug_share = {tuple(a): float(part(a)[aug].sum()) if aug else 0.0 for a in atoms}
     air_atoms = [a for a in atoms if aug_share[tuple(a)] <= 0.5]
     n_air = len(can)
     count = sum(len(a) for a in air_atoms)
@@ -286,6 +301,12 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
             notes.append(f"root(s) {np.round(w[a], 4)} could not be named; reported as unassigned")
     return {"eigenvalues": w, "airframe": airframe, "augmented": augmented, "notes": notes, "part": part,
             "ambiguous": ambiguous, "unidentified": unidentified}
+
+
+@functools.lru_cache(maxsize=64)
+def _state_split(names: tuple) -> tuple[list[int], list[int]]:
+    """Indices of the canonical and of the augmented states of ``names`` (read only)."""
+    return ([i for i, s in enumerate(names) if _is_canonical(s)], [i for i, s in enumerate(names) if not _is_canonical(s)])
 
 
 def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None) -> dict[str, list[int]]:
