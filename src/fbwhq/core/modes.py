@@ -269,10 +269,14 @@ class Participation:
         self.w = w
         if schur:
             return
-        den = np.sum(vl.conj() * vr, axis=0)
+        vlc = vl.conj()
+        den = np.add.reduce(vlc * vr, axis=0)
         with np.errstate(all="ignore"):
-            self._kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
-            self._diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
+            # (np.linalg.norm(v, axis=0) written out: what it computes for a complex array and one axis)
+            nl = np.sqrt(np.add.reduce((vlc * vl).real, axis=0))
+            nr = np.sqrt(np.add.reduce((vr.conj() * vr).real, axis=0))
+            self._kap = nl * nr / np.maximum(np.abs(den), 1e-300)
+            self._diag = vr * vlc / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
         self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT  # False for NaN
 
     def schur_for(self, indices) -> None:
@@ -441,13 +445,13 @@ def _identify(A, states, *, schur: bool, details: bool = True):
 
     all_idx = list(range(len(eigs)))
     if long_idx and lat_idx:
-        long_set = most_longitudinal(atoms, _subsets_of_size(atoms, all_idx, len(long_idx)), part, long_idx)
+        long_set = _most_longitudinal_of_sizes(atoms, [len(long_idx)], part, long_idx)  # (all_idx: every root)
         if long_set is None:
             # no union of atoms has the size of the longitudinal set (a cluster of coincident roots
             # straddles the two halves): split the clusters, keeping conjugate pairs together
             atoms = _split_clusters(eigs, atoms)
             share_cache.clear()
-            long_set = most_longitudinal(atoms, _subsets_of_size(atoms, all_idx, len(long_idx)), part, long_idx)
+            long_set = _most_longitudinal_of_sizes(atoms, [len(long_idx)], part, long_idx)
         lat_set = [i for i in all_idx if i not in long_set]
     elif long_idx:
         long_set, lat_set = all_idx, []
@@ -596,7 +600,34 @@ def most_longitudinal(atoms, candidates, part, long_idx):
     return best
 
 
-def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of) -> tuple[dict, list]:
+def _most_longitudinal_of_sizes(atoms, sizes, part, long_idx):
+    """``most_longitudinal(atoms, [sub for size in sizes for sub in _subsets_of_size(atoms, members, size)], part,
+    long_idx)`` with ``members`` every root of ``atoms``, without building the subsets: the same unions of atoms in
+    the same order, each scored as the sum of its atoms' longitudinal participation in atom order (the sums
+    :func:`most_longitudinal` forms), the first best kept. Tested against that form (tests/test_namer_speed.py)."""
+    na = len(atoms)
+    sizes_a = [len(a) for a in atoms]
+    srt = sorted(sizes_a)
+    atom_score: dict[int, float] = {}
+    best, best_score = None, -np.inf
+    for size in sizes:
+        for r in range(1, na + 1):
+            if sum(srt[:r]) > size:  # every union of r atoms is already too large
+                break
+            for combo in itertools.combinations(range(na), r):
+                if sum(sizes_a[j] for j in combo) != size:
+                    continue
+                score = 0
+                for j in combo:
+                    if j not in atom_score:
+                        atom_score[j] = part(atoms[j])[long_idx].sum()
+                    score = score + atom_score[j]
+                if score > best_score:
+                    best, best_score = combo, score
+    return None if best is None else sorted(i for j in best for i in atoms[j])
+
+
+def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of, *, tol: float | None = None) -> tuple[dict, list]:
     """The naming rules of :func:`identify_modes` on given longitudinal and lateral root sets.
 
     Shared with the closed-loop namer (:mod:`fbwhq.core.naming`), where ``part`` gives the
@@ -617,16 +648,23 @@ def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of) -> tuple[dict, lis
     Returns
     -------
     (modes, ambiguous)
-        Mode name -> root indices; names of ambiguous splits.
+        Mode name -> root indices; names of ambiguous splits. ``tol``: :func:`_cluster_tol` of ``eigs`` when the
+        caller has it.
     """
-    tol = _cluster_tol(eigs)
+    if tol is None:
+        tol = _cluster_tol(eigs)
     modes: dict[str, list[int]] = {}
     ambiguous: list[str] = []
     if long_set:
         u = s_of["u"]
         pairs = list(_subsets_of_size(atoms, long_set, 2))
         if pairs:
-            ranked = sorted(pairs, key=lambda g: (part(g)[u], -np.max(np.abs(eigs[g]))), reverse=True)
+            mags = np.abs(eigs)
+            if np.all(np.isfinite(mags)):  # the same largest magnitude of each pair, read from a list
+                mags = mags.tolist()
+                ranked = sorted(pairs, key=lambda g: (part(g)[u], -max([mags[i] for i in g])), reverse=True)
+            else:
+                ranked = sorted(pairs, key=lambda g: (part(g)[u], -np.max(np.abs(eigs[g]))), reverse=True)
             ph = ranked[0]
             rest = [i for i in long_set if i not in ph]
             if len(long_set) == 4 and part(ph)[u] - part(rest)[u] < AMBIGUOUS_SHARE:

@@ -26,6 +26,7 @@ from .modes import (
     _cluster_tol,
     _split_clusters,
     _identify,
+    _most_longitudinal_of_sizes,
     _subsets_of_size,
     Participation,
     mode_parameters,
@@ -288,7 +289,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
     for a in sorted(aug_atoms, key=lambda a: -float(w[a[0]].real)):
         add_aug(a, " (coupled)" if sorted(a) in ambiguous else "")
 
-    airframe = _name_airframe(A_cl, w, air_atoms, names, part, n_air)
+    airframe = _name_airframe(A_cl, w, air_atoms, names, part, n_air, fast=batched, tol=tol)
     unidentified = undetermined_modes(w, airframe, clusters, amplification, {})
     for k, why in unidentified.items():
         if k in airframe:
@@ -309,37 +310,45 @@ def _state_split(names: tuple) -> tuple[list[int], list[int]]:
     return ([i for i, s in enumerate(names) if _is_canonical(s)], [i for i, s in enumerate(names) if not _is_canonical(s)])
 
 
-def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None) -> dict[str, list[int]]:
+@functools.lru_cache(maxsize=64)
+def _state_rows(names: tuple):
+    """``({state: row}, longitudinal rows, lateral rows)`` of ``names`` (read only)."""
+    s_of = {s: i for i, s in enumerate(names)}
+    return (s_of, [s_of[s] for s in LONGITUDINAL_STATES if s in s_of], [s_of[s] for s in LATERAL_STATES if s in s_of])
+
+
+def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None, fast: bool = False, tol=None) -> dict[str, list[int]]:
     """identify_modes' rules (:func:`fbwhq.core.modes.name_modes`), with the participation of the
     canonical states of the full matrix.
 
     With fewer airframe roots than canonical states (ambiguous structure) the modes that can be
     formed are named and the others are missing.
     """
-    s_of = {s: i for i, s in enumerate(names)}
-    long_idx = [s_of[s] for s in LONGITUDINAL_STATES if s in s_of]
-    lat_idx = [s_of[s] for s in LATERAL_STATES if s in s_of]
+    s_of, long_idx, lat_idx = _state_rows(tuple(names))
     members = sorted(i for a in air_atoms for i in a)
 
     if long_idx and lat_idx:
         n_long = len(long_idx) if len(members) >= len(long_idx) + len(lat_idx) else None
-        sizes = [n_long] if n_long else [len(long_idx), len(long_idx) - 1, len(long_idx) - 2]
-        subs = [sub for size in sizes for sub in _subsets_of_size(air_atoms, members, size)]
         if n_long is None:  # ambiguous: the longitudinal set = atoms mostly longitudinal
             subs = [sorted(i for a in air_atoms for i in a if part(a)[long_idx].sum() > part(a)[lat_idx].sum())]
-        long_set = most_longitudinal(air_atoms, subs, part, long_idx)
+            long_set = most_longitudinal(air_atoms, subs, part, long_idx)
+        elif fast:  # (members = every root of air_atoms: the same subsets, not built)
+            long_set = _most_longitudinal_of_sizes(air_atoms, [n_long], part, long_idx)
+        else:
+            long_set = most_longitudinal(air_atoms, _subsets_of_size(air_atoms, members, n_long), part, long_idx)
         if long_set is None and n_long:
             # a cluster of coincident roots straddles the two halves (as in identify_modes): split the
             # clusters into conjugate pairs and real roots; the modes cut out of it are then not identified
             air_atoms = _split_clusters(w, air_atoms)
-            long_set = most_longitudinal(air_atoms, _subsets_of_size(air_atoms, members, n_long), part, long_idx)
+            long_set = (_most_longitudinal_of_sizes(air_atoms, [n_long], part, long_idx) if fast else
+                        most_longitudinal(air_atoms, _subsets_of_size(air_atoms, members, n_long), part, long_idx))
         long_set = long_set or []
         lat_set = [i for i in members if i not in long_set]
     elif long_idx:
         long_set, lat_set = members, []
     else:
         long_set, lat_set = [], members
-    modes, _ = name_modes(A_cl, w, air_atoms, long_set, lat_set, part, s_of)
+    modes, _ = name_modes(A_cl, w, air_atoms, long_set, lat_set, part, s_of, tol=tol)
     return {k: modes[k] for k in MODE_ORDER if k in modes}
 
 
