@@ -615,7 +615,7 @@ def _most_longitudinal_of_sizes(atoms, sizes, part, long_idx):
             if sum(srt[:r]) > size:  # every union of r atoms is already too large
                 break
             for combo in itertools.combinations(range(na), r):
-                if sum(sizes_a[j] for j in combo) != size:
+                if sum(map(sizes_a.__getitem__, combo)) != size:
                     continue
                 score = 0
                 for j in combo:

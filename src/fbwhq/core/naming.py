@@ -352,13 +352,19 @@ def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None, fast: bool = Fal
     return {k: modes[k] for k in MODE_ORDER if k in modes}
 
 
+@functools.lru_cache(maxsize=64)
+def _long_rows_in_order(names: tuple) -> list[int]:
+    """Rows of the longitudinal states in the order of ``names`` (read only)."""
+    return [i for i, s in enumerate(names) if s in LONGITUDINAL_STATES]
+
+
 def _make_mode(name, w, idx, part, names) -> Mode:
     idx = _root_order(w, idx)
     eigs = w[idx]
     share = part(idx)
-    long_idx = [i for i, s in enumerate(names) if s in LONGITUDINAL_STATES]
+    long_idx = _long_rows_in_order(tuple(names))
     return Mode(name=name, eigenvalues=np.asarray(eigs, dtype=complex),
-                participation={names[k]: float(share[k]) for k in range(len(names))},
+                participation=dict(zip(names, share.tolist())),
                 longitudinal_share=float(share[long_idx].sum()) if long_idx else 0.0, **mode_parameters(eigs))
 
 
