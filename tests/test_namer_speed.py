@@ -191,6 +191,38 @@ def test_random_perturbed_loops_named_the_same_by_both_paths(seed, sigma):
     _both(Ap, names, eig=(w, vlh.conj().T, vr))
 
 
+@pytest.mark.parametrize("label", ["2e-lqr", "1a-place", "1d-structured"])
+def test_closed_loop_groups_many_equal_one_by_one(loops, label):
+    items = [(A, names, eig) for A, names, eig in loops[label]]
+    # a loop of another shape, one with a wrong name count (raises NamingError), one with real eigenvectors
+    A0, names0, eig0 = items[0]
+    items += [(A0[:-1, :-1], names0[:-1], tuple(np.asarray(x)[..., :-1] if x.ndim == 1 else x[:-1, :-1] for x in eig0)),
+              (A0, names0[:-1], eig0)]
+    for rule in (True, False):
+        many = core_naming._closed_loop_groups_many(items, cluster_rule=rule)
+        assert len(many) == len(items)
+        for (A, names, eig), g in zip(items, many):
+            try:
+                ref = core_naming._closed_loop_groups(A, names, eig=eig, schur=False, cluster_rule=rule, batched=False)
+            except Exception as err:  # noqa: BLE001
+                assert type(g) is type(err) and str(g) == str(err)
+                continue
+            _same_groups(g, ref)
+    assert isinstance(many[-1], core_naming.NamingError)
+
+
+def test_atoms_many_equal_atoms(loops):
+    for label in loops:
+        W = np.array([e[0] for _, _, e in loops[label]])
+        tols, atoms = core_modes._atoms_many(W)
+        for w, t, a in zip(W, tols, atoms):
+            assert t == core_modes._cluster_tol(w)
+            assert a == _atoms_reference(w)
+    W = np.array([[-1.0 + 0j, -1.0 + 1e-9, -2.0, -3.0], [-1 + 2j, -1 - 2j, -1 + 2j, -1 - 2j], [0j, 0, 0, -1]])
+    tols, atoms = core_modes._atoms_many(W)
+    assert atoms == [_atoms_reference(w) for w in W]
+
+
 def test_zz_largest_participation_difference_printed():
     print(f"\nlargest participation difference fast vs reference: {_LARGEST['participation']:.3g}")
     assert _LARGEST["participation"] == 0.0

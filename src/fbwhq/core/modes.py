@@ -92,7 +92,12 @@ def _atoms(eigs: np.ndarray, tol: float | None = None) -> list[list[int]]:
     if cplx.any():
         join |= cplx[:, None] & (np.abs(z[:, None] - z.conj()[None, :]) <= tol)
     ii, jj = np.nonzero(join)
-    pairs = [(i, j) for i, j in zip(ii.tolist(), jj.tolist()) if i < j]
+    return _union_groups(n, [(i, j) for i, j in zip(ii.tolist(), jj.tolist()) if i < j])
+
+
+def _union_groups(n: int, pairs) -> list[list[int]]:
+    """The connected components of ``range(n)`` joined by ``pairs``, each in increasing order, sorted by their
+    first index (what :func:`_atoms` returns)."""
     if not pairs:
         return [[i] for i in range(n)]
     parent = list(range(n))
@@ -109,6 +114,29 @@ def _atoms(eigs: np.ndarray, tol: float | None = None) -> list[list[int]]:
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
     return sorted(groups.values(), key=lambda g: g[0])
+
+
+def _atoms_many(W: np.ndarray):
+    """``([_cluster_tol(w)], [_atoms(w, tol)])`` of the rows ``w`` of ``W`` (K, n), complex and finite: the same
+    comparisons on the same numbers (elementwise over the stack; the tolerance's ``tol ** 0.5`` in Python as
+    :func:`_atoms` forms it)."""
+    W = np.asarray(W)
+    K, n = W.shape
+    aw = np.abs(W)
+    tols = [1e-7 * max(float(m), 1e-12) for m in (aw.max(axis=1).tolist() if n else [1.0] * K)]
+    if not n:
+        return tols, [[] for _ in range(K)]
+    tol = np.array(tols)
+    t5 = np.array([t ** 0.5 for t in tols])
+    lim = np.maximum(tol[:, None], 1e-4 * aw ** 0.5 * t5[:, None])[:, :, None]
+    join = np.abs(W[:, :, None] - W[:, None, :]) <= lim
+    cplx = np.abs(W.imag) > tol[:, None]
+    join |= cplx[:, :, None] & (np.abs(W[:, :, None] - W.conj()[:, None, :]) <= tol[:, None, None])
+    kk, ii, jj = np.nonzero(join & ~np.tri(n, dtype=bool)[None])
+    pairs: list[list] = [[] for _ in range(K)]
+    for k, i, j in zip(kk.tolist(), ii.tolist(), jj.tolist()):
+        pairs[k].append((i, j))
+    return tols, [_union_groups(n, p) for p in pairs]
 
 
 def _atoms_reference(eigs: np.ndarray) -> list[list[int]]:
@@ -278,6 +306,32 @@ class Participation:
             self._kap = nl * nr / np.maximum(np.abs(den), 1e-300)
             self._diag = vr * vlc / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
         self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT  # False for NaN
+
+    @classmethod
+    def many(cls, As, eigs) -> list:
+        """``[Participation(A, eig=e) for A, e in zip(As, eigs)]`` for matrices of one size and eigenvector triples
+        ``(w, vl, vr)`` of one dtype each: the condition numbers and eigenvector diagonals of all of them from the
+        same elementwise operations and reductions along the same axis on the stacks (the same numbers)."""
+        W = np.array([e[0] for e in eigs])
+        VL = np.array([e[1] for e in eigs])
+        VR = np.array([e[2] for e in eigs])
+        vlc = VL.conj()
+        den = np.add.reduce(vlc * VR, axis=1)
+        with np.errstate(all="ignore"):
+            nl = np.sqrt(np.add.reduce((vlc * VL).real, axis=1))
+            nr = np.sqrt(np.add.reduce((VR.conj() * VR).real, axis=1))
+            kap = nl * nr / np.maximum(np.abs(den), 1e-300)
+            diag = VR * vlc / den[:, None, :]
+        ok = kap <= EIGENVECTOR_KAPPA_LIMIT
+        out = []
+        for k, A in enumerate(As):
+            p = cls.__new__(cls)
+            p.A = np.asarray(A, dtype=float)
+            p._cache = {}
+            p.w = W[k]
+            p._kap, p._diag, p._ok = kap[k], diag[k], ok[k]
+            out.append(p)
+        return out
 
     def schur_for(self, indices) -> None:
         """Every group holding one of ``indices`` takes the Schur/Sylvester projector."""

@@ -21,6 +21,7 @@ from ..errors import FbwhqError
 from .constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, MODE_ORDER, is_augmented
 from .modes import (
     _atoms,
+    _atoms_many,
     _atoms_reference,
     _root_order,
     _cluster_tol,
@@ -192,17 +193,65 @@ def _closed_loop_groups_reference(A_cl: np.ndarray, state_names) -> dict:
     return _closed_loop_groups(A_cl, state_names, schur=True)
 
 
+def _closed_loop_groups_many(items, *, cluster_rule: bool = True) -> list:
+    """:func:`_closed_loop_groups` (``schur=False``) of many closed loops given with their eigenvectors: ``items`` =
+    ``[(A_cl, state_names, (w, vl, vr))]``; returns, item by item, its groups or the exception that
+    ``_closed_loop_groups(A_cl, names, eig=eig, schur=False, cluster_rule=cluster_rule)`` raises. The loops of one
+    shape with finite roots share one computation of the eigenvector participations and condition numbers
+    (:meth:`fbwhq.core.modes.Participation.many`) and of the atom tolerance and join matrices
+    (:func:`fbwhq.core.modes._atoms_many`): the same elementwise operations and reductions along the same axes, so
+    the same numbers as one by one (tests/test_namer_speed.py); the rest one by one."""
+    out: list = [None] * len(items)
+    by_shape: dict = {}
+    for j, (A_cl, names, eig) in enumerate(items):
+        try:
+            A = np.asarray(A_cl, dtype=float)
+            e = tuple(np.asarray(x) for x in eig)
+            n = len(names)
+            if (A.shape == (n, n) and all(x.shape == (n,) * x.ndim for x in e) and e[0].ndim == 1
+                    and e[1].ndim == e[2].ndim == 2 and np.iscomplexobj(e[0]) and np.all(np.isfinite(e[0]))):
+                by_shape.setdefault((n, e[0].dtype, e[1].dtype, e[2].dtype), []).append((j, A, e))
+                continue
+        except Exception:  # noqa: BLE001 -- one by one: it raises there as it would
+            pass
+        out[j] = None
+    batched_done = set()
+    for group in by_shape.values():
+        js = [j for j, _, _ in group]
+        pps = Participation.many([A for _, A, _ in group], [e for _, _, e in group])
+        tols, atoms = _atoms_many(np.array([pp.w for pp in pps]))
+        for j, pp, tol, at in zip(js, pps, tols, atoms):
+            try:
+                out[j] = _closed_loop_groups(items[j][0], items[j][1], eig=items[j][2], schur=False,
+                                             cluster_rule=cluster_rule, _pre=(pp, tol, at))
+            except Exception as err:  # noqa: BLE001 -- returned, raised by the caller
+                out[j] = err
+            batched_done.add(j)
+    for j, (A_cl, names, eig) in enumerate(items):
+        if j in batched_done:
+            continue
+        try:
+            out[j] = _closed_loop_groups(A_cl, names, eig=eig, schur=False, cluster_rule=cluster_rule)
+        except Exception as err:  # noqa: BLE001
+            out[j] = err
+    return out
+
+
 def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True,
-                        batched: bool = True) -> dict:
+                        batched: bool = True, _pre=None) -> dict:
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
         raise NamingError(f"A_cl is {A.shape}, expected {len(names)}x{len(names)} for states {names}")
-    pp = Participation(A, eig=eig, schur=schur)
-    w = pp.w
-    # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
-    tol = _cluster_tol(w)
-    atoms = _atoms(w, tol) if batched else _atoms_reference(w)
+    if _pre is not None:  # (_closed_loop_groups_many: Participation(A, eig=eig), _cluster_tol(w), _atoms(w, tol))
+        pp, tol, atoms = _pre
+        w = pp.w
+    else:
+        pp = Participation(A, eig=eig, schur=schur)
+        w = pp.w
+        # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
+        tol = _cluster_tol(w)
+        atoms = _atoms(w, tol) if batched else _atoms_reference(w)
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(w[a[0]].imag) <= tol)]
     if eig is None or cluster_rule:  # (the SQP's eigenvector path, eig given, cluster_rule False: kappa only)
         pp.schur_for(i for c in clusters for i in c)

@@ -552,15 +552,18 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
     from ..core.constants import GRADED, MODE_SIZES
     from ..core.hq import grade_mode_arrays, mode_values_arrays
     from ..core.modes import _root_order, mode_parameters
-    from ..core.naming import _closed_loop_groups, _is_canonical
+    from ..core.naming import _closed_loop_groups_many, _is_canonical
     from ..core.quantities import graded_modes, inputs_of
 
     rows, left = [], []
-    for key, A_cl, names, model, A_plant, eig in items:
+    # every loop's groups as _closed_loop_groups(A_cl, names, eig=eig, schur=False) names it, the loops together
+    named = _closed_loop_groups_many([(it[1], it[2], it[5]) for it in items])
+    for (key, A_cl, names, model, A_plant, eig), g in zip(items, named):
         try:
             if all(_is_canonical(s) for s in names):
                 raise ValueError("canonical states: the open-loop namer")
-            g = _closed_loop_groups(A_cl, names, eig=eig, schur=False)
+            if isinstance(g, Exception):
+                raise g
             w = g["eigenvalues"]
             roots = {}
             for name, idx in g["airframe"].items():
