@@ -121,12 +121,88 @@ def _largest_rel_diff(a, b, path=""):
     return 0.0
 
 
+def _robust_setup(pkg, case, method="lqr"):
+    """``(model, spec, cls, cat, limits, controller, A, B)`` of ``case`` designed by ``method`` with package ``pkg``
+    (``fbwhq`` or the baseline copy) and the 200 robustness samples of the design (seed and size of the check)."""
+    import importlib
+
+    load_model_ = importlib.import_module(f"{pkg}.model").load_model
+    spec = importlib.import_module(f"{pkg}.criteria").load_spec("mil-f-8785c")
+    cls, cat = importlib.import_module(f"{pkg}.grading").resolve_class_category(load_model_(case), None, None)
+    fs = importlib.import_module(f"{pkg}.synthesis.from_spec")
+    m = load_model_(case)
+    _, oli = fs.open_loop_inputs(m, spec, cls, cat)
+    tg, _ = fs.targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
+    lim = importlib.import_module(f"{pkg}.synthesis.contract").input_limits(m)
+    ctl = importlib.import_module(f"{pkg}.synthesis.registry").get_method(method)(m, tg, lim).controller
+    rb = importlib.import_module(f"{pkg}.loops.robustness")
+    ch = importlib.import_module(f"{pkg}.design.checks")
+    A, B, _ = rb.uncertainty_from_model(m, rel=0.2).sample(ch.N_ROBUST, seed=rb.DEFAULT_SEED)
+    return m, spec, cls, cat, lim, ctl, A, B
+
+
+def robust_rows(base_dir, repeats):
+    """The namer on the robustness samples of 2e and 1a (LQR designs): main's namer (``--baseline``) one loop at a
+    time, this tree's one at a time and together (``_closed_loop_groups_many``), and the whole
+    ``checks.robust_verdicts`` of main and of this tree; every timing alternated, medians of ``repeats``."""
+    import sys
+
+    from fbwhq.core.naming import _closed_loop_groups, _closed_loop_groups_many
+    from fbwhq.design import checks
+
+    sys.path.insert(0, base_dir)
+    import importlib
+
+    b_naming = importlib.import_module("fbwhq_base.core.naming")
+    b_checks = importlib.import_module("fbwhq_base.design.checks")  # (the package face makes .design a function)
+
+    out = []
+    for case in ("2e", "1a"):
+        m, spec, cls, cat, lim, ctl, A, B = _robust_setup("fbwhq", case)
+        bm = _robust_setup("fbwhq_base", case)
+        loops = []
+        for i in range(len(A)):
+            lp, _ = checks.aircraft_loop(m.replace(A=A[i], B=B[i]), ctl, lim)
+            loops.append((lp.closed_loop(), list(lp.states)))
+        eigs = checks._eig_stack(np.array([x[0] for x in loops]))
+        items = [(X, nm, e) for (X, nm), e in zip(loops, eigs)]
+        worst = 0.0
+        for (X, nm, e), g in zip(items, _closed_loop_groups_many(items)):
+            b = b_naming._closed_loop_groups(X, nm, eig=e, schur=False)
+            assert (g["airframe"], g["augmented"], g["notes"]) == (b["airframe"], b["augmented"], b["notes"])
+            for idx in list(g["airframe"].values()) + list(g["augmented"].values()):
+                worst = max(worst, float(np.max(np.abs(g["part"](idx) - b["part"](idx)))))
+        fs = [lambda: [b_naming._closed_loop_groups(X, nm, eig=e, schur=False) for X, nm, e in items],
+              lambda: [_closed_loop_groups(X, nm, eig=e, schur=False) for X, nm, e in items],
+              lambda: _closed_loop_groups_many(items),
+              lambda: b_checks.robust_verdicts(bm[0], bm[5], bm[4], bm[1], bm[2], bm[3], 1, bm[6], bm[7]),
+              lambda: checks.robust_verdicts(m, ctl, lim, spec, cls, cat, 1, A, B)]
+        va, vb = fs[3](), fs[4]()
+        assert [(v.passed, v.checks) for v in va] == [(v.passed, v.checks) for v in vb]
+        ts = timed(fs, 1, repeats)
+        out.append((case, len(items), items[0][0].shape[0], worst, ts))
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--design", action="store_true")
     ap.add_argument("--baseline", default=None)
+    ap.add_argument("--robust", action="store_true", help="only the robustness-sample rows (needs --baseline)")
     args = ap.parse_args()
+    if args.robust:
+        load0 = os.getloadavg()
+        rows = robust_rows(args.baseline, args.repeats)
+        print(f"load average before {load0[0]:.2f} / after {os.getloadavg()[0]:.2f} (1 min); OPENBLAS_NUM_THREADS="
+              f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; medians of {args.repeats} repeats, calls alternated\n")
+        print("| case (LQR), samples x states | main: one by one [ms] | one by one [ms] | together [ms] | "
+              "main / together | robust_verdicts main [ms] | now [ms] | ratio | largest participation difference |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for case, n, k, worst, (tb, t1, tm, vb, vn) in rows:
+            print(f"| {case}, {n} x {k} | {tb * 1e3:.1f} | {t1 * 1e3:.1f} | {tm * 1e3:.1f} | {tb / tm:.2f}x | "
+                  f"{vb * 1e3:.0f} | {vn * 1e3:.0f} | {vb / vn:.2f}x | {worst:.3g} |")
+        return
     base = None
     if args.baseline:
         import sys

@@ -131,8 +131,10 @@ def test_participation_shares_equal_raw_normalised(loops):
 
 def test_most_longitudinal_of_sizes_equals_the_subset_form(loops):
     checked = 0
-    for label in loops:
-        for A, names, eig in loops[label]:
+    opened = [(load_model(c["id"], variant=v), None) for c in list_cases() for v in c["variants"]]
+    opened = [(np.asarray(m.A, float), list(m.states), None) for m, _ in opened]
+    for label in list(loops) + ["open loops"]:
+        for A, names, eig in (loops[label] if label in loops else opened):
             pp = Participation(A, eig=eig)
             w = pp.w
             long_idx = [i for i, s in enumerate(names) if s in ("u", "w", "q", "theta")]
