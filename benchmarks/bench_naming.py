@@ -252,7 +252,7 @@ def main():
     print(f"load average before {load0[0]:.2f} / after {load1[0]:.2f} (1 min); OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; medians of {R} repeats, calls alternated\n")
     if base:
-        print("| call | before, 9ed6903 [ms] | reference path [ms] | fast [ms] | before / fast | reference / fast |")
+        print("| call | baseline (--baseline) [ms] | reference path [ms] | fast [ms] | baseline / fast | reference / fast |")
         print("|---|---|---|---|---|---|")
         for label, (tf, tr, to) in table:
             print(f"| {label} | {to * 1e3:.3f} | {tr * 1e3:.3f} | {tf * 1e3:.3f} | {to / tf:.1f}x | {tr / tf:.1f}x |")

@@ -481,10 +481,11 @@ def _identify(A, states, *, schur: bool, details: bool = True):
     states = list(states)
     pp = Participation(A, schur=schur)
     eigs = pp.w
-    atoms = _atoms(eigs)
+    tol = _cluster_tol(eigs)   # (once: the same number wherever it is used below)
+    atoms = _atoms(eigs, tol)
     long_idx = [i for i, s in enumerate(states) if s in ("u", "w", "q", "theta")]
     lat_idx = [i for i, s in enumerate(states) if s in ("v", "p", "r", "phi")]
-    clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= _cluster_tol(eigs))]
+    clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= tol)]
     pp.schur_for(i for c in clusters for i in c)
     share_cache: dict[tuple, np.ndarray] = {}
     raw = pp.raw
@@ -513,7 +514,7 @@ def _identify(A, states, *, schur: bool, details: bool = True):
         long_set, lat_set = [], all_idx
 
     s_of = {s: i for i, s in enumerate(states)}
-    modes, ambiguous = name_modes(A, eigs, atoms, long_set, lat_set, part, s_of)
+    modes, ambiguous = name_modes(A, eigs, atoms, long_set, lat_set, part, s_of, tol=tol)
     halves = {"longitudinal": long_set, "lateral": lat_set}
     why = undetermined_modes(eigs, modes, clusters, lambda g: float(raw(g).sum()) / len(g), halves)
 
