@@ -145,6 +145,8 @@ def test_most_longitudinal_of_sizes_equals_the_subset_form(loops):
                 return d / d.sum()
 
             members = sorted(i for a in atoms for i in a)
+            for sub in (members, members[: len(members) // 2], members[1:]):
+                assert core_modes._pairs_of(atoms, sub) == list(core_modes._subsets_of_size(atoms, sub, 2))
             for size in (2, 3, 4, 6):
                 ref = core_modes.most_longitudinal(atoms, core_modes._subsets_of_size(atoms, members, size), part,
                                                    long_idx)

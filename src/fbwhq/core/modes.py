@@ -383,8 +383,10 @@ class Participation:
         for j in rest:
             D[j] = self.raw(keys[j])
         t = D.sum(axis=1)
-        S = D.copy()
         pos = t > 0
+        if pos.all():
+            return D / t[:, None], t
+        S = D.copy()
         S[pos] = D[pos] / t[pos, None]
         return S, t
 
@@ -410,6 +412,15 @@ def _subsets_of_size(atoms, members, size):
         for combo in itertools.combinations(range(len(local)), r):
             if sum(sizes[j] for j in combo) == size:
                 yield sorted(i for j in combo for i in local[j])
+
+
+def _pairs_of(atoms, members) -> list:
+    """``list(_subsets_of_size(atoms, members, 2))`` written out: the atoms of two roots inside ``members``, then the
+    unions of two one-root atoms inside it, in the order of the enumeration (tests/test_namer_speed.py)."""
+    ms = set(members)
+    local = [a for a in atoms if ms.issuperset(a)]
+    singles = [a[0] for a in local if len(a) == 1]
+    return [sorted(a) for a in local if len(a) == 2] + [sorted((i, j)) for i, j in itertools.combinations(singles, 2)]
 
 
 def identify_modes(A: np.ndarray, states) -> dict[str, dict]:
@@ -712,7 +723,7 @@ def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of, *, tol: float | No
     ambiguous: list[str] = []
     if long_set:
         u = s_of["u"]
-        pairs = list(_subsets_of_size(atoms, long_set, 2))
+        pairs = _pairs_of(atoms, long_set)
         if pairs:
             mags = np.abs(eigs)
             if np.all(np.isfinite(mags)):  # the same largest magnitude of each pair, read from a list
@@ -742,7 +753,7 @@ def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of, *, tol: float | No
                 modes["short_period"] = [i for i in long_set if i not in ph]
     if lat_set:
         v, p, phi = s_of["v"], s_of["p"], s_of["phi"]
-        pairs = list(_subsets_of_size(atoms, lat_set, 2))
+        pairs = _pairs_of(atoms, lat_set)
         dr = max(pairs, key=lambda g: part(g)[v]) if pairs else []
         if dr:
             modes["dutch_roll"] = dr
