@@ -12,6 +12,12 @@ The two are called alternately; each cell is the median over R repeats of the me
 results are the same. ``--baseline DIR`` adds the code before the change, imported in the same process as a second package
 ``fbwhq_base`` (made by ``git archive 9ed6903 src/fbwhq | tar -x -C DIR && mv DIR/src/fbwhq DIR/fbwhq_base``).
 Prints a markdown table (benchmarks/results/naming.md).
+
+Session 5 (helper "namer"; DIR then holds main at 086c319): ``--robust --baseline DIR`` times the namer on the 200
+robustness samples of 2e and 1a (main one loop at a time; this tree one at a time and together,
+``fbwhq.core.naming._closed_loop_groups_many``) and the whole ``checks.robust_verdicts`` of both trees;
+``--campaign --baseline DIR`` records every ``_closed_loop_groups`` call of the 18 bundled robust designs and
+names each by both trees (compared, then timed per kind of call).
 """
 
 from __future__ import annotations
@@ -184,13 +190,89 @@ def robust_rows(base_dir, repeats):
     return out
 
 
+def campaign_rows(base_dir, repeats, cases=None):
+    """Every ``_closed_loop_groups`` call of the 18 bundled robust designs (``design(..., robust=True,
+    cg_partner=...)``, as ``report --all --design`` runs them) recorded, then each recorded call named by main's
+    namer (``--baseline``) and by this tree's, compared (groups, names, notes, reasons, every participation: the
+    largest difference is returned) and timed per kind of call, alternated, medians of ``repeats``."""
+    import importlib
+    import sys
+
+    from fbwhq.core import naming as nn
+    from fbwhq.design import design
+    from fbwhq.model import list_cases
+    from fbwhq.seed.cases import cg_partner
+
+    sys.path.insert(0, base_dir)
+    bn = importlib.import_module("fbwhq_base.core.naming")
+    rec, orig = [], nn._closed_loop_groups
+
+    def spy(A_cl, state_names, *, eig=None, schur, cluster_rule=True, **kw):
+        rec.append((np.array(A_cl, float), tuple(state_names), None if eig is None else tuple(map(np.array, eig)),
+                    schur, cluster_rule))
+        return orig(A_cl, state_names, eig=eig, schur=schur, cluster_rule=cluster_rule, **kw)
+
+    ids = cases or [c["id"] for c in list_cases() if c["id"][0] in "12"]
+    nn._closed_loop_groups = spy
+    many_orig = nn._closed_loop_groups_many
+    nn._closed_loop_groups_many = lambda items, cluster_rule=True: [
+        _call(spy, A, names, eig, cluster_rule) for A, names, eig in items]
+    try:
+        for case in ids:
+            m = load_model(case)
+            design(m, target="level1", method="auto", cg_partner=cg_partner(m), robust=True)
+    finally:
+        nn._closed_loop_groups, nn._closed_loop_groups_many = orig, many_orig
+    worst = 0.0
+    for A, names, eig, schur, cr in rec:
+        a = nn._closed_loop_groups(A, names, eig=eig, schur=schur, cluster_rule=cr)
+        b = bn._closed_loop_groups(A, names, eig=eig, schur=schur, cluster_rule=cr)
+        assert np.array_equal(a["eigenvalues"], b["eigenvalues"])
+        assert [a[k] for k in ("airframe", "augmented", "notes", "ambiguous", "unidentified")] == [
+            b[k] for k in ("airframe", "augmented", "notes", "ambiguous", "unidentified")]
+        for idx in list(a["airframe"].values()) + list(a["augmented"].values()):
+            worst = max(worst, float(np.max(np.abs(a["part"](idx) - b["part"](idx)))))
+    kinds = {"caller's eigenvectors, cluster rule (checks)": (True, False, True),
+             "caller's eigenvectors, kappa only (structured SQP)": (True, False, False),
+             "own eigen-decomposition": (False, False, True)}
+    out = []
+    for label, kind in kinds.items():
+        calls = [r for r in rec if (r[2] is not None, r[3], r[4]) == kind]
+        if not calls:
+            continue
+        fs = [lambda f=f: [f(A, nm, eig=e, schur=sc, cluster_rule=cr) for A, nm, e, sc, cr in calls]
+              for f in (bn._closed_loop_groups, nn._closed_loop_groups)]
+        tb, tn = timed(fs, 1, repeats)
+        out.append((label, len(calls), tb / len(calls), tn / len(calls)))
+    return len(ids), len(rec), worst, out
+
+
+def _call(f, A, names, eig, cluster_rule):
+    try:
+        return f(A, names, eig=eig, schur=False, cluster_rule=cluster_rule)
+    except Exception as err:  # noqa: BLE001 -- as _closed_loop_groups_many returns it
+        return err
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--design", action="store_true")
     ap.add_argument("--baseline", default=None)
     ap.add_argument("--robust", action="store_true", help="only the robustness-sample rows (needs --baseline)")
+    ap.add_argument("--campaign", action="store_true",
+                    help="only the recorded namer calls of the 18 robust designs (needs --baseline)")
     args = ap.parse_args()
+    if args.campaign:
+        n_cases, n_calls, worst, rows = campaign_rows(args.baseline, args.repeats)
+        print(f"{n_cases} robust designs, {n_calls} recorded _closed_loop_groups calls; every one the same groups, "
+              f"names, notes and reasons as main; largest participation difference {worst:.3g}; load average "
+              f"{os.getloadavg()[0]:.2f}; medians of {args.repeats} repeats, alternated\n")
+        print("| kind of call | calls | main [us/call] | now [us/call] | main / now |")
+        print("|---|---|---|---|---|")
+        for label, n, tb, tn in rows:
+            print(f"| {label} | {n} | {tb * 1e6:.0f} | {tn * 1e6:.0f} | {tb / tn:.2f}x |")
+        return
     if args.robust:
         load0 = os.getloadavg()
         rows = robust_rows(args.baseline, args.repeats)
