@@ -12,6 +12,12 @@ The two are called alternately; each cell is the median over R repeats of the me
 results are the same. ``--baseline DIR`` adds the code before the change, imported in the same process as a second package
 ``fbwhq_base`` (made by ``git archive 9ed6903 src/fbwhq | tar -x -C DIR && mv DIR/src/fbwhq DIR/fbwhq_base``).
 Prints a markdown table (benchmarks/results/naming.md).
+
+Session 5 (helper "namer"; DIR then holds main at 086c319): ``--robust --baseline DIR`` times the namer on the 200
+robustness samples of 2e and 1a (main one loop at a time; this tree one at a time and together,
+``fbwhq.core.naming._closed_loop_groups_many``) and the whole ``checks.robust_verdicts`` of both trees;
+``--campaign --baseline DIR`` records every ``_closed_loop_groups`` call of the 18 bundled robust designs and
+names each by both trees (compared, then timed per kind of call).
 """
 
 from __future__ import annotations
@@ -121,12 +127,164 @@ def _largest_rel_diff(a, b, path=""):
     return 0.0
 
 
+def _robust_setup(pkg, case, method="lqr"):
+    """``(model, spec, cls, cat, limits, controller, A, B)`` of ``case`` designed by ``method`` with package ``pkg``
+    (``fbwhq`` or the baseline copy) and the 200 robustness samples of the design (seed and size of the check)."""
+    import importlib
+
+    load_model_ = importlib.import_module(f"{pkg}.model").load_model
+    spec = importlib.import_module(f"{pkg}.criteria").load_spec("mil-f-8785c")
+    cls, cat = importlib.import_module(f"{pkg}.grading").resolve_class_category(load_model_(case), None, None)
+    fs = importlib.import_module(f"{pkg}.synthesis.from_spec")
+    m = load_model_(case)
+    _, oli = fs.open_loop_inputs(m, spec, cls, cat)
+    tg, _ = fs.targets_from_spec(spec, cls, cat, 1, margin=0.2, **oli)
+    lim = importlib.import_module(f"{pkg}.synthesis.contract").input_limits(m)
+    ctl = importlib.import_module(f"{pkg}.synthesis.registry").get_method(method)(m, tg, lim).controller
+    rb = importlib.import_module(f"{pkg}.loops.robustness")
+    ch = importlib.import_module(f"{pkg}.design.checks")
+    A, B, _ = rb.uncertainty_from_model(m, rel=0.2).sample(ch.N_ROBUST, seed=rb.DEFAULT_SEED)
+    return m, spec, cls, cat, lim, ctl, A, B
+
+
+def robust_rows(base_dir, repeats):
+    """The namer on the robustness samples of 2e and 1a (LQR designs): main's namer (``--baseline``) one loop at a
+    time, this tree's one at a time and together (``_closed_loop_groups_many``), and the whole
+    ``checks.robust_verdicts`` of main and of this tree; every timing alternated, medians of ``repeats``."""
+    import sys
+
+    from fbwhq.core.naming import _closed_loop_groups, _closed_loop_groups_many
+    from fbwhq.design import checks
+
+    sys.path.insert(0, base_dir)
+    import importlib
+
+    b_naming = importlib.import_module("fbwhq_base.core.naming")
+    b_checks = importlib.import_module("fbwhq_base.design.checks")  # (the package face makes .design a function)
+
+    out = []
+    for case in ("2e", "1a"):
+        m, spec, cls, cat, lim, ctl, A, B = _robust_setup("fbwhq", case)
+        bm = _robust_setup("fbwhq_base", case)
+        loops = []
+        for i in range(len(A)):
+            lp, _ = checks.aircraft_loop(m.replace(A=A[i], B=B[i]), ctl, lim)
+            loops.append((lp.closed_loop(), list(lp.states)))
+        eigs = checks._eig_stack(np.array([x[0] for x in loops]))
+        items = [(X, nm, e) for (X, nm), e in zip(loops, eigs)]
+        worst = 0.0
+        for (X, nm, e), g in zip(items, _closed_loop_groups_many(items)):
+            b = b_naming._closed_loop_groups(X, nm, eig=e, schur=False)
+            assert (g["airframe"], g["augmented"], g["notes"]) == (b["airframe"], b["augmented"], b["notes"])
+            for idx in list(g["airframe"].values()) + list(g["augmented"].values()):
+                worst = max(worst, float(np.max(np.abs(g["part"](idx) - b["part"](idx)))))
+        fs = [lambda: [b_naming._closed_loop_groups(X, nm, eig=e, schur=False) for X, nm, e in items],
+              lambda: [_closed_loop_groups(X, nm, eig=e, schur=False) for X, nm, e in items],
+              lambda: _closed_loop_groups_many(items),
+              lambda: b_checks.robust_verdicts(bm[0], bm[5], bm[4], bm[1], bm[2], bm[3], 1, bm[6], bm[7]),
+              lambda: checks.robust_verdicts(m, ctl, lim, spec, cls, cat, 1, A, B)]
+        va, vb = fs[3](), fs[4]()
+        assert [(v.passed, v.checks) for v in va] == [(v.passed, v.checks) for v in vb]
+        ts = timed(fs, 1, repeats)
+        out.append((case, len(items), items[0][0].shape[0], worst, ts))
+    return out
+
+
+def campaign_rows(base_dir, repeats, cases=None):
+    """Every ``_closed_loop_groups`` call of the 18 bundled robust designs (``design(..., robust=True,
+    cg_partner=...)``, as ``report --all --design`` runs them) recorded, then each recorded call named by main's
+    namer (``--baseline``) and by this tree's, compared (groups, names, notes, reasons, every participation: the
+    largest difference is returned) and timed per kind of call, alternated, medians of ``repeats``."""
+    import importlib
+    import sys
+
+    from fbwhq.core import naming as nn
+    from fbwhq.design import design
+    from fbwhq.model import list_cases
+    from fbwhq.seed.cases import cg_partner
+
+    sys.path.insert(0, base_dir)
+    bn = importlib.import_module("fbwhq_base.core.naming")
+    rec, orig = [], nn._closed_loop_groups
+
+    def spy(A_cl, state_names, *, eig=None, schur, cluster_rule=True, **kw):
+        rec.append((np.array(A_cl, float), tuple(state_names), None if eig is None else tuple(map(np.array, eig)),
+                    schur, cluster_rule))
+        return orig(A_cl, state_names, eig=eig, schur=schur, cluster_rule=cluster_rule, **kw)
+
+    ids = cases or [c["id"] for c in list_cases() if c["id"][0] in "12"]
+    nn._closed_loop_groups = spy
+    many_orig = nn._closed_loop_groups_many
+    nn._closed_loop_groups_many = lambda items, cluster_rule=True: [
+        _call(spy, A, names, eig, cluster_rule) for A, names, eig in items]
+    try:
+        for case in ids:
+            m = load_model(case)
+            design(m, target="level1", method="auto", cg_partner=cg_partner(m), robust=True)
+    finally:
+        nn._closed_loop_groups, nn._closed_loop_groups_many = orig, many_orig
+    worst = 0.0
+    for A, names, eig, schur, cr in rec:
+        a = nn._closed_loop_groups(A, names, eig=eig, schur=schur, cluster_rule=cr)
+        b = bn._closed_loop_groups(A, names, eig=eig, schur=schur, cluster_rule=cr)
+        assert np.array_equal(a["eigenvalues"], b["eigenvalues"])
+        assert [a[k] for k in ("airframe", "augmented", "notes", "ambiguous", "unidentified")] == [
+            b[k] for k in ("airframe", "augmented", "notes", "ambiguous", "unidentified")]
+        for idx in list(a["airframe"].values()) + list(a["augmented"].values()):
+            worst = max(worst, float(np.max(np.abs(a["part"](idx) - b["part"](idx)))))
+    kinds = {"caller's eigenvectors, cluster rule (checks)": (True, False, True),
+             "caller's eigenvectors, kappa only (structured SQP)": (True, False, False),
+             "own eigen-decomposition": (False, False, True)}
+    out = []
+    for label, kind in kinds.items():
+        calls = [r for r in rec if (r[2] is not None, r[3], r[4]) == kind]
+        if not calls:
+            continue
+        fs = [lambda f=f: [f(A, nm, eig=e, schur=sc, cluster_rule=cr) for A, nm, e, sc, cr in calls]
+              for f in (bn._closed_loop_groups, nn._closed_loop_groups)]
+        tb, tn = timed(fs, 1, repeats)
+        out.append((label, len(calls), tb / len(calls), tn / len(calls)))
+    return len(ids), len(rec), worst, out
+
+
+def _call(f, A, names, eig, cluster_rule):
+    try:
+        return f(A, names, eig=eig, schur=False, cluster_rule=cluster_rule)
+    except Exception as err:  # noqa: BLE001 -- as _closed_loop_groups_many returns it
+        return err
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--design", action="store_true")
     ap.add_argument("--baseline", default=None)
+    ap.add_argument("--robust", action="store_true", help="only the robustness-sample rows (needs --baseline)")
+    ap.add_argument("--campaign", action="store_true",
+                    help="only the recorded namer calls of the 18 robust designs (needs --baseline)")
     args = ap.parse_args()
+    if args.campaign:
+        n_cases, n_calls, worst, rows = campaign_rows(args.baseline, args.repeats)
+        print(f"{n_cases} robust designs, {n_calls} recorded _closed_loop_groups calls; every one the same groups, "
+              f"names, notes and reasons as main; largest participation difference {worst:.3g}; load average "
+              f"{os.getloadavg()[0]:.2f}; medians of {args.repeats} repeats, alternated\n")
+        print("| kind of call | calls | main [us/call] | now [us/call] | main / now |")
+        print("|---|---|---|---|---|")
+        for label, n, tb, tn in rows:
+            print(f"| {label} | {n} | {tb * 1e6:.0f} | {tn * 1e6:.0f} | {tb / tn:.2f}x |")
+        return
+    if args.robust:
+        load0 = os.getloadavg()
+        rows = robust_rows(args.baseline, args.repeats)
+        print(f"load average before {load0[0]:.2f} / after {os.getloadavg()[0]:.2f} (1 min); OPENBLAS_NUM_THREADS="
+              f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; medians of {args.repeats} repeats, calls alternated\n")
+        print("| case (LQR), samples x states | main: one by one [ms] | one by one [ms] | together [ms] | "
+              "main / together | robust_verdicts main [ms] | now [ms] | ratio | largest participation difference |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for case, n, k, worst, (tb, t1, tm, vb, vn) in rows:
+            print(f"| {case}, {n} x {k} | {tb * 1e3:.1f} | {t1 * 1e3:.1f} | {tm * 1e3:.1f} | {tb / tm:.2f}x | "
+                  f"{vb * 1e3:.0f} | {vn * 1e3:.0f} | {vb / vn:.2f}x | {worst:.3g} |")
+        return
     base = None
     if args.baseline:
         import sys
@@ -176,7 +334,7 @@ def main():
     print(f"load average before {load0[0]:.2f} / after {load1[0]:.2f} (1 min); OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}; medians of {R} repeats, calls alternated\n")
     if base:
-        print("| call | before, 9ed6903 [ms] | reference path [ms] | fast [ms] | before / fast | reference / fast |")
+        print("| call | baseline (--baseline) [ms] | reference path [ms] | fast [ms] | baseline / fast | reference / fast |")
         print("|---|---|---|---|---|---|")
         for label, (tf, tr, to) in table:
             print(f"| {label} | {to * 1e3:.3f} | {tr * 1e3:.3f} | {tf * 1e3:.3f} | {to / tf:.1f}x | {tr / tf:.1f}x |")

@@ -71,8 +71,76 @@ def _cluster_tol(eigs: np.ndarray) -> float:
     return 1e-7 * scale
 
 
-def _atoms(eigs: np.ndarray) -> list[list[int]]:
+def _atoms(eigs: np.ndarray, tol: float | None = None) -> list[list[int]]:
     """Group eigenvalue indices into atoms: conjugate pairs, and clusters of coincident roots.
+
+    An atom is never split between modes: a complex root goes with its conjugate, and roots equal
+    to within round-off (a repeated or defective eigenvalue) have no separate invariant subspaces.
+    ``tol``: :func:`_cluster_tol` of ``eigs`` when the caller has it (the same number).
+    """
+    if tol is None:
+        tol = _cluster_tol(eigs)
+    n = len(eigs)
+    # the pairs (i < j) that join: coincident within max(tol, 1e-4 sqrt(|lambda_i| tol)), or conjugate within tol
+    # (all pairs at once; the groups are the connected components, whatever the order of the unions; the same
+    # comparisons on the same numbers as _atoms_reference, the upper triangle read in Python)
+    z = np.asarray(eigs, dtype=complex)
+    lim = np.maximum(tol, 1e-4 * np.abs(z) ** 0.5 * tol ** 0.5)[:, None]
+    d = z[:, None] - z[None, :]
+    join = np.abs(d) <= lim
+    cplx = np.abs(z.imag) > tol
+    if cplx.any():
+        join |= cplx[:, None] & (np.abs(z[:, None] - z.conj()[None, :]) <= tol)
+    ii, jj = np.nonzero(join)
+    return _union_groups(n, [(i, j) for i, j in zip(ii.tolist(), jj.tolist()) if i < j])
+
+
+def _union_groups(n: int, pairs) -> list[list[int]]:
+    """The connected components of ``range(n)`` joined by ``pairs``, each in increasing order, sorted by their
+    first index (what :func:`_atoms` returns)."""
+    if not pairs:
+        return [[i] for i in range(n)]
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in pairs:
+        parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def _atoms_many(W: np.ndarray):
+    """``([_cluster_tol(w)], [_atoms(w, tol)])`` of the rows ``w`` of ``W`` (K, n), complex and finite: the same
+    comparisons on the same numbers (elementwise over the stack; the tolerance's ``tol ** 0.5`` in Python as
+    :func:`_atoms` forms it)."""
+    W = np.asarray(W)
+    K, n = W.shape
+    aw = np.abs(W)
+    tols = [1e-7 * max(float(m), 1e-12) for m in (aw.max(axis=1).tolist() if n else [1.0] * K)]
+    if not n:
+        return tols, [[] for _ in range(K)]
+    tol = np.array(tols)
+    t5 = np.array([t ** 0.5 for t in tols])
+    lim = np.maximum(tol[:, None], 1e-4 * aw ** 0.5 * t5[:, None])[:, :, None]
+    join = np.abs(W[:, :, None] - W[:, None, :]) <= lim
+    cplx = np.abs(W.imag) > tol[:, None]
+    join |= cplx[:, :, None] & (np.abs(W[:, :, None] - W.conj()[:, None, :]) <= tol[:, None, None])
+    kk, ii, jj = np.nonzero(join & ~np.tri(n, dtype=bool)[None])
+    pairs: list[list] = [[] for _ in range(K)]
+    for k, i, j in zip(kk.tolist(), ii.tolist(), jj.tolist()):
+        pairs[k].append((i, j))
+    return tols, [_union_groups(n, p) for p in pairs]
+
+
+def _atoms_reference(eigs: np.ndarray) -> list[list[int]]:
+    """:func:`_atoms` as written in session 4 (kept for the tests: the same atoms).
 
     An atom is never split between modes: a complex root goes with its conjugate, and roots equal
     to within round-off (a repeated or defective eigenvalue) have no separate invariant subspaces.
@@ -229,11 +297,41 @@ class Participation:
         self.w = w
         if schur:
             return
-        den = np.sum(vl.conj() * vr, axis=0)
+        vlc = vl.conj()
+        den = np.add.reduce(vlc * vr, axis=0)
         with np.errstate(all="ignore"):
-            self._kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.maximum(np.abs(den), 1e-300)
-            self._diag = vr * vl.conj() / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
+            # (np.linalg.norm(v, axis=0) written out: what it computes for a complex array and one axis)
+            nl = np.sqrt(np.add.reduce((vlc * vl).real, axis=0))
+            nr = np.sqrt(np.add.reduce((vr.conj() * vr).real, axis=0))
+            self._kap = nl * nr / np.maximum(np.abs(den), 1e-300)
+            self._diag = vr * vlc / den  # column i: diag of r_i l_i^H / (l_i^H r_i)
         self._ok = self._kap <= EIGENVECTOR_KAPPA_LIMIT  # False for NaN
+
+    @classmethod
+    def many(cls, As, eigs) -> list:
+        """``[Participation(A, eig=e) for A, e in zip(As, eigs)]`` for matrices of one size and eigenvector triples
+        ``(w, vl, vr)`` of one dtype each: the condition numbers and eigenvector diagonals of all of them from the
+        same elementwise operations and reductions along the same axis on the stacks (the same numbers)."""
+        W = np.array([e[0] for e in eigs])
+        VL = np.array([e[1] for e in eigs])
+        VR = np.array([e[2] for e in eigs])
+        vlc = VL.conj()
+        den = np.add.reduce(vlc * VR, axis=1)
+        with np.errstate(all="ignore"):
+            nl = np.sqrt(np.add.reduce((vlc * VL).real, axis=1))
+            nr = np.sqrt(np.add.reduce((VR.conj() * VR).real, axis=1))
+            kap = nl * nr / np.maximum(np.abs(den), 1e-300)
+            diag = VR * vlc / den[:, None, :]
+        ok = kap <= EIGENVECTOR_KAPPA_LIMIT
+        out = []
+        for k, A in enumerate(As):
+            p = cls.__new__(cls)
+            p.A = np.asarray(A, dtype=float)
+            p._cache = {}
+            p.w = W[k]
+            p._kap, p._diag, p._ok = kap[k], diag[k], ok[k]
+            out.append(p)
+        return out
 
     def schur_for(self, indices) -> None:
         """Every group holding one of ``indices`` takes the Schur/Sylvester projector."""
@@ -255,6 +353,42 @@ class Participation:
                 d = np.abs(np.diag(spectral_projector(self.A, self.w, key)).real)
             self._cache[key] = d
         return d
+
+    def shares(self, groups) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`raw` of several groups at once, normalised: ``(S, t)`` with ``S[g] = raw / t[g]`` (``raw`` where
+        ``t[g]`` is 0) and ``t[g] = raw.sum()``, row by row the numbers of ``d = raw(group); d / d.sum()``.
+
+        The groups of one or two roots that take the eigenvector form are computed together (the same additions
+        of the same two columns' real parts, the same row sums: a C-ordered row of ``S`` is summed as the 1-D
+        ``raw``); the others one by one by :meth:`raw`. Each group's ``raw`` is cached as :meth:`raw` caches it.
+        """
+        keys = [tuple(sorted(g)) for g in groups]
+        n = self.A.shape[0]
+        D = np.empty((len(keys), n))
+        if self._diag is not None:
+            ok = self._ok.tolist()
+            one = [j for j, k in enumerate(keys) if len(k) == 1 and ok[k[0]]]
+            two = [j for j, k in enumerate(keys) if len(k) == 2 and ok[k[0]] and ok[k[1]]]
+        else:
+            one, two = [], []
+        rest = sorted(set(range(len(keys))) - set(one) - set(two))
+        if one or two:
+            R = self._diag.real.T   # row i: Re diag of r_i l_i^H / (l_i^H r_i)
+            if one:
+                D[one] = np.abs(R[[keys[j][0] for j in one]])
+            if two:
+                D[two] = np.abs(R[[keys[j][0] for j in two]] + R[[keys[j][1] for j in two]])
+            for j in one + two:
+                self._cache.setdefault(keys[j], D[j])
+        for j in rest:
+            D[j] = self.raw(keys[j])
+        t = D.sum(axis=1)
+        pos = t > 0
+        if pos.all():
+            return D / t[:, None], t
+        S = D.copy()
+        S[pos] = D[pos] / t[pos, None]
+        return S, t
 
 
 def group_participation(A: np.ndarray, eigs: np.ndarray, group) -> np.ndarray:
@@ -278,6 +412,15 @@ def _subsets_of_size(atoms, members, size):
         for combo in itertools.combinations(range(len(local)), r):
             if sum(sizes[j] for j in combo) == size:
                 yield sorted(i for j in combo for i in local[j])
+
+
+def _pairs_of(atoms, members) -> list:
+    """``list(_subsets_of_size(atoms, members, 2))`` written out: the atoms of two roots inside ``members``, then the
+    unions of two one-root atoms inside it, in the order of the enumeration (tests/test_namer_speed.py)."""
+    ms = set(members)
+    local = [a for a in atoms if ms.issuperset(a)]
+    singles = [a[0] for a in local if len(a) == 1]
+    return [sorted(a) for a in local if len(a) == 2] + [sorted((i, j)) for i, j in itertools.combinations(singles, 2)]
 
 
 def identify_modes(A: np.ndarray, states) -> dict[str, dict]:
@@ -349,10 +492,11 @@ def _identify(A, states, *, schur: bool, details: bool = True):
     states = list(states)
     pp = Participation(A, schur=schur)
     eigs = pp.w
-    atoms = _atoms(eigs)
+    tol = _cluster_tol(eigs)   # (once: the same number wherever it is used below)
+    atoms = _atoms(eigs, tol)
     long_idx = [i for i, s in enumerate(states) if s in ("u", "w", "q", "theta")]
     lat_idx = [i for i, s in enumerate(states) if s in ("v", "p", "r", "phi")]
-    clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= _cluster_tol(eigs))]
+    clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(eigs[a[0]].imag) <= tol)]
     pp.schur_for(i for c in clusters for i in c)
     share_cache: dict[tuple, np.ndarray] = {}
     raw = pp.raw
@@ -367,13 +511,13 @@ def _identify(A, states, *, schur: bool, details: bool = True):
 
     all_idx = list(range(len(eigs)))
     if long_idx and lat_idx:
-        long_set = most_longitudinal(atoms, _subsets_of_size(atoms, all_idx, len(long_idx)), part, long_idx)
+        long_set = _most_longitudinal_of_sizes(atoms, [len(long_idx)], part, long_idx)  # (all_idx: every root)
         if long_set is None:
             # no union of atoms has the size of the longitudinal set (a cluster of coincident roots
             # straddles the two halves): split the clusters, keeping conjugate pairs together
             atoms = _split_clusters(eigs, atoms)
             share_cache.clear()
-            long_set = most_longitudinal(atoms, _subsets_of_size(atoms, all_idx, len(long_idx)), part, long_idx)
+            long_set = _most_longitudinal_of_sizes(atoms, [len(long_idx)], part, long_idx)
         lat_set = [i for i in all_idx if i not in long_set]
     elif long_idx:
         long_set, lat_set = all_idx, []
@@ -381,7 +525,7 @@ def _identify(A, states, *, schur: bool, details: bool = True):
         long_set, lat_set = [], all_idx
 
     s_of = {s: i for i, s in enumerate(states)}
-    modes, ambiguous = name_modes(A, eigs, atoms, long_set, lat_set, part, s_of)
+    modes, ambiguous = name_modes(A, eigs, atoms, long_set, lat_set, part, s_of, tol=tol)
     halves = {"longitudinal": long_set, "lateral": lat_set}
     why = undetermined_modes(eigs, modes, clusters, lambda g: float(raw(g).sum()) / len(g), halves)
 
@@ -522,7 +666,34 @@ def most_longitudinal(atoms, candidates, part, long_idx):
     return best
 
 
-def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of) -> tuple[dict, list]:
+def _most_longitudinal_of_sizes(atoms, sizes, part, long_idx):
+    """``most_longitudinal(atoms, [sub for size in sizes for sub in _subsets_of_size(atoms, members, size)], part,
+    long_idx)`` with ``members`` every root of ``atoms``, without building the subsets: the same unions of atoms in
+    the same order, each scored as the sum of its atoms' longitudinal participation in atom order (the sums
+    :func:`most_longitudinal` forms), the first best kept. Tested against that form (tests/test_namer_speed.py)."""
+    na = len(atoms)
+    sizes_a = [len(a) for a in atoms]
+    srt = sorted(sizes_a)
+    atom_score: dict[int, float] = {}
+    best, best_score = None, -np.inf
+    for size in sizes:
+        for r in range(1, na + 1):
+            if sum(srt[:r]) > size:  # every union of r atoms is already too large
+                break
+            for combo in itertools.combinations(range(na), r):
+                if sum(map(sizes_a.__getitem__, combo)) != size:
+                    continue
+                score = 0
+                for j in combo:
+                    if j not in atom_score:
+                        atom_score[j] = part(atoms[j])[long_idx].sum()
+                    score = score + atom_score[j]
+                if score > best_score:
+                    best, best_score = combo, score
+    return None if best is None else sorted(i for j in best for i in atoms[j])
+
+
+def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of, *, tol: float | None = None) -> tuple[dict, list]:
     """The naming rules of :func:`identify_modes` on given longitudinal and lateral root sets.
 
     Shared with the closed-loop namer (:mod:`fbwhq.core.naming`), where ``part`` gives the
@@ -543,16 +714,23 @@ def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of) -> tuple[dict, lis
     Returns
     -------
     (modes, ambiguous)
-        Mode name -> root indices; names of ambiguous splits.
+        Mode name -> root indices; names of ambiguous splits. ``tol``: :func:`_cluster_tol` of ``eigs`` when the
+        caller has it.
     """
-    tol = _cluster_tol(eigs)
+    if tol is None:
+        tol = _cluster_tol(eigs)
     modes: dict[str, list[int]] = {}
     ambiguous: list[str] = []
     if long_set:
         u = s_of["u"]
-        pairs = list(_subsets_of_size(atoms, long_set, 2))
+        pairs = _pairs_of(atoms, long_set)
         if pairs:
-            ranked = sorted(pairs, key=lambda g: (part(g)[u], -np.max(np.abs(eigs[g]))), reverse=True)
+            mags = np.abs(eigs)
+            if np.all(np.isfinite(mags)):  # the same largest magnitude of each pair, read from a list
+                mags = mags.tolist()
+                ranked = sorted(pairs, key=lambda g: (part(g)[u], -max([mags[i] for i in g])), reverse=True)
+            else:
+                ranked = sorted(pairs, key=lambda g: (part(g)[u], -np.max(np.abs(eigs[g]))), reverse=True)
             ph = ranked[0]
             rest = [i for i in long_set if i not in ph]
             if len(long_set) == 4 and part(ph)[u] - part(rest)[u] < AMBIGUOUS_SHARE:
@@ -575,7 +753,7 @@ def name_modes(A, eigs, atoms, long_set, lat_set, part, s_of) -> tuple[dict, lis
                 modes["short_period"] = [i for i in long_set if i not in ph]
     if lat_set:
         v, p, phi = s_of["v"], s_of["p"], s_of["phi"]
-        pairs = list(_subsets_of_size(atoms, lat_set, 2))
+        pairs = _pairs_of(atoms, lat_set)
         dr = max(pairs, key=lambda g: part(g)[v]) if pairs else []
         if dr:
             modes["dutch_roll"] = dr

@@ -11,6 +11,7 @@ synthesis all use these functions; nothing here imports above :mod:`fbwhq.core`.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass, field
 
@@ -20,10 +21,13 @@ from ..errors import FbwhqError
 from .constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, MODE_ORDER, is_augmented
 from .modes import (
     _atoms,
+    _atoms_many,
+    _atoms_reference,
     _root_order,
     _cluster_tol,
     _split_clusters,
     _identify,
+    _most_longitudinal_of_sizes,
     _subsets_of_size,
     Participation,
     mode_parameters,
@@ -189,23 +193,83 @@ def _closed_loop_groups_reference(A_cl: np.ndarray, state_names) -> dict:
     return _closed_loop_groups(A_cl, state_names, schur=True)
 
 
-def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True) -> dict:
+def _closed_loop_groups_many(items, *, cluster_rule: bool = True) -> list:
+    """:func:`_closed_loop_groups` (``schur=False``) of many closed loops given with their eigenvectors: ``items`` =
+    ``[(A_cl, state_names, (w, vl, vr))]``; returns, item by item, its groups or the exception that
+    ``_closed_loop_groups(A_cl, names, eig=eig, schur=False, cluster_rule=cluster_rule)`` raises. The loops of one
+    shape with finite roots share one computation of the eigenvector participations and condition numbers
+    (:meth:`fbwhq.core.modes.Participation.many`) and of the atom tolerance and join matrices
+    (:func:`fbwhq.core.modes._atoms_many`): the same elementwise operations and reductions along the same axes, so
+    the same numbers as one by one (tests/test_namer_speed.py); the rest one by one."""
+    out: list = [None] * len(items)
+    by_shape: dict = {}
+    for j, (A_cl, names, eig) in enumerate(items):
+        try:
+            A = np.asarray(A_cl, dtype=float)
+            e = tuple(np.asarray(x) for x in eig)
+            n = len(names)
+            if (A.shape == (n, n) and all(x.shape == (n,) * x.ndim for x in e) and e[0].ndim == 1
+                    and e[1].ndim == e[2].ndim == 2 and np.iscomplexobj(e[0]) and np.all(np.isfinite(e[0]))):
+                by_shape.setdefault((n, e[0].dtype, e[1].dtype, e[2].dtype), []).append((j, A, e))
+                continue
+        except Exception:  # noqa: BLE001 -- one by one: it raises there as it would
+            pass
+        out[j] = None
+    batched_done = set()
+    for group in by_shape.values():
+        js = [j for j, _, _ in group]
+        pps = Participation.many([A for _, A, _ in group], [e for _, _, e in group])
+        tols, atoms = _atoms_many(np.array([pp.w for pp in pps]))
+        for j, pp, tol, at in zip(js, pps, tols, atoms):
+            try:
+                out[j] = _closed_loop_groups(items[j][0], items[j][1], eig=items[j][2], schur=False,
+                                             cluster_rule=cluster_rule, _pre=(pp, tol, at))
+            except Exception as err:  # noqa: BLE001 -- returned, raised by the caller
+                out[j] = err
+            batched_done.add(j)
+    for j, (A_cl, names, eig) in enumerate(items):
+        if j in batched_done:
+            continue
+        try:
+            out[j] = _closed_loop_groups(A_cl, names, eig=eig, schur=False, cluster_rule=cluster_rule)
+        except Exception as err:  # noqa: BLE001
+            out[j] = err
+    return out
+
+
+def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True,
+                        batched: bool = True, _pre=None) -> dict:
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
         raise NamingError(f"A_cl is {A.shape}, expected {len(names)}x{len(names)} for states {names}")
-    pp = Participation(A, eig=eig, schur=schur)
-    w = pp.w
-    atoms = _atoms(w)
-    # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
-    tol = _cluster_tol(w)
+    if _pre is not None:  # (_closed_loop_groups_many: Participation(A, eig=eig), _cluster_tol(w), _atoms(w, tol))
+        pp, tol, atoms = _pre
+        w = pp.w
+    else:
+        pp = Participation(A, eig=eig, schur=schur)
+        w = pp.w
+        # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
+        tol = _cluster_tol(w)
+        atoms = _atoms(w, tol) if batched else _atoms_reference(w)
     clusters = [a for a in atoms if len(a) > 2 or (len(a) == 2 and abs(w[a[0]].imag) <= tol)]
     if eig is None or cluster_rule:  # (the SQP's eigenvector path, eig given, cluster_rule False: kappa only)
         pp.schur_for(i for c in clusters for i in c)
-    can = [i for i, s in enumerate(names) if _is_canonical(s)]
-    aug = [i for i, s in enumerate(names) if not _is_canonical(s)]
+    can, aug = _state_split(tuple(names))
     cache: dict[tuple, np.ndarray] = {}
     amp: dict[tuple, float] = {}
+    if batched:
+        # every atom's participation at once (Participation.shares: the numbers part() gives one by one below, the
+        # batched=False reference path) and the atoms' augmented shares as one row sum
+        S, t = pp.shares(atoms)
+        share_aug = S[:, aug].sum(axis=1).tolist() if aug else [0.0] * len(atoms)
+        tl = t.tolist()
+        aug_share = {}
+        for j, a in enumerate(atoms):
+            key = tuple(a)   # (atoms are sorted)
+            cache[key] = S[j]
+            amp[key] = tl[j] / len(key)
+            aug_share[key] = share_aug[j]
 
     def part(group):
         key = tuple(sorted(group))
@@ -222,7 +286,8 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
 
     notes: list[str] = []
     ambiguous: list[list[int]] = []
-    aug_share = {tuple(a): float(part(a)[aug].sum()) if aug else 0.0 for a in atoms}
+    if not batched:
+        aug_share = {tuple(a): float(part(a)[aug].sum()) if aug else 0.0 for a in atoms}
     air_atoms = [a for a in atoms if aug_share[tuple(a)] <= 0.5]
     n_air = len(can)
     count = sum(len(a) for a in air_atoms)
@@ -273,7 +338,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
     for a in sorted(aug_atoms, key=lambda a: -float(w[a[0]].real)):
         add_aug(a, " (coupled)" if sorted(a) in ambiguous else "")
 
-    airframe = _name_airframe(A_cl, w, air_atoms, names, part, n_air)
+    airframe = _name_airframe(A_cl, w, air_atoms, names, part, n_air, fast=batched, tol=tol)
     unidentified = undetermined_modes(w, airframe, clusters, amplification, {})
     for k, why in unidentified.items():
         if k in airframe:
@@ -288,47 +353,67 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
             "ambiguous": ambiguous, "unidentified": unidentified}
 
 
-def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None) -> dict[str, list[int]]:
+@functools.lru_cache(maxsize=64)
+def _state_split(names: tuple) -> tuple[list[int], list[int]]:
+    """Indices of the canonical and of the augmented states of ``names`` (read only)."""
+    return ([i for i, s in enumerate(names) if _is_canonical(s)], [i for i, s in enumerate(names) if not _is_canonical(s)])
+
+
+@functools.lru_cache(maxsize=64)
+def _state_rows(names: tuple):
+    """``({state: row}, longitudinal rows, lateral rows)`` of ``names`` (read only)."""
+    s_of = {s: i for i, s in enumerate(names)}
+    return (s_of, [s_of[s] for s in LONGITUDINAL_STATES if s in s_of], [s_of[s] for s in LATERAL_STATES if s in s_of])
+
+
+def _name_airframe(A_cl, w, air_atoms, names, part, n_air=None, fast: bool = False, tol=None) -> dict[str, list[int]]:
     """identify_modes' rules (:func:`fbwhq.core.modes.name_modes`), with the participation of the
     canonical states of the full matrix.
 
     With fewer airframe roots than canonical states (ambiguous structure) the modes that can be
     formed are named and the others are missing.
     """
-    s_of = {s: i for i, s in enumerate(names)}
-    long_idx = [s_of[s] for s in LONGITUDINAL_STATES if s in s_of]
-    lat_idx = [s_of[s] for s in LATERAL_STATES if s in s_of]
+    s_of, long_idx, lat_idx = _state_rows(tuple(names))
     members = sorted(i for a in air_atoms for i in a)
 
     if long_idx and lat_idx:
         n_long = len(long_idx) if len(members) >= len(long_idx) + len(lat_idx) else None
-        sizes = [n_long] if n_long else [len(long_idx), len(long_idx) - 1, len(long_idx) - 2]
-        subs = [sub for size in sizes for sub in _subsets_of_size(air_atoms, members, size)]
         if n_long is None:  # ambiguous: the longitudinal set = atoms mostly longitudinal
             subs = [sorted(i for a in air_atoms for i in a if part(a)[long_idx].sum() > part(a)[lat_idx].sum())]
-        long_set = most_longitudinal(air_atoms, subs, part, long_idx)
+            long_set = most_longitudinal(air_atoms, subs, part, long_idx)
+        elif fast:  # (members = every root of air_atoms: the same subsets, not built)
+            long_set = _most_longitudinal_of_sizes(air_atoms, [n_long], part, long_idx)
+        else:
+            long_set = most_longitudinal(air_atoms, _subsets_of_size(air_atoms, members, n_long), part, long_idx)
         if long_set is None and n_long:
             # a cluster of coincident roots straddles the two halves (as in identify_modes): split the
             # clusters into conjugate pairs and real roots; the modes cut out of it are then not identified
             air_atoms = _split_clusters(w, air_atoms)
-            long_set = most_longitudinal(air_atoms, _subsets_of_size(air_atoms, members, n_long), part, long_idx)
+            long_set = (_most_longitudinal_of_sizes(air_atoms, [n_long], part, long_idx) if fast else
+                        most_longitudinal(air_atoms, _subsets_of_size(air_atoms, members, n_long), part, long_idx))
         long_set = long_set or []
         lat_set = [i for i in members if i not in long_set]
     elif long_idx:
         long_set, lat_set = members, []
     else:
         long_set, lat_set = [], members
-    modes, _ = name_modes(A_cl, w, air_atoms, long_set, lat_set, part, s_of)
+    modes, _ = name_modes(A_cl, w, air_atoms, long_set, lat_set, part, s_of, tol=tol)
     return {k: modes[k] for k in MODE_ORDER if k in modes}
+
+
+@functools.lru_cache(maxsize=64)
+def _long_rows_in_order(names: tuple) -> list[int]:
+    """Rows of the longitudinal states in the order of ``names`` (read only)."""
+    return [i for i, s in enumerate(names) if s in LONGITUDINAL_STATES]
 
 
 def _make_mode(name, w, idx, part, names) -> Mode:
     idx = _root_order(w, idx)
     eigs = w[idx]
     share = part(idx)
-    long_idx = [i for i, s in enumerate(names) if s in LONGITUDINAL_STATES]
+    long_idx = _long_rows_in_order(tuple(names))
     return Mode(name=name, eigenvalues=np.asarray(eigs, dtype=complex),
-                participation={names[k]: float(share[k]) for k in range(len(names))},
+                participation=dict(zip(names, share.tolist())),
                 longitudinal_share=float(share[long_idx].sum()) if long_idx else 0.0, **mode_parameters(eigs))
 
 
