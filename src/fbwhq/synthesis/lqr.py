@@ -125,11 +125,265 @@ def _care_gain(A, B, Q, R):
     (python-control ``mateqn.care``, method "scipy": the same two calls on the same arrays, so the
     same K to the bit); what it leaves out is python-control's per-call overhead (the attempted
     slycot import, shape and symmetry checks, and the closed-loop ``eig`` it returns and the
-    search does not use), about 3 of its 4.9 ms on the 8x8 models. Used inside the weight
-    search only; the answer's K is computed by ``control.lqr`` (tests/test_synthesis_perf.py
-    checks that the two agree)."""
+    search does not use), about 3 of its 4.9 ms on the 8x8 models. The reference of
+    :class:`_CareSolver` (the search's path); the answer's K is computed by ``control.lqr``
+    (tests/test_synthesis_perf.py checks that the two agree)."""
     X = scipy.linalg.solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ X)
+
+
+# sha256 of the source of scipy.linalg._solvers._solve_continuous_are whose steps _CareSolver repeats (scipy 1.17)
+_SCIPY_CARE_SOURCE_SHA256 = {"3baef234fdd422f1da32bb9bf6e33a28c457cedb1c464d617404b5a30de0c715"}
+_scipy_care_known: bool | None = None
+
+
+def _scipy_care_is_known() -> bool:
+    """Is the installed scipy's CARE driver the one :class:`_CareSolver` repeats (its source, hashed)?
+    Checked once per process; False (then :func:`_care_gain` is used) where the source cannot be read."""
+    global _scipy_care_known
+    if _scipy_care_known is None:
+        import hashlib  # noqa: PLC0415
+        import inspect  # noqa: PLC0415
+
+        try:
+            from scipy.linalg import _solvers  # noqa: PLC0415
+
+            f = _solvers._solve_continuous_are
+            src = inspect.getsource(getattr(f, "__wrapped__", f))
+            _scipy_care_known = hashlib.sha256(src.encode()).hexdigest() in _SCIPY_CARE_SOURCE_SHA256
+        except Exception:  # noqa: BLE001 -- any doubt: the public function
+            _scipy_care_known = False
+    return _scipy_care_known
+
+
+class _CareSolver:
+    """:func:`_care_gain` for one ``(A, B, R)`` and many ``Q``, the same floating-point operations.
+
+    ``scipy.linalg.solve_continuous_are`` (scipy 1.17, ``_solve_continuous_are``; no ``e``, no ``s``,
+    ``balanced=True``) validates its four arguments, builds the extended Hamiltonian pencil
+    ``H = [[A, 0, B], [-Q, -A', 0], [0, B', R]]``, ``J = diag(I, I, 0)``, balances it with
+    ``matrix_balance(|H| + |J|)`` (diagonal zeroed; Benner's symplectic power-of-two scaling ``sca``),
+    deflates it to ``2n x 2n`` with the QR factor of its last ``m`` columns, orders the QZ form of
+    the pencil (stable roots first) and solves for ``X`` from the stable subspace. Here the
+    arguments are validated once (shapes, finiteness, ``R`` symmetric and non-singular; ``Q``
+    symmetric and finite per call), ``H`` is refilled (only its ``-Q`` block changes), and the QR
+    factor and the deflated ``J``, which depend on ``(A, B, R)`` and ``sca`` only, are kept per
+    ``sca``; every other step is the driver's own call on the same arrays, so ``X`` (and ``K``) are
+    the same to the bit (tests/test_lqr_speed.py: ``numpy.array_equal`` on every weight set of
+    the bundled cases' searches and on random systems). Used only where the installed scipy's
+    driver is the one repeated here (:func:`_scipy_care_is_known`)."""
+
+    def __init__(self, A, B, R):
+        a = np.atleast_2d(np.asarray(A, dtype=float))
+        b = np.atleast_2d(np.asarray(B, dtype=float))
+        r = np.atleast_2d(np.asarray(R, dtype=float))
+        m, n = b.shape
+        if not (a.shape == (m, m) and r.shape == (n, n) and np.all(np.isfinite(a)) and np.all(np.isfinite(b))
+                and np.all(np.isfinite(r))):
+            raise ValueError("_CareSolver: A (n, n), B (n, m), R (m, m) finite expected")
+        if np.linalg.norm(r - r.T, 1) > np.spacing(np.linalg.norm(r, 1)) * 100:
+            raise ValueError("Matrix r should be symmetric/hermitian.")
+        min_sv = np.linalg.svd(r, compute_uv=False)[-1]
+        if min_sv == 0. or min_sv < np.spacing(1.) * np.linalg.norm(r, 1):
+            raise ValueError("Matrix r is numerically singular.")
+        self.A, self.B, self.R, self.m, self.n = a, b, r, m, n
+        H = np.empty((2 * m + n, 2 * m + n))
+        H[:m, :m] = a
+        H[:m, m:2 * m] = 0.
+        H[:m, 2 * m:] = b
+        H[m:2 * m, m:2 * m] = -a.conj().T
+        H[m:2 * m, 2 * m:] = 0.
+        H[2 * m:, :m] = 0.
+        H[2 * m:, m:2 * m] = b.conj().T
+        H[2 * m:, 2 * m:] = r
+        self._H = H  # the -Q block is filled per call
+        self._J = scipy.linalg.block_diag(np.eye(2 * m), np.zeros_like(r, dtype=float))
+        self._absJ = np.abs(self._J)
+        self._deflate = {}  # sca bytes (b"" unscaled) -> (q[:, n:]^H, deflated J)
+
+    def gain(self, Q):
+        """``K`` of ``solve_continuous_are(A, B, Q, R)`` followed by ``numpy.linalg.solve(R, B' X)``."""
+        from numpy.linalg import LinAlgError, cond, norm  # noqa: PLC0415
+        from scipy.linalg import lu, matrix_balance, ordqz, qr, solve_triangular  # noqa: PLC0415
+
+        m, n = self.m, self.n
+        q = np.atleast_2d(np.asarray(Q, dtype=float))
+        if q.shape != (m, m) or not np.all(np.isfinite(q)):
+            raise ValueError("Matrix a and q should have the same shape.")
+        if norm(q - q.conj().T, 1) > np.spacing(norm(q, 1)) * 100:
+            raise ValueError("Matrix q should be symmetric/hermitian.")
+        H = self._H.copy()
+        H[m:2 * m, :m] = -q
+        J = self._J
+        M = np.abs(H) + self._absJ
+        np.fill_diagonal(M, 0.)
+        _, (sca, _) = matrix_balance(M, separate=1, permute=0)
+        scaled = not np.allclose(sca, np.ones_like(sca))
+        if scaled:
+            sca = np.log2(sca)
+            s = np.round((sca[m:2 * m] - sca[:m]) / 2)
+            sca = 2 ** np.r_[s, -s, sca[2 * m:]]
+            elwisescale = sca[:, None] * np.reciprocal(sca)
+            H *= elwisescale
+        key = sca.tobytes() if scaled else b""
+        d = self._deflate.get(key)
+        if d is None:
+            Js = J * elwisescale if scaled else J.copy()
+            qq, _ = qr(H[:, -n:])
+            d = (qq[:, n:].conj().T, qq[:2 * m, n:].conj().T.dot(Js[:2 * m, :2 * m]))
+            self._deflate[key] = d
+        Hd = d[0].dot(H[:, :2 * m])
+        _, _, _, _, _, u = ordqz(Hd, d[1].copy(), sort='lhp', overwrite_a=True, overwrite_b=True,
+                                 check_finite=False, output='real')
+        u00 = u[:m, :m]
+        u10 = u[m:, :m]
+        up, ul, uu = lu(u00)
+        if 1 / cond(uu) < np.spacing(1.):
+            raise LinAlgError('Failed to find a finite solution.')
+        x = solve_triangular(ul.conj().T, solve_triangular(uu.conj().T, u10.conj().T, lower=True),
+                             unit_diagonal=True).conj().T.dot(up.conj().T)
+        x *= sca[:m, None] * sca[:m]  # as the driver does (balanced=True), scaled or not
+        u_sym = u00.conj().T.dot(u10)
+        n_u_sym = norm(u_sym, 1)
+        u_sym = u_sym - u_sym.conj().T
+        sym_threshold = np.max([np.spacing(1000.), 0.1 * n_u_sym])
+        if norm(u_sym, 1) > sym_threshold:
+            raise LinAlgError('The associated Hamiltonian pencil has eigenvalues too close to the imaginary axis')
+        X = (x + x.conj().T) / 2
+        return np.linalg.solve(self.R, self.B.T @ X)
+
+
+# ----------------------------------------------------------------------------- the verdict from the roots alone
+
+#: Roots whose eigenvalue condition number exceeds this are not judged from the roots alone (the namer's
+#: eigenvector limit, ``core.modes.EIGENVECTOR_KAPPA_LIMIT``, is the same order).
+_KAPPA_LIMIT = 1e4
+#: Perturbation allowed between this eigen-decomposition and the namer's, per root: ``1e-10 kappa_i ||A||_F``
+#: (a backward-stable eigensolver moves a simple root by about ``n eps kappa_i ||A||``, n eps = 1.8e-15 for
+#: n = 8: the bound is ~5e4 times that).
+_ROOT_SLACK = 1e-10
+#: Root spacing (relative to the largest root) below which the atoms the namer forms could differ from
+#: conjugate pairs and real singletons (its coincidence tolerance is below 3.2e-8, core.modes._atoms).
+_SPACING_MIN = 1e-6
+
+
+def _could_pass(b, tol, *, gov, zeta=None, wn=None, pair=False, zw_free=False):
+    """Could a mode with a governing real part in ``gov`` = (lo, hi) (and, for a pair, damping ratio and
+    natural frequency intervals ``zeta``, ``wn``; None = undefined for certain; ``zw_free`` = either
+    may be anything) meet the bounds ``b`` (an EffectiveBounds) as :func:`.targets.mode_violations`
+    judges them with ``tol``? False only when every point of the intervals violates one bound."""
+    if b.zeta_omega_min is not None and not (-gov[0] >= b.zeta_omega_min - tol):
+        return False
+    if b.real_max is not None and not (gov[0] <= b.real_max + tol):
+        return False
+    if not pair or zw_free:
+        return True
+    for lim, val, sense in ((b.zeta_min, zeta, 1), (b.zeta_max, zeta, -1), (b.omega_n_min, wn, 1),
+                            (b.omega_n_max, wn, -1)):
+        if lim is None:
+            continue
+        if val is None:
+            return False
+        if sense > 0 and not (val[1] >= lim - tol):
+            return False
+        if sense < 0 and not (val[0] <= lim + tol):
+            return False
+    return True
+
+
+def _targets_unreachable(A_cl, states, targets: DesignTargets, *, tol: float = 1e-9) -> bool:
+    """True only where ``satisfied(A_cl, states, targets, use_margin=True, tol=tol)`` is certainly False,
+    decided from the closed-loop roots without naming the modes.
+
+    ``satisfied`` is True only if every targeted mode is named, each with its own roots (a pair mode two
+    roots, a single mode one; the namer never splits a conjugate pair), and each meets its bounds. So if
+    no disjoint choice of roots (conjugate pairs or two real roots for a pair mode, one root for a single
+    mode) meets every targeted mode's bounds, the targets are not met, whatever the names. The roots come
+    from ``scipy.linalg.eig`` with both eigenvectors; each root is allowed to lie anywhere within
+    ``_ROOT_SLACK * kappa_i * ||A_cl||_F`` of its value here (the namer's own decomposition may differ in
+    the last bits), the damping ratio and natural frequency as intervals over that disc. False (name the
+    modes) whenever the premises are in doubt: state names other than the canonical 8- or 4-state sets in
+    canonical order, targets other than the airframe modes, a root with ``kappa > 1e4``, roots closer
+    than ``1e-6 max|lambda|`` to each other or to the real axis, slack discs not well separated."""
+    from ..core.constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, PAIR_MODES, SINGLE_MODES  # noqa: PLC0415
+
+    if tuple(states) not in (CANONICAL_STATES, LONGITUDINAL_STATES, LATERAL_STATES):
+        return False
+    names = list(targets.modes)
+    if not names or any(k not in PAIR_MODES and k not in SINGLE_MODES for k in names):
+        return False
+    w, vl, vr = scipy.linalg.eig(A_cl, left=True, right=True)
+    if not np.all(np.isfinite(w)):
+        return False
+    with np.errstate(all="ignore"):
+        kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.abs(np.sum(vl.conj() * vr, axis=0))
+    if not np.all(kap <= _KAPPA_LIMIT):
+        return False
+    n = len(w)
+    scale = max(float(np.max(np.abs(w))), 1e-12)
+    delta = _ROOT_SLACK * kap * float(np.linalg.norm(A_cl))
+    im = w.imag
+    if np.any((im != 0) & (np.abs(im) <= _SPACING_MIN * scale)):
+        return False
+    dist = np.abs(w[:, None] - w[None, :])
+    np.fill_diagonal(dist, np.inf)
+    if np.any(dist <= np.maximum(_SPACING_MIN * scale, 100.0 * (delta[:, None] + delta[None, :]))):
+        return False
+    real = [i for i in range(n) if im[i] == 0]
+    pairs = []  # (i, j) of conjugate pairs (i the positive imaginary part) and of two real roots
+    for i in range(n):
+        if im[i] > 0:
+            j = int(np.argmin(np.abs(w - w[i].conjugate())))
+            if j == i or w[j] != w[i].conjugate():
+                return False  # LAPACK returns exact conjugates for a real matrix: anything else, name
+            pairs.append((i, j))
+    pairs += [(real[a], real[c]) for a in range(len(real)) for c in range(a + 1, len(real))]
+    ulp = 1e-12  # relative room for the rounding of the interval arithmetic here
+    cand = {}
+    for k in names:
+        b = targets.effective(k, True)
+        if k in SINGLE_MODES:
+            cand[k] = [(i,) for i in range(n)
+                       if _could_pass(b, tol, gov=(w[i].real - delta[i] - ulp * abs(w[i].real), None))]
+            continue
+        ok = []
+        for i, j in pairs:
+            d = max(delta[i], delta[j])
+            if im[i] != 0:  # an oscillatory pair for certain (|Im| >> the namer's 1e-7 max|lambda| threshold)
+                r, sig = abs(w[i]), w[i].real
+                if r - d <= 0:
+                    zeta, wn, free = None, None, True
+                else:
+                    dz = 2 * d / (r - d) + ulp * (1 + abs(sig / r))
+                    zeta, wn, free = (-sig / r - dz, -sig / r + dz), (r - d - ulp * r, r + d + ulp * r), False
+                gov = sig - d - ulp * abs(sig)
+            else:
+                a_, c_ = w[i].real, w[j].real
+                gov = max(a_, c_) - d - ulp * max(abs(a_), abs(c_))
+                la = (abs(a_) - delta[i], abs(a_) + delta[i])
+                lc = (abs(c_) - delta[j], abs(c_) + delta[j])
+                zeta = wn = None
+                free = False
+                if la[0] <= 0 or lc[0] <= 0:
+                    free = True  # a root may cross zero: any zeta, omega_n (or none)
+                elif (a_ > 0) == (c_ > 0):  # same sign: omega_n = sqrt(l1 l2), |zeta| = (sqrt t + 1/sqrt t) / 2
+                    wn = (math.sqrt(la[0] * lc[0]) * (1 - ulp), math.sqrt(la[1] * lc[1]) * (1 + ulp))
+                    g = [0.5 * (math.sqrt(t) + 1 / math.sqrt(t)) for t in (la[0] / lc[1], la[1] / lc[0])]
+                    g_lo = 1.0 if la[0] / lc[1] <= 1 <= la[1] / lc[0] else min(g)
+                    g_hi = max(g)
+                    zeta = (g_lo * (1 - ulp), g_hi * (1 + ulp)) if a_ < 0 else (-g_hi * (1 + ulp), -g_lo * (1 - ulp))
+                # opposite signs: l1 l2 < 0, zeta and omega_n undefined for certain (None)
+            if _could_pass(b, tol, gov=(gov, None), zeta=zeta, wn=wn, pair=True, zw_free=free):
+                ok.append((i, j))
+        cand[k] = ok
+    order = sorted(names, key=lambda k: len(cand[k]))
+
+    def place(t, used):
+        if t == len(order):
+            return True
+        return any(place(t + 1, used | set(c)) for c in cand[order[t]] if not used & set(c))
+
+    return not place(0, frozenset())
 
 
 def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: dict | None = None,
@@ -207,26 +461,34 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
     history = []
     notes = []
 
-    solved = {}  # exact multipliers -> (K, Q, ok, violations) of the fast path
+    solved = {}  # exact multipliers -> (K, Q, ok, violations or None) of the fast path
+    care = _CareSolver(A, B, R) if fast and _scipy_care_is_known() else None
 
-    def solve(r, final=False):
+    def solve(r, final=False, verdict_only=False):
+        """K, Q, ok, violations of one weight set. ``verdict_only`` (the bisection reads only ``ok``): a
+        verdict decided from the roots alone (:func:`_targets_unreachable`) leaves the violations None."""
         key = tuple(r[k] for k in weighted)
         if fast and key in solved and not final:
             K, Q, ok, viol = solved[key]
+            if viol is None and not verdict_only:
+                ok_, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
+                solved[key] = (K, Q, ok_, tuple(viol))
             history.append((dict(r), ok))
-            return K, Q, ok, list(viol)
+            return K, Q, ok, None if viol is None else list(viol)
         Q = sum(r[k] * blocks[k] for k in weighted)
         if fast and not final:
-            K = _care_gain(A, B, Q, R)
+            K = care.gain(Q) if care is not None else _care_gain(A, B, Q, R)
         else:
             K, _, _ = control.lqr(A, B, Q, R)
             K = np.asarray(K, float)
-        if fast and final and key in solved and np.array_equal(K, solved[key][0]):
+        if fast and final and key in solved and np.array_equal(K, solved[key][0]) and solved[key][3] is not None:
             ok, viol = solved[key][2], list(solved[key][3])
+        elif fast and verdict_only and _targets_unreachable(A - B @ K, states, targets, tol=1e-9):
+            ok, viol = False, None
         else:
             ok, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
         if fast:
-            solved[key] = (K, Q, ok, tuple(viol))
+            solved[key] = (K, Q, ok, None if viol is None else tuple(viol))
         history.append((dict(r), ok))
         return K, Q, ok, viol
 
@@ -252,13 +514,13 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
                 hi, lo = math.log10(rho[k]), math.log10(rho_floor)
                 r_try = dict(rho)
                 r_try[k] = rho_floor
-                if solve(r_try)[2]:
+                if solve(r_try, verdict_only=True)[2]:
                     rho[k] = rho_floor
                     continue
                 for _ in range(bisect_steps):
                     mid = 0.5 * (hi + lo)
                     r_try[k] = 10 ** mid
-                    if solve(r_try)[2]:
+                    if solve(r_try, verdict_only=True)[2]:
                         hi = mid
                     else:
                         lo = mid
