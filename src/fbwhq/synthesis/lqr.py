@@ -267,123 +267,132 @@ _ROOT_SLACK = 1e-10
 _SPACING_MIN = 1e-6
 
 
-def _could_pass(b, tol, *, gov, zeta=None, wn=None, pair=False, zw_free=False):
-    """Could a mode with a governing real part in ``gov`` = (lo, hi) (and, for a pair, damping ratio and
-    natural frequency intervals ``zeta``, ``wn``; None = undefined for certain; ``zw_free`` = either
-    may be anything) meet the bounds ``b`` (an EffectiveBounds) as :func:`.targets.mode_violations`
-    judges them with ``tol``? False only when every point of the intervals violates one bound."""
-    if b.zeta_omega_min is not None and not (-gov[0] >= b.zeta_omega_min - tol):
-        return False
-    if b.real_max is not None and not (gov[0] <= b.real_max + tol):
-        return False
-    if not pair or zw_free:
-        return True
-    for lim, val, sense in ((b.zeta_min, zeta, 1), (b.zeta_max, zeta, -1), (b.omega_n_min, wn, 1),
-                            (b.omega_n_max, wn, -1)):
-        if lim is None:
-            continue
-        if val is None:
+class _RootScreen:
+    """A verdict of ``satisfied(A_cl, states, targets, use_margin=True, tol=tol)`` from the closed-loop roots
+    alone, where they decide it; built once per weight search (the targets' bounds read once).
+
+    :meth:`unreachable` is True only where ``satisfied`` is certainly False. ``satisfied`` is True only if
+    every targeted mode is named, each with its own roots (a pair mode two roots, a single mode one; the
+    namer never splits a conjugate pair, ``core.modes._atoms``), and each meets its bounds as
+    :func:`.targets.mode_violations` judges them. So if no disjoint choice of roots (a conjugate pair or
+    two real roots for each targeted pair mode, one root for each single mode) meets every targeted mode's
+    bounds, the targets are not met, whatever the names. The roots come from ``scipy.linalg.eig`` with
+    both eigenvectors; each root may lie anywhere within ``_ROOT_SLACK * kappa_i * ||A_cl||_F`` of its value
+    here (the namer's own decomposition may differ in the last bits), and damping ratio, natural
+    frequency and real part are judged as intervals over those discs. :meth:`unreachable` is False (name
+    the modes) whenever a premise is in doubt: state names other than the canonical 8- or 4-state sets in
+    canonical order, targets other than airframe modes, a root with ``kappa > 1e4``, roots within
+    ``1e-6 max|lambda|`` of each other or (complex ones) of the real axis, slack discs not well apart."""
+
+    def __init__(self, states, targets: DesignTargets, tol: float = 1e-9):
+        from ..core.constants import (CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES,  # noqa: PLC0415
+                                      PAIR_MODES, SINGLE_MODES)
+
+        names = list(targets.modes)
+        self.active = bool(tuple(states) in (CANONICAL_STATES, LONGITUDINAL_STATES, LATERAL_STATES) and names
+                           and all(k in PAIR_MODES or k in SINGLE_MODES for k in names))
+        self.modes = []  # (name, pair?, bounds of targets.effective(name, True))
+        if self.active:
+            for k in names:
+                e = targets.effective(k, True)
+                self.modes.append((k, k in PAIR_MODES, (e.zeta_min, e.zeta_max, e.omega_n_min, e.omega_n_max,
+                                                        e.zeta_omega_min, e.real_max)))
+        self.tol = float(tol)
+
+    def unreachable(self, A_cl) -> bool:
+        if not self.active:
             return False
-        if sense > 0 and not (val[1] >= lim - tol):
+        tol, ulp = self.tol, 1e-12  # ulp: relative room for the rounding of the interval arithmetic here
+        w, vl, vr = scipy.linalg.eig(A_cl, left=True, right=True)
+        with np.errstate(all="ignore"):
+            kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.abs(np.sum(vl.conj() * vr, axis=0))
+        if not (np.all(np.isfinite(w)) and np.all(kap <= _KAPPA_LIMIT)):
             return False
-        if sense < 0 and not (val[0] <= lim + tol):
+        n = len(w)
+        re, im = w.real, w.imag
+        scale = max(float(np.max(np.abs(w))), 1e-12)
+        delta = _ROOT_SLACK * kap * float(np.linalg.norm(A_cl))
+        if np.any((im != 0) & (np.abs(im) <= _SPACING_MIN * scale)):
             return False
-    return True
+        dist = np.abs(w[:, None] - w[None, :])
+        np.fill_diagonal(dist, np.inf)
+        if np.any(dist <= np.maximum(_SPACING_MIN * scale, 100.0 * (delta[:, None] + delta[None, :]))):
+            return False
+        # plain floats from here (a few roots: numpy's per-call overhead would dominate)
+        wl, dl = w.tolist(), delta.tolist()
+        pairs = []  # (i, j, oscillatory?) for conjugate pairs (i: Im > 0) and pairs of two real roots
+        real = []
+        for i, z in enumerate(wl):
+            if z.imag > 0:
+                if i + 1 >= n or wl[i + 1] != z.conjugate():
+                    return False  # LAPACK gives a real matrix's conjugate pairs as exact neighbours: else, name
+                pairs.append((i, i + 1, True))
+            elif z.imag == 0:
+                real.append(i)
+        if len(real) + 2 * len(pairs) != n:
+            return False
+        pairs += [(real[x], real[y], False) for x in range(len(real)) for y in range(x + 1, len(real))]
+        pp = []  # per pair: (i, j, governing real part low end, free?, zeta interval, omega_n interval)
+        for i, j, osc in pairs:
+            d = max(dl[i], dl[j])
+            if osc:  # oscillatory for certain (|Im| >> the namer's 1e-7 max|lambda| threshold): sigma, |lambda|
+                sig, r = wl[i].real, abs(wl[i])
+                gov = sig - d - ulp * abs(sig)
+                if r - d <= 0:
+                    pp.append((i, j, gov, True, None, None))
+                    continue
+                zc = -sig / r
+                dz = 2 * d / (r - d) + ulp * (1 + abs(zc))
+                pp.append((i, j, gov, False, (zc - dz, zc + dz), (r - d - ulp * r, r + d + ulp * r)))
+                continue
+            # two real roots: |l1|, |l2| intervals; omega_n = sqrt(l1 l2), |zeta| = (sqrt t + 1/sqrt t)/2, t = l1/l2
+            a_, c_ = wl[i].real, wl[j].real
+            gov = max(a_, c_)
+            gov = gov - d - ulp * abs(gov)
+            la0, la1 = abs(a_) - dl[i], abs(a_) + dl[i]
+            lc0, lc1 = abs(c_) - dl[j], abs(c_) + dl[j]
+            if la0 <= 0 or lc0 <= 0:  # a root may cross zero: any zeta, omega_n (or none)
+                pp.append((i, j, gov, True, None, None))
+            elif (a_ > 0) != (c_ > 0):  # l1 l2 < 0: zeta and omega_n undefined for certain
+                pp.append((i, j, gov, False, None, None))
+            else:
+                t0, t1 = la0 / lc1, la1 / lc0
+                g0, g1 = 0.5 * (math.sqrt(t0) + 1 / math.sqrt(t0)), 0.5 * (math.sqrt(t1) + 1 / math.sqrt(t1))
+                g_lo = (1.0 if t0 <= 1 <= t1 else min(g0, g1)) * (1 - ulp)
+                g_hi = max(g0, g1) * (1 + ulp)
+                zeta = (g_lo, g_hi) if a_ < 0 else (-g_hi, -g_lo)
+                pp.append((i, j, gov, False, zeta, (math.sqrt(la0 * lc0) * (1 - ulp), math.sqrt(la1 * lc1) * (1 + ulp))))
+        singles = [((i,), z.real - dl[i] - ulp * abs(z.real)) for i, z in enumerate(wl)]
+        cand = []
+        for _, pair, (zmin, zmax, wmin, wmax, zwmin, rmax) in self.modes:
+            ok = []
+            for c in (pp if pair else singles):
+                gov = c[2] if pair else c[1]
+                if (zwmin is not None and not -gov >= zwmin - tol) or (rmax is not None and not gov <= rmax + tol):
+                    continue
+                if pair and not c[3]:
+                    zeta, wn = c[4], c[5]  # None: undefined, a bound on it is violated
+                    if ((zmin is not None and (zeta is None or not zeta[1] >= zmin - tol))
+                            or (zmax is not None and (zeta is None or not zeta[0] <= zmax + tol))
+                            or (wmin is not None and (wn is None or not wn[1] >= wmin - tol))
+                            or (wmax is not None and (wn is None or not wn[0] <= wmax + tol))):
+                        continue
+                ok.append(c[:2] if pair else c[0])
+            cand.append(ok)
+        if any(not c for c in cand):
+            return True
+        cand.sort(key=len)
+
+        def place(t, used):
+            return t == len(cand) or any(place(t + 1, used | set(c)) for c in cand[t] if not used.intersection(c))
+
+        return not place(0, frozenset())
 
 
 def _targets_unreachable(A_cl, states, targets: DesignTargets, *, tol: float = 1e-9) -> bool:
-    """True only where ``satisfied(A_cl, states, targets, use_margin=True, tol=tol)`` is certainly False,
-    decided from the closed-loop roots without naming the modes.
-
-    ``satisfied`` is True only if every targeted mode is named, each with its own roots (a pair mode two
-    roots, a single mode one; the namer never splits a conjugate pair), and each meets its bounds. So if
-    no disjoint choice of roots (conjugate pairs or two real roots for a pair mode, one root for a single
-    mode) meets every targeted mode's bounds, the targets are not met, whatever the names. The roots come
-    from ``scipy.linalg.eig`` with both eigenvectors; each root is allowed to lie anywhere within
-    ``_ROOT_SLACK * kappa_i * ||A_cl||_F`` of its value here (the namer's own decomposition may differ in
-    the last bits), the damping ratio and natural frequency as intervals over that disc. False (name the
-    modes) whenever the premises are in doubt: state names other than the canonical 8- or 4-state sets in
-    canonical order, targets other than the airframe modes, a root with ``kappa > 1e4``, roots closer
-    than ``1e-6 max|lambda|`` to each other or to the real axis, slack discs not well separated."""
-    from ..core.constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, PAIR_MODES, SINGLE_MODES  # noqa: PLC0415
-
-    if tuple(states) not in (CANONICAL_STATES, LONGITUDINAL_STATES, LATERAL_STATES):
-        return False
-    names = list(targets.modes)
-    if not names or any(k not in PAIR_MODES and k not in SINGLE_MODES for k in names):
-        return False
-    w, vl, vr = scipy.linalg.eig(A_cl, left=True, right=True)
-    if not np.all(np.isfinite(w)):
-        return False
-    with np.errstate(all="ignore"):
-        kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.abs(np.sum(vl.conj() * vr, axis=0))
-    if not np.all(kap <= _KAPPA_LIMIT):
-        return False
-    n = len(w)
-    scale = max(float(np.max(np.abs(w))), 1e-12)
-    delta = _ROOT_SLACK * kap * float(np.linalg.norm(A_cl))
-    im = w.imag
-    if np.any((im != 0) & (np.abs(im) <= _SPACING_MIN * scale)):
-        return False
-    dist = np.abs(w[:, None] - w[None, :])
-    np.fill_diagonal(dist, np.inf)
-    if np.any(dist <= np.maximum(_SPACING_MIN * scale, 100.0 * (delta[:, None] + delta[None, :]))):
-        return False
-    real = [i for i in range(n) if im[i] == 0]
-    pairs = []  # (i, j) of conjugate pairs (i the positive imaginary part) and of two real roots
-    for i in range(n):
-        if im[i] > 0:
-            j = int(np.argmin(np.abs(w - w[i].conjugate())))
-            if j == i or w[j] != w[i].conjugate():
-                return False  # LAPACK returns exact conjugates for a real matrix: anything else, name
-            pairs.append((i, j))
-    pairs += [(real[a], real[c]) for a in range(len(real)) for c in range(a + 1, len(real))]
-    ulp = 1e-12  # relative room for the rounding of the interval arithmetic here
-    cand = {}
-    for k in names:
-        b = targets.effective(k, True)
-        if k in SINGLE_MODES:
-            cand[k] = [(i,) for i in range(n)
-                       if _could_pass(b, tol, gov=(w[i].real - delta[i] - ulp * abs(w[i].real), None))]
-            continue
-        ok = []
-        for i, j in pairs:
-            d = max(delta[i], delta[j])
-            if im[i] != 0:  # an oscillatory pair for certain (|Im| >> the namer's 1e-7 max|lambda| threshold)
-                r, sig = abs(w[i]), w[i].real
-                if r - d <= 0:
-                    zeta, wn, free = None, None, True
-                else:
-                    dz = 2 * d / (r - d) + ulp * (1 + abs(sig / r))
-                    zeta, wn, free = (-sig / r - dz, -sig / r + dz), (r - d - ulp * r, r + d + ulp * r), False
-                gov = sig - d - ulp * abs(sig)
-            else:
-                a_, c_ = w[i].real, w[j].real
-                gov = max(a_, c_) - d - ulp * max(abs(a_), abs(c_))
-                la = (abs(a_) - delta[i], abs(a_) + delta[i])
-                lc = (abs(c_) - delta[j], abs(c_) + delta[j])
-                zeta = wn = None
-                free = False
-                if la[0] <= 0 or lc[0] <= 0:
-                    free = True  # a root may cross zero: any zeta, omega_n (or none)
-                elif (a_ > 0) == (c_ > 0):  # same sign: omega_n = sqrt(l1 l2), |zeta| = (sqrt t + 1/sqrt t) / 2
-                    wn = (math.sqrt(la[0] * lc[0]) * (1 - ulp), math.sqrt(la[1] * lc[1]) * (1 + ulp))
-                    g = [0.5 * (math.sqrt(t) + 1 / math.sqrt(t)) for t in (la[0] / lc[1], la[1] / lc[0])]
-                    g_lo = 1.0 if la[0] / lc[1] <= 1 <= la[1] / lc[0] else min(g)
-                    g_hi = max(g)
-                    zeta = (g_lo * (1 - ulp), g_hi * (1 + ulp)) if a_ < 0 else (-g_hi * (1 + ulp), -g_lo * (1 - ulp))
-                # opposite signs: l1 l2 < 0, zeta and omega_n undefined for certain (None)
-            if _could_pass(b, tol, gov=(gov, None), zeta=zeta, wn=wn, pair=True, zw_free=free):
-                ok.append((i, j))
-        cand[k] = ok
-    order = sorted(names, key=lambda k: len(cand[k]))
-
-    def place(t, used):
-        if t == len(order):
-            return True
-        return any(place(t + 1, used | set(c)) for c in cand[order[t]] if not used & set(c))
-
-    return not place(0, frozenset())
+    """:meth:`_RootScreen.unreachable` of one closed loop (True only where ``satisfied(A_cl, states, targets,
+    use_margin=True, tol=tol)`` is certainly False)."""
+    return _RootScreen(states, targets, tol).unreachable(np.asarray(A_cl, float))
 
 
 def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: dict | None = None,
@@ -463,6 +472,7 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
 
     solved = {}  # exact multipliers -> (K, Q, ok, violations or None) of the fast path
     care = _CareSolver(A, B, R) if fast and _scipy_care_is_known() else None
+    screen = _RootScreen(states, targets, 1e-9)
 
     def solve(r, final=False, verdict_only=False):
         """K, Q, ok, violations of one weight set. ``verdict_only`` (the bisection reads only ``ok``): a
@@ -483,7 +493,7 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
             K = np.asarray(K, float)
         if fast and final and key in solved and np.array_equal(K, solved[key][0]) and solved[key][3] is not None:
             ok, viol = solved[key][2], list(solved[key][3])
-        elif fast and verdict_only and _targets_unreachable(A - B @ K, states, targets, tol=1e-9):
+        elif fast and verdict_only and screen.unreachable(A - B @ K):
             ok, viol = False, None
         else:
             ok, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
