@@ -92,7 +92,21 @@ class LQRResult:
 
 
 def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | None = None, n_t: int = 400) -> dict:
-    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode."""
+    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode.
+
+    The samples ``x_{k+1} = E x_k`` (``E = expm(A_cl dt)``, ``k < n_t``) are stored and the demands
+    ``K x_k`` of all of them formed in one matrix product, their peaks in one reduction (the states are the
+    products of the sample-by-sample recursion, :func:`_peak_demand_reference`; the peaks agree with it to
+    the rounding of the products, tests/test_lqr_speed.py)."""
+    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, blocked=True)
+
+
+def _peak_demand_reference(A, B, K, states, inputs=None, state_max=None, t_end=None, n_t: int = 400) -> dict:
+    """:func:`peak_demand` sample by sample (``x = E @ x``, the path before the blocks), for the tests."""
+    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, blocked=False)
+
+
+def _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, *, blocked):
     A_cl = A - B @ K
     modes = modes_of(A_cl, states)
     w, V = np.linalg.eig(A_cl)
@@ -108,11 +122,18 @@ def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | Non
         T = t_end or min(max(5.0 / max(sig, 1e-3), 1.0), 600.0)
         dt = T / n_t
         E = scipy.linalg.expm(A_cl * dt)
-        x = x0.copy()
-        peak = np.abs(K @ x)
-        for _ in range(n_t):
-            x = E @ x
-            peak = np.maximum(peak, np.abs(K @ x))
+        if blocked:
+            X = np.empty((n_t + 1, len(x0)))  # row k: x_k, by the same products as the recursion below
+            X[0] = x0
+            for k in range(n_t):
+                X[k + 1] = E @ X[k]
+            peak = np.max(np.abs(X @ K.T), axis=0)
+        else:
+            x = x0.copy()
+            peak = np.abs(K @ x)
+            for _ in range(n_t):
+                x = E @ x
+                peak = np.maximum(peak, np.abs(K @ x))
         out[name] = {inputs[j]: float(peak[j]) for j in range(len(inputs))}
     return out
 
@@ -200,29 +221,83 @@ class _CareSolver:
         self._J = scipy.linalg.block_diag(np.eye(2 * m), np.zeros_like(r, dtype=float))
         self._absJ = np.abs(self._J)
         self._deflate = {}  # sca bytes (b"" unscaled) -> (q[:, n:]^H, deflated J)
+        from scipy.linalg import get_lapack_funcs  # noqa: PLC0415
+
+        self._gebal = get_lapack_funcs("gebal", (H,))
+        self._gges, self._tgsen = get_lapack_funcs(("gges", "tgsen"), (H, H))
+
+    def _ordqz_lhp(self, AA, BB):
+        """``ordqz(AA, BB, sort='lhp', overwrite_a=True, overwrite_b=True, check_finite=False, output='real')[5]``
+        (scipy 1.17 ``_qz`` + ``ordqz``: xGGES with its workspace query, the left-half-plane selection of
+        ``_lhp``, xTGSEN with ``ijob=0``, the same error checks), ``AA`` and ``BB`` overwritten."""
+        from numpy.linalg import LinAlgError  # noqa: PLC0415
+
+        gges, tgsen = self._gges, self._tgsen
+        n = AA.shape[0]
+        lwork = gges(lambda x: None, AA, BB, lwork=-1)[-2][0].real.astype(int)
+        AA, BB, _, ar, ai, beta, Q, Z, _, info = gges(lambda x: None, AA, BB, lwork=lwork, overwrite_a=True,
+                                                     overwrite_b=True, sort_t=0)
+        if info < 0:
+            raise ValueError(f"Illegal value in argument {-info} of gges")
+        elif 0 < info <= n:
+            import warnings  # noqa: PLC0415
+
+            from scipy.linalg import LinAlgWarning  # noqa: PLC0415
+
+            warnings.warn("The QZ iteration failed. (a,b) are not in Schur form, but ALPHAR(j), ALPHAI(j), and "
+                          f"BETA(j) should be correct for J={info-1},...,N", LinAlgWarning, stacklevel=3)
+        elif info == n + 1:
+            raise LinAlgError("Something other than QZ iteration failed")
+        elif info == n + 2:
+            raise LinAlgError("After reordering, roundoff changed values of some complex eigenvalues so that "
+                              "leading eigenvalues in the Generalized Schur form no longer satisfy sort=True. "
+                              "This could also be due to scaling.")
+        elif info == n + 3:
+            raise LinAlgError("Reordering failed in <s,d,c,z>tgsen")
+        alpha = ar + ai * 1.j
+        select = np.empty_like(alpha, dtype=bool)
+        nonzero = beta != 0
+        select[~nonzero] = False
+        select[nonzero] = np.real(alpha[nonzero] / beta[nonzero]) < 0.0
+        *_, ZZ, _, _, _, _, info = tgsen(select, AA, BB, Q, Z, ijob=0, lwork=4 * n + 16, liwork=1)
+        if info < 0:
+            raise ValueError(f"Illegal value in argument {-info} of tgsen")
+        elif info == 1:
+            raise ValueError("Reordering of (A, B) failed because the transformed matrix pair (A, B) would be "
+                             "too far from generalized Schur form; the problem is very ill-conditioned. (A, B) "
+                             "may have been partially reordered.")
+        return ZZ
 
     def gain(self, Q):
         """``K`` of ``solve_continuous_are(A, B, Q, R)`` followed by ``numpy.linalg.solve(R, B' X)``."""
         from numpy.linalg import LinAlgError, cond, norm  # noqa: PLC0415
-        from scipy.linalg import lu, matrix_balance, ordqz, qr, solve_triangular  # noqa: PLC0415
+        from scipy.linalg import lu, qr, solve_triangular  # noqa: PLC0415
 
         m, n = self.m, self.n
         q = np.atleast_2d(np.asarray(Q, dtype=float))
-        if q.shape != (m, m) or not np.all(np.isfinite(q)):
+        if q.shape != (m, m):
             raise ValueError("Matrix a and q should have the same shape.")
-        if norm(q - q.conj().T, 1) > np.spacing(norm(q, 1)) * 100:
+        if not np.isfinite(q).all():
+            raise ValueError("array must not contain infs or NaNs")
+        if not np.array_equal(q, q.T) and norm(q - q.conj().T, 1) > np.spacing(norm(q, 1)) * 100:
             raise ValueError("Matrix q should be symmetric/hermitian.")
         H = self._H.copy()
         H[m:2 * m, :m] = -q
         J = self._J
         M = np.abs(H) + self._absJ
         np.fill_diagonal(M, 0.)
-        _, (sca, _) = matrix_balance(M, separate=1, permute=0)
-        scaled = not np.allclose(sca, np.ones_like(sca))
+        # matrix_balance(M, separate=1, permute=0): xGEBAL's scaling vector (lo = 0, hi = n - 1 without permuting)
+        _, lo, hi, ps, info = self._gebal(M, scale=1, permute=0)
+        if info < 0:
+            raise ValueError(f'xGEBAL exited with the internal error "illegal value in argument number {-info}.".')
+        sca = np.ones_like(ps, dtype=float)
+        sca[lo:hi + 1] = ps[lo:hi + 1]
+        # = not numpy.allclose(sca, 1) (|sca - 1| <= 1e-8 + 1e-5; NaN compares False), written out
+        scaled = not bool((np.abs(sca - 1.0) <= 1e-8 + 1e-5 * 1.0).all())
         if scaled:
             sca = np.log2(sca)
             s = np.round((sca[m:2 * m] - sca[:m]) / 2)
-            sca = 2 ** np.r_[s, -s, sca[2 * m:]]
+            sca = 2 ** np.concatenate((s, -s, sca[2 * m:]))
             elwisescale = sca[:, None] * np.reciprocal(sca)
             H *= elwisescale
         key = sca.tobytes() if scaled else b""
@@ -233,8 +308,7 @@ class _CareSolver:
             d = (qq[:, n:].conj().T, qq[:2 * m, n:].conj().T.dot(Js[:2 * m, :2 * m]))
             self._deflate[key] = d
         Hd = d[0].dot(H[:, :2 * m])
-        _, _, _, _, _, u = ordqz(Hd, d[1].copy(), sort='lhp', overwrite_a=True, overwrite_b=True,
-                                 check_finite=False, output='real')
+        u = self._ordqz_lhp(Hd, d[1].copy())
         u00 = u[:m, :m]
         u10 = u[m:, :m]
         up, ul, uu = lu(u00)
