@@ -225,6 +225,34 @@ class _CareSolver:
 
         self._gebal = get_lapack_funcs("gebal", (H,))
         self._gges, self._tgsen = get_lapack_funcs(("gges", "tgsen"), (H, H))
+        self._trtrs = get_lapack_funcs("trtrs", (H, H))
+
+    def _trsolve(self, a1, b1, lower=False, unit_diagonal=False):
+        """``scipy.linalg.solve_triangular(a1, b1, lower=lower, unit_diagonal=unit_diagonal)`` for finite
+        2-D float arrays (scipy 1.17 ``_solve_triangular``: xTRTRS on ``a1``, or on ``a1.T`` with ``lower``
+        and ``trans`` flipped where ``a1`` is not Fortran-ordered; ``b1`` not overwritten)."""
+        from numpy.linalg import LinAlgError  # noqa: PLC0415
+
+        if a1.flags.f_contiguous:
+            x, info = self._trtrs(a1, b1, overwrite_b=False, lower=lower, trans=0, unitdiag=unit_diagonal)
+        else:
+            x, info = self._trtrs(a1.T, b1, overwrite_b=False, lower=not lower, trans=1, unitdiag=unit_diagonal)
+        if info == 0:
+            return x
+        if info > 0:
+            raise LinAlgError(f"singular matrix: resolution failed at diagonal {info-1}")
+        raise ValueError(f'illegal value in {-info}-th argument of internal trtrs')
+
+    @staticmethod
+    def _cond(x):
+        """``numpy.linalg.cond(x)`` of one square matrix: ``s_max / s_min`` of ``svd(x, compute_uv=False)``,
+        NaN turned to inf unless ``x`` holds a NaN."""
+        sv = np.linalg.svd(x, compute_uv=False)
+        with np.errstate(all="ignore"):
+            r = sv[0] / sv[-1]
+        if np.isnan(r) and not np.isnan(x).any():
+            r = np.inf
+        return r
 
     def _ordqz_lhp(self, AA, BB):
         """``ordqz(AA, BB, sort='lhp', overwrite_a=True, overwrite_b=True, check_finite=False, output='real')[5]``
@@ -270,8 +298,8 @@ class _CareSolver:
 
     def gain(self, Q):
         """``K`` of ``solve_continuous_are(A, B, Q, R)`` followed by ``numpy.linalg.solve(R, B' X)``."""
-        from numpy.linalg import LinAlgError, cond, norm  # noqa: PLC0415
-        from scipy.linalg import lu, qr, solve_triangular  # noqa: PLC0415
+        from numpy.linalg import LinAlgError, norm  # noqa: PLC0415
+        from scipy.linalg import lu, qr  # noqa: PLC0415
 
         m, n = self.m, self.n
         q = np.atleast_2d(np.asarray(Q, dtype=float))
@@ -312,10 +340,10 @@ class _CareSolver:
         u00 = u[:m, :m]
         u10 = u[m:, :m]
         up, ul, uu = lu(u00)
-        if 1 / cond(uu) < np.spacing(1.):
+        if 1 / self._cond(uu) < np.spacing(1.):
             raise LinAlgError('Failed to find a finite solution.')
-        x = solve_triangular(ul.conj().T, solve_triangular(uu.conj().T, u10.conj().T, lower=True),
-                             unit_diagonal=True).conj().T.dot(up.conj().T)
+        x = self._trsolve(ul.conj().T, self._trsolve(uu.conj().T, u10.conj().T, lower=True),
+                          unit_diagonal=True).conj().T.dot(up.conj().T)
         x *= sca[:m, None] * sca[:m]  # as the driver does (balanced=True), scaled or not
         u_sym = u00.conj().T.dot(u10)
         n_u_sym = norm(u_sym, 1)
