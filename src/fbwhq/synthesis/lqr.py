@@ -92,21 +92,7 @@ class LQRResult:
 
 
 def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | None = None, n_t: int = 400) -> dict:
-    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode.
-
-    The samples ``x_{k+1} = E x_k`` (``E = expm(A_cl dt)``, ``k < n_t``) are stored and the demands
-    ``K x_k`` of all of them formed in one matrix product, their peaks in one reduction (the states are the
-    products of the sample-by-sample recursion, :func:`_peak_demand_reference`; the peaks agree with it to
-    the rounding of the products, tests/test_lqr_speed.py)."""
-    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, blocked=True)
-
-
-def _peak_demand_reference(A, B, K, states, inputs=None, state_max=None, t_end=None, n_t: int = 400) -> dict:
-    """:func:`peak_demand` sample by sample (``x = E @ x``, the path before the blocks), for the tests."""
-    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, blocked=False)
-
-
-def _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, *, blocked):
+    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode."""
     A_cl = A - B @ K
     modes = modes_of(A_cl, states)
     w, V = np.linalg.eig(A_cl)
@@ -122,18 +108,11 @@ def _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, *, blocked):
         T = t_end or min(max(5.0 / max(sig, 1e-3), 1.0), 600.0)
         dt = T / n_t
         E = scipy.linalg.expm(A_cl * dt)
-        if blocked:
-            X = np.empty((n_t + 1, len(x0)))  # row k: x_k, by the same products as the recursion below
-            X[0] = x0
-            for k in range(n_t):
-                X[k + 1] = E @ X[k]
-            peak = np.max(np.abs(X @ K.T), axis=0)
-        else:
-            x = x0.copy()
-            peak = np.abs(K @ x)
-            for _ in range(n_t):
-                x = E @ x
-                peak = np.maximum(peak, np.abs(K @ x))
+        x = x0.copy()
+        peak = np.abs(K @ x)
+        for _ in range(n_t):
+            x = E @ x
+            peak = np.maximum(peak, np.abs(K @ x))
         out[name] = {inputs[j]: float(peak[j]) for j in range(len(inputs))}
     return out
 
@@ -561,10 +540,11 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
     umax = np.array([input_max[i] if isinstance(input_max, dict) else input_max for i in inputs], float)
     R = np.diag(1.0 / umax ** 2)
     weighted = [k for k in MODE_STATES if any(s in states for s in MODE_STATES[k])]
-    blocks = {}
+    blocks, diags = {}, {}
     for k in weighted:
         d = np.array([1.0 / state_max[s] ** 2 if s in MODE_STATES[k] else 0.0 for s in states])
         blocks[k] = np.diag(d)
+        diags[k] = d
     # a mode with a target gets a free multiplier; roll/spiral targets also drive roll_spiral
     free = [k for k in weighted if k in targets.modes or (k == "roll_spiral" and
                                                           ("roll" in targets.modes or "spiral" in targets.modes))]
@@ -587,7 +567,10 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
                 solved[key] = (K, Q, ok_, tuple(viol))
             history.append((dict(r), ok))
             return K, Q, ok, None if viol is None else list(viol)
-        Q = sum(r[k] * blocks[k] for k in weighted)
+        if fast:  # the same sums, element by element, on the diagonals only (the off-diagonal terms are zeros)
+            Q = np.diag(sum(r[k] * diags[k] for k in weighted))
+        else:
+            Q = sum(r[k] * blocks[k] for k in weighted)
         if fast and not final:
             K = care.gain(Q) if care is not None else _care_gain(A, B, Q, R)
         else:
