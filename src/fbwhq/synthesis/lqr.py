@@ -357,9 +357,10 @@ class _RootScreen:
     namer never splits a conjugate pair, ``core.modes._atoms``), and each meets its bounds as
     :func:`.targets.mode_violations` judges them. So if no disjoint choice of roots (a conjugate pair or
     two real roots for each targeted pair mode, one root for each single mode) meets every targeted mode's
-    bounds, the targets are not met, whatever the names. The roots come from ``scipy.linalg.eig`` with
-    both eigenvectors; each root may lie anywhere within ``_ROOT_SLACK * kappa_i * ||A_cl||_F`` of its value
-    here (the namer's own decomposition may differ in the last bits), and damping ratio, natural
+    bounds, the targets are not met, whatever the names. The roots come from ``numpy.linalg.eig``, each
+    with its condition number ``kappa_i = |v_i| |row i of V^-1|``; each root may lie anywhere within
+    ``_ROOT_SLACK * kappa_i * ||A_cl||_F`` of its value here (the namer's own decomposition, another LAPACK
+    call, may differ from it in the last bits), and damping ratio, natural
     frequency and real part are judged as intervals over those discs. :meth:`unreachable` is False (name
     the modes) whenever a premise is in doubt: state names other than the canonical 8- or 4-state sets in
     canonical order, targets other than airframe modes, a root with ``kappa > 1e4``, roots within
@@ -384,9 +385,11 @@ class _RootScreen:
         if not self.active:
             return False
         tol, ulp = self.tol, 1e-12  # ulp: relative room for the rounding of the interval arithmetic here
-        w, vl, vr = scipy.linalg.eig(A_cl, left=True, right=True)
-        with np.errstate(all="ignore"):
-            kap = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0) / np.abs(np.sum(vl.conj() * vr, axis=0))
+        try:  # eigenvalue condition numbers kappa_i = |v_i| |row i of V^-1| (the left eigenvectors' rows)
+            w, V = np.linalg.eig(A_cl)
+            kap = np.linalg.norm(V, axis=0) * np.linalg.norm(np.linalg.inv(V), axis=1)
+        except np.linalg.LinAlgError:
+            return False
         if not (np.all(np.isfinite(w)) and np.all(kap <= _KAPPA_LIMIT)):
             return False
         n = len(w)
