@@ -92,7 +92,20 @@ class LQRResult:
 
 
 def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | None = None, n_t: int = 400) -> dict:
-    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode."""
+    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode.
+
+    The samples ``x_{k+1} = E x_k`` and demands ``K x_k`` are the products of the sample-by-sample
+    recursion (:func:`_peak_demand_reference`), written into preallocated rows (``out=``) and reduced
+    once: the same peaks to the bit (tests/test_lqr_speed.py)."""
+    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, stored=True)
+
+
+def _peak_demand_reference(A, B, K, states, inputs=None, state_max=None, t_end=None, n_t: int = 400) -> dict:
+    """:func:`peak_demand` as it was: ``x = E @ x`` and a running maximum of ``|K @ x|``, for the tests."""
+    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, stored=False)
+
+
+def _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, *, stored):
     A_cl = A - B @ K
     modes = modes_of(A_cl, states)
     w, V = np.linalg.eig(A_cl)
@@ -108,11 +121,21 @@ def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | Non
         T = t_end or min(max(5.0 / max(sig, 1e-3), 1.0), 600.0)
         dt = T / n_t
         E = scipy.linalg.expm(A_cl * dt)
-        x = x0.copy()
-        peak = np.abs(K @ x)
-        for _ in range(n_t):
-            x = E @ x
-            peak = np.maximum(peak, np.abs(K @ x))
+        if stored:
+            X = np.empty((n_t + 1, len(x0)))
+            U = np.empty((n_t + 1, K.shape[0]))
+            X[0] = x0
+            np.matmul(K, X[0], out=U[0])
+            for k in range(n_t):
+                np.matmul(E, X[k], out=X[k + 1])
+                np.matmul(K, X[k + 1], out=U[k + 1])
+            peak = np.max(np.abs(U), axis=0)
+        else:
+            x = x0.copy()
+            peak = np.abs(K @ x)
+            for _ in range(n_t):
+                x = E @ x
+                peak = np.maximum(peak, np.abs(K @ x))
         out[name] = {inputs[j]: float(peak[j]) for j in range(len(inputs))}
     return out
 
