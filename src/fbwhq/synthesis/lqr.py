@@ -179,6 +179,9 @@ def _scipy_care_is_known() -> bool:
     return _scipy_care_known
 
 
+_SPACING_1000 = float(np.spacing(1000.))
+
+
 class _CareSolver:
     """:func:`_care_gain` for one ``(A, B, R)`` and many ``Q``, the same floating-point operations.
 
@@ -221,7 +224,8 @@ class _CareSolver:
         H[2 * m:, 2 * m:] = r
         self._H = H  # the -Q block is filled per call
         self._J = scipy.linalg.block_diag(np.eye(2 * m), np.zeros_like(r, dtype=float))
-        self._absJ = np.abs(self._J)
+        self._M = np.abs(H) + np.abs(self._J)  # the |-Q| block (zeros here) is filled per call
+        self._lwork = None  # xGGES's workspace (its query depends on the order only)
         self._deflate = {}  # sca bytes (b"" unscaled) -> (q[:, n:]^H, deflated J)
         from scipy.linalg import get_lapack_funcs  # noqa: PLC0415
 
@@ -264,7 +268,9 @@ class _CareSolver:
 
         gges, tgsen = self._gges, self._tgsen
         n = AA.shape[0]
-        lwork = gges(lambda x: None, AA, BB, lwork=-1)[-2][0].real.astype(int)
+        lwork = self._lwork
+        if lwork is None:  # LAPACK's xGGES workspace query: a function of N alone (MAXWRK from N and ILAENV)
+            lwork = self._lwork = gges(lambda x: None, AA, BB, lwork=-1)[-2][0].real.astype(int)
         AA, BB, _, ar, ai, beta, Q, Z, _, info = gges(lambda x: None, AA, BB, lwork=lwork, overwrite_a=True,
                                                      overwrite_b=True, sort_t=0)
         if info < 0:
@@ -314,7 +320,8 @@ class _CareSolver:
         H = self._H.copy()
         H[m:2 * m, :m] = -q
         J = self._J
-        M = np.abs(H) + self._absJ
+        M = self._M.copy()  # = |H| + |J| with its diagonal zeroed: only the |-Q| block changes (|J| is 0 there)
+        M[m:2 * m, :m] = np.abs(H[m:2 * m, :m])
         np.fill_diagonal(M, 0.)
         # matrix_balance(M, separate=1, permute=0): xGEBAL's scaling vector (lo = 0, hi = n - 1 without permuting)
         _, lo, hi, ps, info = self._gebal(M, scale=1, permute=0)
@@ -350,7 +357,7 @@ class _CareSolver:
         u_sym = u00.conj().T.dot(u10)
         n_u_sym = norm(u_sym, 1)
         u_sym = u_sym - u_sym.conj().T
-        sym_threshold = np.max([np.spacing(1000.), 0.1 * n_u_sym])
+        sym_threshold = max(_SPACING_1000, 0.1 * n_u_sym)  # = np.max([np.spacing(1000.), 0.1 * n_u_sym])
         if norm(u_sym, 1) > sym_threshold:
             raise LinAlgError('The associated Hamiltonian pencil has eigenvalues too close to the imaginary axis')
         X = (x + x.conj().T) / 2
