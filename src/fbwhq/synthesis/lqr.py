@@ -149,8 +149,9 @@ def _care_gain(A, B, Q, R):
     same K to the bit); what it leaves out is python-control's per-call overhead (the attempted
     slycot import, shape and symmetry checks, and the closed-loop ``eig`` it returns and the
     search does not use), about 3 of its 4.9 ms on the 8x8 models. The reference of
-    :class:`_CareSolver` (the search's path); the answer's K is computed by ``control.lqr``
-    (tests/test_synthesis_perf.py checks that the two agree)."""
+    :class:`_CareSolver` (the search's path; tests/test_lqr_speed.py: bit-identical) and its stand-in
+    where the installed scipy's CARE driver is not the one :class:`_CareSolver` repeats; the answer's K
+    is computed by ``control.lqr`` (tests/test_synthesis_perf.py checks that the two agree)."""
     X = scipy.linalg.solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ X)
 
@@ -540,7 +541,14 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
     Each weight set is solved once: the bisection and the final solve revisit sets already
     tried (the same multipliers, compared exactly), and those reuse the stored gain and verdict
     (``history`` still lists every visit). Inside the search the Riccati gain comes from
-    :func:`_care_gain`; the returned K from ``control.lqr``.
+    :class:`_CareSolver` (scipy's CARE driver with the pieces that do not depend on ``Q`` built once;
+    the same K to the bit as :func:`_care_gain`; :func:`_care_gain` itself where the installed scipy's
+    driver is another); the returned K from ``control.lqr``. The bisection reads only whether a weight
+    set meets the targets: there a verdict the closed-loop roots decide (:class:`_RootScreen`: no
+    assignment of roots to the targeted modes meets their bounds) is taken without naming the modes, and
+    the violations are named only if the set is visited again where they are read. Reference (every
+    visit re-solved by ``control.lqr`` and checked by ``satisfied``): :func:`_lqr_design_reference`;
+    tests/test_lqr_speed.py and tests/test_synthesis_perf.py compare the two.
     """
     return _lqr_design(A, B, states, targets, inputs=inputs, state_max=state_max, input_max=input_max,
                        speed=speed, rho_min=rho_min, rho_floor=rho_floor, grow=grow, max_grow=max_grow,
