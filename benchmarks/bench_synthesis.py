@@ -14,6 +14,9 @@
 * place and lmi: unchanged code, timed once for the table.
 Each pair is checked for the same answer (gains <= 1e-9 relative, ok, violations). Not a test; results:
 benchmarks/results/synthesis.md.
+
+``--lqr`` (session 5): the ``lqr`` method of this tree against the ``lqr.py`` of an earlier revision (see
+``LQR_USAGE``; ``python benchmarks/bench_synthesis.py --lqr`` prints it).
 """
 import json
 import os
@@ -125,5 +128,115 @@ def main():
     os.replace(out_path + ".tmp", out_path)
 
 
+# ----------------------------------------------------------------------------- session 5: the lqr method
+LQR_USAGE = """PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_synthesis.py --lqr OUT.json [CASES] [REPS] [REV]
+
+The registry's ``lqr`` method (``lqr.run``, as ``design()``'s ``attempt`` calls it: the case's deflection limits,
+the targets of ``design()`` at margin 0.2, and 1d also at 0.1) of this tree against the same function of
+``lqr.py`` at git revision REV (default 086c319, before the session-5 fast paths), imported beside it from
+``git show REV:src/fbwhq/synthesis/lqr.py``; old and new alternately, medians of REPS (default 5) runs each.
+Each pair is checked for the same answer (K bit-identical, violations, multipliers, history, effort)."""
+
+
+def _old_lqr(rev):
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    src = subprocess.run(["git", "show", f"{rev}:src/fbwhq/synthesis/lqr.py"], capture_output=True, text=True,
+                         check=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout
+    fd, path = tempfile.mkstemp(suffix="_lqr_old.py")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(src)
+    spec = importlib.util.spec_from_file_location("fbwhq.synthesis._lqr_old", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    os.unlink(path)
+    return mod
+
+
+def lqr_main(argv):
+    import statistics
+
+    from fbwhq.design import checks as _checks
+    from fbwhq.design.orchestrate import _applicable_targets
+
+    if not argv:
+        print(LQR_USAGE)
+        return
+    out_path = argv[0]
+    cases = argv[1].split(",") if len(argv) > 1 and argv[1] else CASES
+    reps = int(argv[2]) if len(argv) > 2 else 5
+    old = _old_lqr(argv[3] if len(argv) > 3 else "086c319")
+    spec = load_spec("mil-f-8785c")
+    runs = [(c, 0.2) for c in cases] + ([("1d", 0.1)] if "1d" in cases else [])
+    out = {"load_before": os.getloadavg(), "before": argv[3] if len(argv) > 3 else "086c319", "cases": {}}
+    counts = {"care": 0, "screened": 0, "screen_decided": 0, "satisfied": 0}
+    screen, gain, sat = lq._RootScreen.unreachable, lq._CareSolver.gain, lq.satisfied
+
+    def c_screen(self, A_cl):
+        r = screen(self, A_cl)
+        counts["screened"] += 1
+        counts["screen_decided"] += bool(r)
+        return r
+
+    def c_gain(self, Q):
+        counts["care"] += 1
+        return gain(self, Q)
+
+    def c_sat(*a, **k):
+        counts["satisfied"] += 1
+        return sat(*a, **k)
+
+    for i, (c, mg) in enumerate(runs):
+        m = load_model(c)
+        cls, cat = resolve_class_category(m, None, None)
+        _, oli = open_loop_inputs(m, spec, cls, cat)
+        tg, _ = _applicable_targets(targets_from_spec(spec, cls, cat, 1, margin=mg, **oli),
+                                    _checks.expected_modes(m.states), spec)
+        lim = input_limits(m)
+        t, r = {0: [], 1: []}, {}
+        for k in range(reps):
+            for j in ((0, 1) if (i + k) % 2 == 0 else (1, 0)):
+                t0 = time.perf_counter()
+                r[j] = (old.run if j == 0 else lq.run)(m, tg, lim)
+                t[j].append(time.perf_counter() - t0)
+        a, b = r[0].details, r[1].details
+        for key in counts:
+            counts[key] = 0
+        lq._RootScreen.unreachable, lq._CareSolver.gain, lq.satisfied = c_screen, c_gain, c_sat
+        try:
+            lq.run(m, tg, lim)
+        finally:
+            lq._RootScreen.unreachable, lq._CareSolver.gain, lq.satisfied = screen, gain, sat
+        rec = {"margin": mg, "before": statistics.median(t[0]), "after": statistics.median(t[1]),
+               "speedup": statistics.median(t[0]) / statistics.median(t[1]),
+               "K_bit_identical": bool(np.array_equal(a.K, b.K)), "d_K_rel": rel(b.K, a.K),
+               "same": (a.ok, a.violations, a.margin_ok, a.rho, a.history, a.notes, a.effort)
+               == (b.ok, b.violations, b.margin_ok, b.rho, b.history, b.notes, b.effort)
+               and list(r[0].violations) == list(r[1].violations) and r[0].status == r[1].status,
+               "visits": len(b.history), "distinct_sets": len({tuple(h[0].values()) for h in b.history}),
+               **{f"after_{k}": v for k, v in counts.items()}}
+        out["cases"][f"{c}@{mg}"] = rec
+        print(f"{c} margin {mg}: before {rec['before'] * 1e3:.0f} ms, after {rec['after'] * 1e3:.0f} ms "
+              f"({rec['speedup']:.2f}x), K bit-identical {rec['K_bit_identical']}, same {rec['same']}, "
+              f"CARE {counts['care']}, screened {counts['screened']} (decided {counts['screen_decided']}), "
+              f"satisfied {counts['satisfied']}", flush=True)
+    tb = sum(v["before"] for v in out["cases"].values())
+    ta = sum(v["after"] for v in out["cases"].values())
+    out["total"] = {"before": tb, "after": ta, "speedup": tb / ta,
+                    "largest_d_K_rel": max(v["d_K_rel"] for v in out["cases"].values())}
+    out["load_after"] = os.getloadavg()
+    print(f"total: before {tb:.2f} s, after {ta:.2f} s ({tb / ta:.2f}x); largest K difference "
+          f"{out['total']['largest_d_K_rel']:.1e}; load {out['load_before']} -> {out['load_after']}")
+    with open(out_path + ".tmp", "w") as fh:
+        json.dump(out, fh, indent=1)
+    os.replace(out_path + ".tmp", out_path)
+
+
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "--lqr":
+        lqr_main(sys.argv[2:])
+    else:
+        main()
