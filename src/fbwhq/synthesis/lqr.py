@@ -476,7 +476,8 @@ class _RootScreen:
                 g_lo = (1.0 if t0 <= 1 <= t1 else min(g0, g1)) * (1 - ulp)
                 g_hi = max(g0, g1) * (1 + ulp)
                 zeta = (g_lo, g_hi) if a_ < 0 else (-g_hi, -g_lo)
-                pp.append((i, j, gov, False, zeta, (math.sqrt(la0 * lc0) * (1 - ulp), math.sqrt(la1 * lc1) * (1 + ulp))))
+                wn = (math.sqrt(la0 * lc0) * (1 - ulp), math.sqrt(la1 * lc1) * (1 + ulp))
+                pp.append((i, j, gov, False, zeta, wn))
         singles = [((i,), z.real - dl[i] - ulp * abs(z.real)) for i, z in enumerate(wl)]
         cand = []
         for _, pair, (zmin, zmax, wmin, wmax, zwmin, rmax) in self.modes:
