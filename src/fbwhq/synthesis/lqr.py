@@ -92,7 +92,20 @@ class LQRResult:
 
 
 def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | None = None, n_t: int = 400) -> dict:
-    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode."""
+    """Peak ``|u_j(t)|`` of ``u = -K x`` from a unit initial condition along each closed-loop mode.
+
+    The samples ``x_{k+1} = E x_k`` and demands ``K x_k`` are the products of the sample-by-sample
+    recursion (:func:`_peak_demand_reference`), written into preallocated rows (``out=``) and reduced
+    once: the same peaks to the bit (tests/test_lqr_speed.py)."""
+    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, stored=True)
+
+
+def _peak_demand_reference(A, B, K, states, inputs=None, state_max=None, t_end=None, n_t: int = 400) -> dict:
+    """:func:`peak_demand` as it was: ``x = E @ x`` and a running maximum of ``|K @ x|``, for the tests."""
+    return _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, stored=False)
+
+
+def _peak_demand(A, B, K, states, inputs, state_max, t_end, n_t, *, stored):
     A_cl = A - B @ K
     modes = modes_of(A_cl, states)
     w, V = np.linalg.eig(A_cl)
@@ -108,11 +121,21 @@ def peak_demand(A, B, K, states, inputs=None, state_max=None, t_end: float | Non
         T = t_end or min(max(5.0 / max(sig, 1e-3), 1.0), 600.0)
         dt = T / n_t
         E = scipy.linalg.expm(A_cl * dt)
-        x = x0.copy()
-        peak = np.abs(K @ x)
-        for _ in range(n_t):
-            x = E @ x
-            peak = np.maximum(peak, np.abs(K @ x))
+        if stored:
+            X = np.empty((n_t + 1, len(x0)))
+            U = np.empty((n_t + 1, K.shape[0]))
+            X[0] = x0
+            np.matmul(K, X[0], out=U[0])
+            for k in range(n_t):
+                np.matmul(E, X[k], out=X[k + 1])
+                np.matmul(K, X[k + 1], out=U[k + 1])
+            peak = np.max(np.abs(U), axis=0)
+        else:
+            x = x0.copy()
+            peak = np.abs(K @ x)
+            for _ in range(n_t):
+                x = E @ x
+                peak = np.maximum(peak, np.abs(K @ x))
         out[name] = {inputs[j]: float(peak[j]) for j in range(len(inputs))}
     return out
 
@@ -125,11 +148,367 @@ def _care_gain(A, B, Q, R):
     (python-control ``mateqn.care``, method "scipy": the same two calls on the same arrays, so the
     same K to the bit); what it leaves out is python-control's per-call overhead (the attempted
     slycot import, shape and symmetry checks, and the closed-loop ``eig`` it returns and the
-    search does not use), about 3 of its 4.9 ms on the 8x8 models. Used inside the weight
-    search only; the answer's K is computed by ``control.lqr`` (tests/test_synthesis_perf.py
-    checks that the two agree)."""
+    search does not use), about 3 of its 4.9 ms on the 8x8 models. The reference of
+    :class:`_CareSolver` (the search's path; tests/test_lqr_speed.py: bit-identical) and its stand-in
+    where the installed scipy's CARE driver is not the one :class:`_CareSolver` repeats; the answer's K
+    is computed by ``control.lqr`` (tests/test_synthesis_perf.py checks that the two agree)."""
     X = scipy.linalg.solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ X)
+
+
+# sha256 of the source of scipy.linalg._solvers._solve_continuous_are whose steps _CareSolver repeats (scipy 1.17)
+_SCIPY_CARE_SOURCE_SHA256 = {"3baef234fdd422f1da32bb9bf6e33a28c457cedb1c464d617404b5a30de0c715"}
+_scipy_care_known: bool | None = None
+
+
+def _scipy_care_is_known() -> bool:
+    """Is the installed scipy's CARE driver the one :class:`_CareSolver` repeats (its source, hashed)?
+    Checked once per process; False (then :func:`_care_gain` is used) where the source cannot be read."""
+    global _scipy_care_known
+    if _scipy_care_known is None:
+        import hashlib  # noqa: PLC0415
+        import inspect  # noqa: PLC0415
+
+        try:
+            from scipy.linalg import _solvers  # noqa: PLC0415
+
+            f = _solvers._solve_continuous_are
+            src = inspect.getsource(getattr(f, "__wrapped__", f))
+            _scipy_care_known = hashlib.sha256(src.encode()).hexdigest() in _SCIPY_CARE_SOURCE_SHA256
+        except Exception:  # noqa: BLE001 -- any doubt: the public function
+            _scipy_care_known = False
+    return _scipy_care_known
+
+
+_SPACING_1000 = float(np.spacing(1000.))
+
+
+class _CareSolver:
+    """:func:`_care_gain` for one ``(A, B, R)`` and many ``Q``, the same floating-point operations.
+
+    ``scipy.linalg.solve_continuous_are`` (scipy 1.17, ``_solve_continuous_are``; no ``e``, no ``s``,
+    ``balanced=True``) validates its four arguments, builds the extended Hamiltonian pencil
+    ``H = [[A, 0, B], [-Q, -A', 0], [0, B', R]]``, ``J = diag(I, I, 0)``, balances it with
+    ``matrix_balance(|H| + |J|)`` (diagonal zeroed; Benner's symplectic power-of-two scaling ``sca``),
+    deflates it to ``2n x 2n`` with the QR factor of its last ``m`` columns, orders the QZ form of
+    the pencil (stable roots first) and solves for ``X`` from the stable subspace. Here the
+    arguments are validated once (shapes, finiteness, ``R`` symmetric and non-singular; ``Q``
+    symmetric and finite per call), ``H`` is refilled (only its ``-Q`` block changes), and the QR
+    factor and the deflated ``J``, which depend on ``(A, B, R)`` and ``sca`` only, are kept per
+    ``sca``; every other step is the driver's own call on the same arrays, so ``X`` (and ``K``) are
+    the same to the bit (tests/test_lqr_speed.py: ``numpy.array_equal`` on every weight set of
+    the bundled cases' searches and on random systems). Used only where the installed scipy's
+    driver is the one repeated here (:func:`_scipy_care_is_known`)."""
+
+    def __init__(self, A, B, R):
+        a = np.atleast_2d(np.asarray(A, dtype=float))
+        b = np.atleast_2d(np.asarray(B, dtype=float))
+        r = np.atleast_2d(np.asarray(R, dtype=float))
+        m, n = b.shape
+        if not (a.shape == (m, m) and r.shape == (n, n) and np.all(np.isfinite(a)) and np.all(np.isfinite(b))
+                and np.all(np.isfinite(r))):
+            raise ValueError("_CareSolver: A (n, n), B (n, m), R (m, m) finite expected")
+        if np.linalg.norm(r - r.T, 1) > np.spacing(np.linalg.norm(r, 1)) * 100:
+            raise ValueError("Matrix r should be symmetric/hermitian.")
+        min_sv = np.linalg.svd(r, compute_uv=False)[-1]
+        if min_sv == 0. or min_sv < np.spacing(1.) * np.linalg.norm(r, 1):
+            raise ValueError("Matrix r is numerically singular.")
+        self.A, self.B, self.R, self.m, self.n = a, b, r, m, n
+        H = np.empty((2 * m + n, 2 * m + n))
+        H[:m, :m] = a
+        H[:m, m:2 * m] = 0.
+        H[:m, 2 * m:] = b
+        H[m:2 * m, m:2 * m] = -a.conj().T
+        H[m:2 * m, 2 * m:] = 0.
+        H[2 * m:, :m] = 0.
+        H[2 * m:, m:2 * m] = b.conj().T
+        H[2 * m:, 2 * m:] = r
+        self._H = H  # the -Q block is filled per call
+        self._J = scipy.linalg.block_diag(np.eye(2 * m), np.zeros_like(r, dtype=float))
+        self._M = np.abs(H) + np.abs(self._J)  # the |-Q| block (zeros here) is filled per call
+        self._lwork = None  # xGGES's workspace (its query depends on the order only)
+        self._deflate = {}  # sca bytes (b"" unscaled) -> (q[:, n:]^H, deflated J)
+        from scipy.linalg import get_lapack_funcs  # noqa: PLC0415
+
+        self._gebal = get_lapack_funcs("gebal", (H,))
+        self._gges, self._tgsen = get_lapack_funcs(("gges", "tgsen"), (H, H))
+        self._trtrs = get_lapack_funcs("trtrs", (H, H))
+
+    def _trsolve(self, a1, b1, lower=False, unit_diagonal=False):
+        """``scipy.linalg.solve_triangular(a1, b1, lower=lower, unit_diagonal=unit_diagonal)`` for finite
+        2-D float arrays (scipy 1.17 ``_solve_triangular``: xTRTRS on ``a1``, or on ``a1.T`` with ``lower``
+        and ``trans`` flipped where ``a1`` is not Fortran-ordered; ``b1`` not overwritten)."""
+        from numpy.linalg import LinAlgError  # noqa: PLC0415
+
+        if a1.flags.f_contiguous:
+            x, info = self._trtrs(a1, b1, overwrite_b=False, lower=lower, trans=0, unitdiag=unit_diagonal)
+        else:
+            x, info = self._trtrs(a1.T, b1, overwrite_b=False, lower=not lower, trans=1, unitdiag=unit_diagonal)
+        if info == 0:
+            return x
+        if info > 0:
+            raise LinAlgError(f"singular matrix: resolution failed at diagonal {info-1}")
+        raise ValueError(f'illegal value in {-info}-th argument of internal trtrs')
+
+    @staticmethod
+    def _cond(x):
+        """``numpy.linalg.cond(x)`` of one square matrix: ``s_max / s_min`` of ``svd(x, compute_uv=False)``,
+        NaN turned to inf unless ``x`` holds a NaN."""
+        sv = np.linalg.svd(x, compute_uv=False)
+        with np.errstate(all="ignore"):
+            r = sv[0] / sv[-1]
+        if np.isnan(r) and not np.isnan(x).any():
+            r = np.inf
+        return r
+
+    def _ordqz_lhp(self, AA, BB):
+        """``ordqz(AA, BB, sort='lhp', overwrite_a=True, overwrite_b=True, check_finite=False, output='real')[5]``
+        (scipy 1.17 ``_qz`` + ``ordqz``: xGGES with its workspace query, the left-half-plane selection of
+        ``_lhp``, xTGSEN with ``ijob=0``, the same error checks), ``AA`` and ``BB`` overwritten."""
+        from numpy.linalg import LinAlgError  # noqa: PLC0415
+
+        gges, tgsen = self._gges, self._tgsen
+        n = AA.shape[0]
+        lwork = self._lwork
+        if lwork is None:  # LAPACK's xGGES workspace query: a function of N alone (MAXWRK from N and ILAENV)
+            lwork = self._lwork = gges(lambda x: None, AA, BB, lwork=-1)[-2][0].real.astype(int)
+        AA, BB, _, ar, ai, beta, Q, Z, _, info = gges(lambda x: None, AA, BB, lwork=lwork, overwrite_a=True,
+                                                     overwrite_b=True, sort_t=0)
+        if info < 0:
+            raise ValueError(f"Illegal value in argument {-info} of gges")
+        elif 0 < info <= n:
+            import warnings  # noqa: PLC0415
+
+            from scipy.linalg import LinAlgWarning  # noqa: PLC0415
+
+            warnings.warn("The QZ iteration failed. (a,b) are not in Schur form, but ALPHAR(j), ALPHAI(j), and "
+                          f"BETA(j) should be correct for J={info-1},...,N", LinAlgWarning, stacklevel=3)
+        elif info == n + 1:
+            raise LinAlgError("Something other than QZ iteration failed")
+        elif info == n + 2:
+            raise LinAlgError("After reordering, roundoff changed values of some complex eigenvalues so that "
+                              "leading eigenvalues in the Generalized Schur form no longer satisfy sort=True. "
+                              "This could also be due to scaling.")
+        elif info == n + 3:
+            raise LinAlgError("Reordering failed in <s,d,c,z>tgsen")
+        alpha = ar + ai * 1.j
+        select = np.empty_like(alpha, dtype=bool)
+        nonzero = beta != 0
+        select[~nonzero] = False
+        select[nonzero] = np.real(alpha[nonzero] / beta[nonzero]) < 0.0
+        *_, ZZ, _, _, _, _, info = tgsen(select, AA, BB, Q, Z, ijob=0, lwork=4 * n + 16, liwork=1)
+        if info < 0:
+            raise ValueError(f"Illegal value in argument {-info} of tgsen")
+        elif info == 1:
+            raise ValueError("Reordering of (A, B) failed because the transformed matrix pair (A, B) would be "
+                             "too far from generalized Schur form; the problem is very ill-conditioned. (A, B) "
+                             "may have been partially reordered.")
+        return ZZ
+
+    def gain(self, Q):
+        """``K`` of ``solve_continuous_are(A, B, Q, R)`` followed by ``numpy.linalg.solve(R, B' X)``."""
+        from numpy.linalg import LinAlgError, norm  # noqa: PLC0415
+        from scipy.linalg import lu, qr  # noqa: PLC0415
+
+        m, n = self.m, self.n
+        q = np.atleast_2d(np.asarray(Q, dtype=float))
+        if q.shape != (m, m):
+            raise ValueError("Matrix a and q should have the same shape.")
+        if not np.isfinite(q).all():
+            raise ValueError("array must not contain infs or NaNs")
+        if not np.array_equal(q, q.T) and norm(q - q.conj().T, 1) > np.spacing(norm(q, 1)) * 100:
+            raise ValueError("Matrix q should be symmetric/hermitian.")
+        H = self._H.copy()
+        H[m:2 * m, :m] = -q
+        J = self._J
+        M = self._M.copy()  # = |H| + |J| with its diagonal zeroed: only the |-Q| block changes (|J| is 0 there)
+        M[m:2 * m, :m] = np.abs(H[m:2 * m, :m])
+        np.fill_diagonal(M, 0.)
+        # matrix_balance(M, separate=1, permute=0): xGEBAL's scaling vector (lo = 0, hi = n - 1 without permuting)
+        _, lo, hi, ps, info = self._gebal(M, scale=1, permute=0)
+        if info < 0:
+            raise ValueError(f'xGEBAL exited with the internal error "illegal value in argument number {-info}.".')
+        sca = np.ones_like(ps, dtype=float)
+        sca[lo:hi + 1] = ps[lo:hi + 1]
+        # = not numpy.allclose(sca, 1) (|sca - 1| <= 1e-8 + 1e-5; NaN compares False), written out
+        scaled = not bool((np.abs(sca - 1.0) <= 1e-8 + 1e-5 * 1.0).all())
+        if scaled:
+            sca = np.log2(sca)
+            s = np.round((sca[m:2 * m] - sca[:m]) / 2)
+            sca = 2 ** np.concatenate((s, -s, sca[2 * m:]))
+            elwisescale = sca[:, None] * np.reciprocal(sca)
+            H *= elwisescale
+        key = sca.tobytes() if scaled else b""
+        d = self._deflate.get(key)
+        if d is None:
+            Js = J * elwisescale if scaled else J.copy()
+            qq, _ = qr(H[:, -n:])
+            d = (qq[:, n:].conj().T, qq[:2 * m, n:].conj().T.dot(Js[:2 * m, :2 * m]))
+            self._deflate[key] = d
+        Hd = d[0].dot(H[:, :2 * m])
+        u = self._ordqz_lhp(Hd, d[1].copy())
+        u00 = u[:m, :m]
+        u10 = u[m:, :m]
+        up, ul, uu = lu(u00)
+        if 1 / self._cond(uu) < np.spacing(1.):
+            raise LinAlgError('Failed to find a finite solution.')
+        x = self._trsolve(ul.conj().T, self._trsolve(uu.conj().T, u10.conj().T, lower=True),
+                          unit_diagonal=True).conj().T.dot(up.conj().T)
+        x *= sca[:m, None] * sca[:m]  # as the driver does (balanced=True), scaled or not
+        u_sym = u00.conj().T.dot(u10)
+        n_u_sym = norm(u_sym, 1)
+        u_sym = u_sym - u_sym.conj().T
+        sym_threshold = max(_SPACING_1000, 0.1 * n_u_sym)  # = np.max([np.spacing(1000.), 0.1 * n_u_sym])
+        if norm(u_sym, 1) > sym_threshold:
+            raise LinAlgError('The associated Hamiltonian pencil has eigenvalues too close to the imaginary axis')
+        X = (x + x.conj().T) / 2
+        return np.linalg.solve(self.R, self.B.T @ X)
+
+
+# ----------------------------------------------------------------------------- the verdict from the roots alone
+
+#: Roots whose eigenvalue condition number exceeds this are not judged from the roots alone (the namer's
+#: eigenvector limit, ``core.modes.EIGENVECTOR_KAPPA_LIMIT``, is the same order).
+_KAPPA_LIMIT = 1e4
+#: Perturbation allowed between this eigen-decomposition and the namer's, per root: ``1e-10 kappa_i ||A||_F``
+#: (a backward-stable eigensolver moves a simple root by about ``n eps kappa_i ||A||``, n eps = 1.8e-15 for
+#: n = 8: the bound is ~5e4 times that).
+_ROOT_SLACK = 1e-10
+#: Root spacing (relative to the largest root) below which the atoms the namer forms could differ from
+#: conjugate pairs and real singletons (its coincidence tolerance is below 3.2e-8, core.modes._atoms).
+_SPACING_MIN = 1e-6
+
+
+class _RootScreen:
+    """A verdict of ``satisfied(A_cl, states, targets, use_margin=True, tol=tol)`` from the closed-loop roots
+    alone, where they decide it; built once per weight search (the targets' bounds read once).
+
+    :meth:`unreachable` is True only where ``satisfied`` is certainly False. ``satisfied`` is True only if
+    every targeted mode is named, each with its own roots (a pair mode two roots, a single mode one; the
+    namer never splits a conjugate pair, ``core.modes._atoms``), and each meets its bounds as
+    :func:`.targets.mode_violations` judges them. So if no disjoint choice of roots (a conjugate pair or
+    two real roots for each targeted pair mode, one root for each single mode) meets every targeted mode's
+    bounds, the targets are not met, whatever the names. The roots come from ``numpy.linalg.eig``, each
+    with its condition number ``kappa_i = |v_i| |row i of V^-1|``; each root may lie anywhere within
+    ``_ROOT_SLACK * kappa_i * ||A_cl||_F`` of its value here (the namer's own decomposition, another LAPACK
+    call, may differ from it in the last bits), and damping ratio, natural
+    frequency and real part are judged as intervals over those discs. :meth:`unreachable` is False (name
+    the modes) whenever a premise is in doubt: state names other than the canonical 8- or 4-state sets in
+    canonical order, targets other than airframe modes, a root with ``kappa > 1e4``, roots within
+    ``1e-6 max|lambda|`` of each other or (complex ones) of the real axis, slack discs not well apart."""
+
+    def __init__(self, states, targets: DesignTargets, tol: float = 1e-9):
+        from ..core.constants import (CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES,  # noqa: PLC0415
+                                      PAIR_MODES, SINGLE_MODES)
+
+        names = list(targets.modes)
+        self.active = bool(tuple(states) in (CANONICAL_STATES, LONGITUDINAL_STATES, LATERAL_STATES) and names
+                           and all(k in PAIR_MODES or k in SINGLE_MODES for k in names))
+        self.modes = []  # (name, pair?, bounds of targets.effective(name, True))
+        if self.active:
+            for k in names:
+                e = targets.effective(k, True)
+                self.modes.append((k, k in PAIR_MODES, (e.zeta_min, e.zeta_max, e.omega_n_min, e.omega_n_max,
+                                                        e.zeta_omega_min, e.real_max)))
+        self.tol = float(tol)
+
+    def unreachable(self, A_cl) -> bool:
+        if not self.active:
+            return False
+        tol, ulp = self.tol, 1e-12  # ulp: relative room for the rounding of the interval arithmetic here
+        try:  # eigenvalue condition numbers kappa_i = |v_i| |row i of V^-1| (the left eigenvectors' rows)
+            w, V = np.linalg.eig(A_cl)
+            kap = np.linalg.norm(V, axis=0) * np.linalg.norm(np.linalg.inv(V), axis=1)
+        except np.linalg.LinAlgError:
+            return False
+        if not (np.all(np.isfinite(w)) and np.all(kap <= _KAPPA_LIMIT)):
+            return False
+        n = len(w)
+        re, im = w.real, w.imag
+        scale = max(float(np.max(np.abs(w))), 1e-12)
+        delta = _ROOT_SLACK * kap * float(np.linalg.norm(A_cl))
+        if np.any((im != 0) & (np.abs(im) <= _SPACING_MIN * scale)):
+            return False
+        dist = np.abs(w[:, None] - w[None, :])
+        np.fill_diagonal(dist, np.inf)
+        if np.any(dist <= np.maximum(_SPACING_MIN * scale, 100.0 * (delta[:, None] + delta[None, :]))):
+            return False
+        # plain floats from here (a few roots: numpy's per-call overhead would dominate)
+        wl, dl = w.tolist(), delta.tolist()
+        pairs = []  # (i, j, oscillatory?) for conjugate pairs (i: Im > 0) and pairs of two real roots
+        real = []
+        for i, z in enumerate(wl):
+            if z.imag > 0:
+                if i + 1 >= n or wl[i + 1] != z.conjugate():
+                    return False  # LAPACK gives a real matrix's conjugate pairs as exact neighbours: else, name
+                pairs.append((i, i + 1, True))
+            elif z.imag == 0:
+                real.append(i)
+        if len(real) + 2 * len(pairs) != n:
+            return False
+        pairs += [(real[x], real[y], False) for x in range(len(real)) for y in range(x + 1, len(real))]
+        pp = []  # per pair: (i, j, governing real part low end, free?, zeta interval, omega_n interval)
+        for i, j, osc in pairs:
+            d = max(dl[i], dl[j])
+            if osc:  # oscillatory for certain (|Im| >> the namer's 1e-7 max|lambda| threshold): sigma, |lambda|
+                sig, r = wl[i].real, abs(wl[i])
+                gov = sig - d - ulp * abs(sig)
+                if r - d <= 0:
+                    pp.append((i, j, gov, True, None, None))
+                    continue
+                zc = -sig / r
+                dz = 2 * d / (r - d) + ulp * (1 + abs(zc))
+                pp.append((i, j, gov, False, (zc - dz, zc + dz), (r - d - ulp * r, r + d + ulp * r)))
+                continue
+            # two real roots: |l1|, |l2| intervals; omega_n = sqrt(l1 l2), |zeta| = (sqrt t + 1/sqrt t)/2, t = l1/l2
+            a_, c_ = wl[i].real, wl[j].real
+            gov = max(a_, c_)
+            gov = gov - d - ulp * abs(gov)
+            la0, la1 = abs(a_) - dl[i], abs(a_) + dl[i]
+            lc0, lc1 = abs(c_) - dl[j], abs(c_) + dl[j]
+            if la0 <= 0 or lc0 <= 0:  # a root may cross zero: any zeta, omega_n (or none)
+                pp.append((i, j, gov, True, None, None))
+            elif (a_ > 0) != (c_ > 0):  # l1 l2 < 0: zeta and omega_n undefined for certain
+                pp.append((i, j, gov, False, None, None))
+            else:
+                t0, t1 = la0 / lc1, la1 / lc0
+                g0, g1 = 0.5 * (math.sqrt(t0) + 1 / math.sqrt(t0)), 0.5 * (math.sqrt(t1) + 1 / math.sqrt(t1))
+                g_lo = (1.0 if t0 <= 1 <= t1 else min(g0, g1)) * (1 - ulp)
+                g_hi = max(g0, g1) * (1 + ulp)
+                zeta = (g_lo, g_hi) if a_ < 0 else (-g_hi, -g_lo)
+                wn = (math.sqrt(la0 * lc0) * (1 - ulp), math.sqrt(la1 * lc1) * (1 + ulp))
+                pp.append((i, j, gov, False, zeta, wn))
+        singles = [((i,), z.real - dl[i] - ulp * abs(z.real)) for i, z in enumerate(wl)]
+        cand = []
+        for _, pair, (zmin, zmax, wmin, wmax, zwmin, rmax) in self.modes:
+            ok = []
+            for c in (pp if pair else singles):
+                gov = c[2] if pair else c[1]
+                if (zwmin is not None and not -gov >= zwmin - tol) or (rmax is not None and not gov <= rmax + tol):
+                    continue
+                if pair and not c[3]:
+                    zeta, wn = c[4], c[5]  # None: undefined, a bound on it is violated
+                    if ((zmin is not None and (zeta is None or not zeta[1] >= zmin - tol))
+                            or (zmax is not None and (zeta is None or not zeta[0] <= zmax + tol))
+                            or (wmin is not None and (wn is None or not wn[1] >= wmin - tol))
+                            or (wmax is not None and (wn is None or not wn[0] <= wmax + tol))):
+                        continue
+                ok.append(c[:2] if pair else c[0])
+            cand.append(ok)
+        if any(not c for c in cand):
+            return True
+        cand.sort(key=len)
+
+        def place(t, used):
+            return t == len(cand) or any(place(t + 1, used | set(c)) for c in cand[t] if not used.intersection(c))
+
+        return not place(0, frozenset())
+
+
+def _targets_unreachable(A_cl, states, targets: DesignTargets, *, tol: float = 1e-9) -> bool:
+    """:meth:`_RootScreen.unreachable` of one closed loop (True only where ``satisfied(A_cl, states, targets,
+    use_margin=True, tol=tol)`` is certainly False)."""
+    return _RootScreen(states, targets, tol).unreachable(np.asarray(A_cl, float))
 
 
 def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: dict | None = None,
@@ -163,7 +542,14 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
     Each weight set is solved once: the bisection and the final solve revisit sets already
     tried (the same multipliers, compared exactly), and those reuse the stored gain and verdict
     (``history`` still lists every visit). Inside the search the Riccati gain comes from
-    :func:`_care_gain`; the returned K from ``control.lqr``.
+    :class:`_CareSolver` (scipy's CARE driver with the pieces that do not depend on ``Q`` built once;
+    the same K to the bit as :func:`_care_gain`; :func:`_care_gain` itself where the installed scipy's
+    driver is another); the returned K from ``control.lqr``. The bisection reads only whether a weight
+    set meets the targets: there a verdict the closed-loop roots decide (:class:`_RootScreen`: no
+    assignment of roots to the targeted modes meets their bounds) is taken without naming the modes, and
+    the violations are named only if the set is visited again where they are read. Reference (every
+    visit re-solved by ``control.lqr`` and checked by ``satisfied``): :func:`_lqr_design_reference`;
+    tests/test_lqr_speed.py and tests/test_synthesis_perf.py compare the two.
     """
     return _lqr_design(A, B, states, targets, inputs=inputs, state_max=state_max, input_max=input_max,
                        speed=speed, rho_min=rho_min, rho_floor=rho_floor, grow=grow, max_grow=max_grow,
@@ -196,10 +582,11 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
     umax = np.array([input_max[i] if isinstance(input_max, dict) else input_max for i in inputs], float)
     R = np.diag(1.0 / umax ** 2)
     weighted = [k for k in MODE_STATES if any(s in states for s in MODE_STATES[k])]
-    blocks = {}
+    blocks, diags = {}, {}
     for k in weighted:
         d = np.array([1.0 / state_max[s] ** 2 if s in MODE_STATES[k] else 0.0 for s in states])
         blocks[k] = np.diag(d)
+        diags[k] = d
     # a mode with a target gets a free multiplier; roll/spiral targets also drive roll_spiral
     free = [k for k in weighted if k in targets.modes or (k == "roll_spiral" and
                                                           ("roll" in targets.modes or "spiral" in targets.modes))]
@@ -207,26 +594,38 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
     history = []
     notes = []
 
-    solved = {}  # exact multipliers -> (K, Q, ok, violations) of the fast path
+    solved = {}  # exact multipliers -> (K, Q, ok, violations or None) of the fast path
+    care = _CareSolver(A, B, R) if fast and _scipy_care_is_known() else None
+    screen = _RootScreen(states, targets, 1e-9)
 
-    def solve(r, final=False):
+    def solve(r, final=False, verdict_only=False):
+        """K, Q, ok, violations of one weight set. ``verdict_only`` (the bisection reads only ``ok``): a
+        verdict decided from the roots alone (:func:`_targets_unreachable`) leaves the violations None."""
         key = tuple(r[k] for k in weighted)
         if fast and key in solved and not final:
             K, Q, ok, viol = solved[key]
+            if viol is None and not verdict_only:
+                ok_, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
+                solved[key] = (K, Q, ok_, tuple(viol))
             history.append((dict(r), ok))
-            return K, Q, ok, list(viol)
-        Q = sum(r[k] * blocks[k] for k in weighted)
+            return K, Q, ok, None if viol is None else list(viol)
+        if fast:  # the same sums, element by element, on the diagonals only (the off-diagonal terms are zeros)
+            Q = np.diag(sum(r[k] * diags[k] for k in weighted))
+        else:
+            Q = sum(r[k] * blocks[k] for k in weighted)
         if fast and not final:
-            K = _care_gain(A, B, Q, R)
+            K = care.gain(Q) if care is not None else _care_gain(A, B, Q, R)
         else:
             K, _, _ = control.lqr(A, B, Q, R)
             K = np.asarray(K, float)
-        if fast and final and key in solved and np.array_equal(K, solved[key][0]):
+        if fast and final and key in solved and np.array_equal(K, solved[key][0]) and solved[key][3] is not None:
             ok, viol = solved[key][2], list(solved[key][3])
+        elif fast and verdict_only and screen.unreachable(A - B @ K):
+            ok, viol = False, None
         else:
             ok, viol = satisfied(A - B @ K, states, targets, use_margin=True, tol=1e-9)
         if fast:
-            solved[key] = (K, Q, ok, tuple(viol))
+            solved[key] = (K, Q, ok, None if viol is None else tuple(viol))
         history.append((dict(r), ok))
         return K, Q, ok, viol
 
@@ -252,13 +651,13 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
                 hi, lo = math.log10(rho[k]), math.log10(rho_floor)
                 r_try = dict(rho)
                 r_try[k] = rho_floor
-                if solve(r_try)[2]:
+                if solve(r_try, verdict_only=True)[2]:
                     rho[k] = rho_floor
                     continue
                 for _ in range(bisect_steps):
                     mid = 0.5 * (hi + lo)
                     r_try[k] = 10 ** mid
-                    if solve(r_try)[2]:
+                    if solve(r_try, verdict_only=True)[2]:
                         hi = mid
                     else:
                         lo = mid
