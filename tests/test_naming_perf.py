@@ -188,7 +188,9 @@ def test_lqr_weight_search_sees_the_reference_verdicts(case, monkeypatch):
         return fast
 
     monkeypatch.setattr(lqr_mod, "satisfied", both)
-    res = lqr_mod.lqr_design(m, m.B, None, tg, inputs=m.inputs)
+    # the reference search (every weight set checked by `satisfied`; the fast search decides most failures from
+    # the roots alone, lqr._RootScreen, tested in tests/test_lqr_speed.py)
+    res = lqr_mod._lqr_design_reference(m, m.B, None, tg, inputs=m.inputs)
     assert len(seen) > 20 and True in seen and False in seen
     # the answer re-verified with plain numpy eigenvalues
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(m.A - m.B @ res.K)), np.sort_complex(res.eigenvalues),
