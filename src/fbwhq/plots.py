@@ -18,6 +18,7 @@ import contextlib
 import math
 import os
 import textwrap
+import threading
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -122,9 +123,123 @@ def _layout_only_first_pass(fig: Figure):
         del fig.draw
 
 
+@contextlib.contextmanager
+def _layout_kept(fig: Figure):
+    """Within the block the figure has no layout engine: every artist stays where the last layout
+    (the PNG's) put it, and ``savefig`` draws once. The engine is put back on leaving."""
+    engine = fig.get_layout_engine()
+    if engine is None:
+        yield
+        return
+    fig._layout_engine = None      # (set_layout_engine(None) would consult rcParams' autolayout)
+    try:
+        yield
+    finally:
+        fig._layout_engine = engine
+
+
+
+_MEMO_LOCK = threading.RLock()
+_MEMO_STATE = {"depth": 0, "saved": None}
+_MEMO_LOCAL = threading.local()
+
+
+def _axis_key(axis):
+    """What ``Axis._update_ticks`` reads that can change between the calls of one save: the view
+    and data intervals, the axes' place on the canvas (and so the dpi), of this axis and of the
+    axes its (possibly shared) locator and formatter look at."""
+    key = [tuple(axis.get_view_interval()), tuple(axis.get_data_interval()), axis.axes.bbox.bounds,
+           axis.figure.dpi]
+    for t in (axis.major, axis.minor):
+        for obj in (t.locator, t.formatter):
+            other = getattr(obj, "axis", None)
+            key.append(id(obj))
+            if other is not None and other is not axis:
+                key += [tuple(other.get_view_interval()), other.axes.bbox.bounds]
+    return tuple(key)
+
+
+def _formatter_states(axis):
+    """The tick locations each formatter of ``axis`` was last given (by identity: a formatter shared
+    with another axis may have been given that axis's since)."""
+    return tuple(vars(t.formatter).get("_locs", vars(t.formatter).get("locs")) for t in (axis.major, axis.minor))
+
+
+def _text_key(text, renderer):
+    """What ``Text._get_layout`` reads: the string (and the place, where it wraps), the font, the
+    alignment, rotation and spacing, the dpi and the renderer (whose metrics it asks)."""
+    return (id(renderer), text.figure.dpi, text.get_text(),
+            text.get_unitless_position() if text.get_wrap() else None,
+            hash(text._fontproperties), text._fontproperties.get_size_in_points(),
+            text._horizontalalignment, text._verticalalignment, text._multialignment,
+            text._linespacing, text.get_rotation(), text.get_rotation_mode(), text.get_usetex(),
+            text._parse_math, text.get_transform_rotates_text())
+
+
+@contextlib.contextmanager
+def _save_memos(fig):
+    """Within the block, the tick updates and text layouts of ``fig`` (and only of ``fig``, only in
+    this thread) are computed once per state and then reused: ``Axis._update_ticks`` per axis and
+    :func:`_axis_key`, ``Text._get_layout`` per text and :func:`_text_key`. matplotlib redoes both
+    many times per drawing (each layout iteration, each sibling's tick boxes, the title's place);
+    the bytes written are the same (tests/test_plots_save.py)."""
+    from matplotlib.axis import Axis
+    from matplotlib.text import Text
+
+    if getattr(_MEMO_LOCAL, "fig", None) is not None:
+        yield
+        return
+    with _MEMO_LOCK:
+        if _MEMO_STATE["depth"] == 0:
+            upd, lay = Axis._update_ticks, Text._get_layout
+            _MEMO_STATE["saved"] = (upd, lay)
+
+            def _update_ticks(self):
+                memo = getattr(_MEMO_LOCAL, "ticks", None)
+                if memo is None or self.figure is not _MEMO_LOCAL.fig:
+                    return upd(self)
+                key = (id(self),) + _axis_key(self)
+                hit = memo.get(key)
+                if hit is None or hit[0] is not self or any(a is not b for a, b in zip(hit[2], _formatter_states(self))):
+                    # (not yet, or a formatter shared with another axis was given that axis's ticks since)
+                    ticks = upd(self)
+                    hit = memo[key] = (self, ticks, _formatter_states(self))
+                return list(hit[1])
+
+            def _get_layout(self, renderer):
+                memo = getattr(_MEMO_LOCAL, "texts", None)
+                if memo is None or self.figure is not _MEMO_LOCAL.fig:
+                    return lay(self, renderer)
+                key = (id(self),) + _text_key(self, renderer)
+                hit = memo.get(key)
+                if hit is None or hit[0] is not self or hit[1] is not renderer:
+                    hit = memo[key] = (self, renderer, lay(self, renderer))
+                return hit[2]
+
+            Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
+        _MEMO_STATE["depth"] += 1
+    _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
+    try:
+        yield
+    finally:
+        _MEMO_LOCAL.fig = _MEMO_LOCAL.ticks = _MEMO_LOCAL.texts = None
+        with _MEMO_LOCK:
+            _MEMO_STATE["depth"] -= 1
+            if _MEMO_STATE["depth"] == 0:
+                Axis._update_ticks, Text._get_layout = _MEMO_STATE["saved"]
+
+
 def _savefig(fig: Figure, path, **kw) -> None:
     with _layout_only_first_pass(fig):
         fig.savefig(path, **kw)
+
+
+#: zlib level of the PNG files (PIL's ``compress_level``; PIL's default is 6): the same pixels, files
+#: within ~1 % of the default's size, the encoding ~1/3 faster (benchmarks/results/figures-save.md).
+PNG_COMPRESS_LEVEL = 2
+_PNG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True}
+_SVG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}
+_SVG_METADATA = {"Date": None, "Creator": None}
 
 
 def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
@@ -142,20 +257,44 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True}):
-        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA))
+    engine = fig.get_layout_engine()
+    placeholder = type(engine).__name__ == "PlaceHolderLayoutEngine"    # a layout already settled: no pass
+    with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if placeholder else contextlib.nullcontext()):
+        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
+                 pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
     """Write ``fig`` as PNG (:func:`save_png`) and, with ``svg``, as SVG beside it (same name,
-    ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths."""
-    png = save_png(fig, path, dpi=dpi)
-    out = [png]
+    ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths.
+
+    The layout engine (constrained layout) runs once, for the PNG; the SVG is written with that
+    layout kept, so both files show every artist at the same place (in figure units)."""
+    with _save_memos(fig):
+        png = save_png(fig, path, dpi=dpi)
+        out = [png]
+        if svg:
+            p = Path(path).with_suffix(".svg")
+            with matplotlib.rc_context(_SVG_RC), _layout_kept(fig):
+                fig.savefig(p, format="svg", metadata=dict(_SVG_METADATA))
+            out.append(p)
+    return out
+
+
+def _save_figure_two_layouts(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
+    """The reference of :func:`save_figure`: each format laid out by its own renderer (the engine
+    runs for the PNG and again for the SVG), PIL's default PNG compression, as before session 5."""
+    path = Path(path)
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    with matplotlib.rc_context(_PNG_RC):
+        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA))
+    out = [path]
     if svg:
-        p = Path(path).with_suffix(".svg")
-        with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}):
-            _savefig(fig, p, format="svg", metadata={"Date": None, "Creator": None})
+        p = path.with_suffix(".svg")
+        with matplotlib.rc_context(_SVG_RC):
+            _savefig(fig, p, format="svg", metadata=dict(_SVG_METADATA))
         out.append(p)
     return out
 
