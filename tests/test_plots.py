@@ -363,8 +363,18 @@ def _reference_save(fig, path):
         fig.savefig(path.with_suffix(".svg"), format="svg", metadata={"Date": None, "Creator": None})
 
 
-def test_save_figure_in_one_pass_writes_the_bytes_of_two_pass_savefig(tmp_path, assessments, spec, monkeypatch):
+def test_save_figure_in_one_pass_writes_the_picture_of_two_pass_savefig(tmp_path, assessments, spec, monkeypatch):
+    """save_figure draws once per format and writes plain savefig's SVG bytes and PNG pixels (its PNG
+    is compressed at zlib level 2: other bytes, the same pixels)."""
+    import io
+
     from matplotlib.axes import Axes
+    from PIL import Image
+
+    def pixels(path):
+        im = Image.open(io.BytesIO(path.read_bytes()))
+        im.load()
+        return np.asarray(im)
 
     a, b = load_model("1a"), load_model("1b")
     pts = manoeuvre_points(a, b, "exact")
@@ -404,8 +414,8 @@ def test_save_figure_in_one_pass_writes_the_bytes_of_two_pass_savefig(tmp_path, 
         calls["n"] = 0
         plots.save_figure(fig, tmp_path / f"{name}.png")
         n_one = calls["n"]
-        for suffix in (".png", ".svg"):
-            assert (tmp_path / f"{name}{suffix}").read_bytes() == ref.with_suffix(suffix).read_bytes(), (name, suffix)
+        assert (tmp_path / f"{name}.svg").read_bytes() == ref.with_suffix(".svg").read_bytes(), name
+        np.testing.assert_array_equal(pixels(tmp_path / f"{name}.png"), pixels(ref), err_msg=name)
         n_axes = len(fig.axes)
         assert n_one == 2 * n_axes, name                     # one drawing per axes and format
         assert n_ref == (4 if fig.get_layout_engine() is not None else 2) * n_axes, name

@@ -125,8 +125,9 @@ def _layout_only_first_pass(fig: Figure):
 
 @contextlib.contextmanager
 def _layout_kept(fig: Figure):
-    """Within the block the figure has no layout engine: every artist stays where the last layout
-    (the PNG's) put it, and ``savefig`` draws once. The engine is put back on leaving."""
+    """Within the block the figure has no layout engine: every artist stays where the last layout put
+    it, and ``savefig`` draws once (for a settled figure, whose placeholder engine lays out nothing,
+    matplotlib's first pass is then not run at all). The engine is put back on leaving."""
     engine = fig.get_layout_engine()
     if engine is None:
         yield
@@ -142,6 +143,11 @@ def _layout_kept(fig: Figure):
 _MEMO_LOCK = threading.RLock()
 _MEMO_STATE = {"depth": 0, "saved": None}
 _MEMO_LOCAL = threading.local()
+#: Parsed mathtext (log-axis tick labels, units) kept across the saves of this process, per output
+#: type ("raster" for the PNG, "vector" for the SVG) and the arguments matplotlib's own cache keys on
+#: (its cache belongs to each renderer's parser, so every figure and format parsed every label anew).
+_MATHTEXT: dict = {}
+_MATHTEXT_MAX = 1024
 
 
 def _axis_key(axis):
@@ -184,6 +190,7 @@ def _save_memos(fig):
     many times per drawing (each layout iteration, each sibling's tick boxes, the title's place);
     the bytes written are the same (tests/test_plots_save.py)."""
     from matplotlib.axis import Axis
+    from matplotlib.mathtext import MathTextParser
     from matplotlib.text import Text
 
     if getattr(_MEMO_LOCAL, "fig", None) is not None:
@@ -191,8 +198,8 @@ def _save_memos(fig):
         return
     with _MEMO_LOCK:
         if _MEMO_STATE["depth"] == 0:
-            upd, lay = Axis._update_ticks, Text._get_layout
-            _MEMO_STATE["saved"] = (upd, lay)
+            upd, lay, parse = Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached
+            _MEMO_STATE["saved"] = (upd, lay, parse)
 
             def _update_ticks(self):
                 memo = getattr(_MEMO_LOCAL, "ticks", None)
@@ -216,7 +223,19 @@ def _save_memos(fig):
                     hit = memo[key] = (self, renderer, lay(self, renderer))
                 return hit[2]
 
+            def _parse_cached(self, s, dpi, prop, antialiased, load_glyph_flags):
+                if getattr(_MEMO_LOCAL, "fig", None) is None:
+                    return parse(self, s, dpi, prop, antialiased, load_glyph_flags)
+                key = (self._output_type, s, dpi, prop, antialiased, load_glyph_flags)
+                hit = _MATHTEXT.get(key)
+                if hit is None:
+                    if len(_MATHTEXT) >= _MATHTEXT_MAX:
+                        _MATHTEXT.clear()
+                    hit = _MATHTEXT[key] = parse(self, s, dpi, prop, antialiased, load_glyph_flags)
+                return hit
+
             Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
+            MathTextParser._parse_cached = _parse_cached
         _MEMO_STATE["depth"] += 1
     _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
     try:
@@ -226,7 +245,7 @@ def _save_memos(fig):
         with _MEMO_LOCK:
             _MEMO_STATE["depth"] -= 1
             if _MEMO_STATE["depth"] == 0:
-                Axis._update_ticks, Text._get_layout = _MEMO_STATE["saved"]
+                Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached = _MEMO_STATE["saved"]
 
 
 def _savefig(fig: Figure, path, **kw) -> None:
@@ -240,6 +259,10 @@ PNG_COMPRESS_LEVEL = 2
 _PNG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True}
 _SVG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}
 _SVG_METADATA = {"Date": None, "Creator": None}
+
+
+def _is_placeholder(fig: Figure) -> bool:
+    return type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"   # a layout already settled
 
 
 def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
@@ -257,9 +280,7 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    engine = fig.get_layout_engine()
-    placeholder = type(engine).__name__ == "PlaceHolderLayoutEngine"    # a layout already settled: no pass
-    with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if placeholder else contextlib.nullcontext()):
+    with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
         _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
                  pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
@@ -269,22 +290,24 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bo
     """Write ``fig`` as PNG (:func:`save_png`) and, with ``svg``, as SVG beside it (same name,
     ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths.
 
-    The layout engine (constrained layout) runs once, for the PNG; the SVG is written with that
-    layout kept, so both files show every artist at the same place (in figure units)."""
+    Each format is laid out by its own renderer (the SVG's text metrics are up to ~7 % wider than the
+    100-dpi PNG's: one layout for both would leave the SVG's legends and labels too little room). Tick
+    updates, text layouts and parsed mathtext are reused within the save (:func:`_save_memos`): the
+    SVG is byte for byte, the PNG pixel for pixel what plain ``savefig`` writes (tests/test_plots_save.py)."""
     with _save_memos(fig):
         png = save_png(fig, path, dpi=dpi)
         out = [png]
         if svg:
             p = Path(path).with_suffix(".svg")
-            with matplotlib.rc_context(_SVG_RC), _layout_kept(fig):
-                fig.savefig(p, format="svg", metadata=dict(_SVG_METADATA))
+            with matplotlib.rc_context(_SVG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
+                _savefig(fig, p, format="svg", metadata=dict(_SVG_METADATA))
             out.append(p)
     return out
 
 
-def _save_figure_two_layouts(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
-    """The reference of :func:`save_figure`: each format laid out by its own renderer (the engine
-    runs for the PNG and again for the SVG), PIL's default PNG compression, as before session 5."""
+def _save_figure_reference(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
+    """The reference of :func:`save_figure` (as it was before session 5): no memos, the placeholder
+    engine's empty first pass run, PIL's default PNG compression."""
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)

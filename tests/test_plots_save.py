@@ -1,0 +1,219 @@
+"""fbwhq.plots.save_figure, the save path of every report figure (issue 16, session 5).
+
+What the fast path guarantees, each checked against its reference (``plots._save_figure_reference``,
+the path as it was) for every kind of figure the report draws (bundled cases; the LOES fit from the
+synthetic pitch system of tests/test_loes_muad_report.py):
+
+- the SVG is the reference's, byte for byte; the PNG shows the reference's pixels exactly (only the
+  zlib level differs); each format is still laid out by its own renderer;
+- the memos of one save (tick updates, text layouts, parsed mathtext) change no byte, serve only the
+  figure being saved, and are gone after the save (hypothesis: random data, log/linear, shared axes);
+- the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML).
+"""
+
+import contextlib
+import io
+import struct
+import xml.etree.ElementTree as ET
+import zlib
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("matplotlib")
+
+from fbwhq import loes, plots  # noqa: E402
+from fbwhq.criteria import load_spec  # noqa: E402
+from fbwhq.grading import grade  # noqa: E402
+from fbwhq.manoeuvre import manoeuvre_points  # noqa: E402
+from fbwhq.model import load_model  # noqa: E402
+
+CASES = ("1a", "1b", "2a", "1e", "1f", "b747-etkin-40kft")
+KINDS = ("splane", "design-splane", "ladder", "ladder-cap", "dutch-roll", "cap", "cg", "step", "steps",
+         "loops", "loes", "bandwidth")
+
+
+@pytest.fixture(scope="module")
+def makers():
+    spec = load_spec("mil-f-8785c")
+    assessments = {c: grade(load_model(c)) for c in CASES}
+    graded = list(assessments.values())
+    a, b = load_model("1a"), load_model("1b")
+    pts = manoeuvre_points(a, b, "exact")
+    t = np.linspace(0, 10, 101)
+    K = np.zeros((len(a.inputs), len(a.states)))
+    K[a.inputs.index("elevon_sym"), a.states.index("q")] = -0.5
+    from fbwhq.loops.broken import LoopAtInputs
+
+    loop = LoopAtInputs.from_state_feedback(a.A, a.B, a.states, a.inputs, K)
+    closed = np.linalg.eigvals(a.A + a.B @ K)
+    w = loes.default_frequencies()     # the synthetic pitch system of tests/test_loes_muad_report.py
+    p = {"K": 2.0, "a1_sp": 2 * 0.6 * 3.0, "a0_sp": 9.0, "inv_T_theta2": 1.2, "tau": 0.08}
+    h = loes.loes_response("pitch", p, w) * (1 + 0j) / (1 + 1j * w / 30.0)
+    fits = {"pitch": loes.fit_loes((w, h), "pitch"), "roll": "not fitted: no roll input"}
+    spec_bw = load_spec("mil-std-1797a")
+    bw = {"omega_bw": 8.0, "tau_p": 0.01, "limited_by": "phase", "reasons": []}
+
+    def steps():   # as fbwhq.report.build draws the design's step responses (tight_layout, no engine)
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(7.0, 5.2))
+        for ax, k in zip(np.atleast_1d(fig.subplots(2, 1)), (1, 3)):
+            plots.step_plot({"open loop": (t, 1 - np.exp(-t)), "closed loop": (t, 1 - np.exp(-k * t))}, ax=ax,
+                            ylabel="q per rad", title=f"channel {k}")
+        fig.tight_layout()
+        return fig
+
+    return {
+        "splane": lambda: plots.splane_plot(assessments["1a"].analysis, regions=plots.splane_regions(
+            assessments["1a"].grades["dutch_roll"].bounds, "Dutch roll")),
+        "design-splane": lambda: plots.splane_plot(assessments["1a"].analysis, closed),
+        "ladder": lambda: plots.level_ladder_plot(graded, "short_period"),
+        "ladder-cap": lambda: plots.level_ladder_plot(graded, "cap"),     # log axis: mathtext tick labels
+        "dutch-roll": lambda: plots.dutch_roll_plane_plot(graded, spec, "B", aircraft_class="III"),
+        "cap": lambda: plots.cap_plot(graded, spec, "B", aircraft_class="III"),
+        "cg": lambda: plots.root_locus_cg_plot(a, b, pts, (0.1, 0.5), n=41),
+        "step": lambda: plots.step_plot({"open loop": (t, 1 - np.exp(-t)), "closed loop": (t, 1 - np.exp(-2 * t))}),
+        "steps": steps,
+        "loops": lambda: plots.loop_plots(loop, n=200),
+        "loes": lambda: plots.loes_fit_plot(fits, title="t", tau_limits={"pitch": (0.1, "mil-f-8785c-time-delay")}),
+        "bandwidth": lambda: plots.bandwidth_plot(bw, spec_bw, "A", aircraft_class="IV"),
+    }
+
+
+def _save(fn, fig, path):
+    fn(fig, path)
+    return path.read_bytes(), path.with_suffix(".svg").read_bytes()
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    from PIL import Image
+
+    im = Image.open(io.BytesIO(png))
+    im.load()
+    return np.asarray(im)
+
+
+def _chunks(png: bytes):
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    i, out = 8, []
+    while i < len(png):
+        n, kind = struct.unpack(">I4s", png[i:i + 8])
+        data = png[i + 8:i + 8 + n]
+        (crc,) = struct.unpack(">I", png[i + 8 + n:i + 12 + n])
+        assert crc == zlib.crc32(kind + data), kind
+        out.append((kind, data))
+        i += 12 + n
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_same_figure_twice_gives_the_same_bytes(tmp_path, makers, kind):
+    one = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
+    two = _save(plots.save_figure, makers[kind](), tmp_path / "b.png")
+    assert one == two
+    again = _save(plots.save_figure, makers[kind](), tmp_path / "c.png")   # a third figure, memos warm
+    assert again == one
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_files_are_complete_png_and_svg(tmp_path, makers, kind):
+    fig = makers[kind]()
+    png, svg = _save(plots.save_figure, fig, tmp_path / "a.png")
+    chunks = _chunks(png)
+    assert chunks[0][0] == b"IHDR" and chunks[-1] == (b"IEND", b"")
+    w, h = struct.unpack(">II", chunks[0][1][:8])
+    assert (w, h) == tuple(int(round(v * 100)) for v in fig.get_size_inches())
+    assert not any(k in (b"tEXt", b"iTXt", b"zTXt") and b"Software" in d for k, d in chunks)
+    assert _pixels(png).shape[:2] == (h, w)
+    root = ET.fromstring(svg)
+    assert root.tag == "{http://www.w3.org/2000/svg}svg"
+    assert float(root.get("width").removesuffix("pt")) == pytest.approx(fig.get_size_inches()[0] * 72)
+    assert b"<dc:date>" not in svg and b"Matplotlib v" not in svg
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_svg_bytes_and_png_pixels_are_the_reference_paths(tmp_path, makers, kind):
+    fig = makers[kind]()
+    engine = fig.get_layout_engine()
+    png, svg = _save(plots.save_figure, fig, tmp_path / "a.png")
+    assert fig.get_layout_engine() is engine and "draw" not in vars(fig)    # the figure left as it was
+    ref_png, ref_svg = _save(plots._save_figure_reference, makers[kind](), tmp_path / "r.png")
+    assert svg == ref_svg
+    np.testing.assert_array_equal(_pixels(png), _pixels(ref_png))
+    assert len(png) < 1.25 * len(ref_png)           # zlib level 2 against PIL's default 6 (report figures: +0.2 % in all)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_memos_change_no_byte_and_are_removed_after_the_save(tmp_path, makers, kind, monkeypatch):
+    from matplotlib.axis import Axis
+    from matplotlib.mathtext import MathTextParser
+    from matplotlib.text import Text
+
+    originals = (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached)
+    fast = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
+    assert (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached) == originals
+    monkeypatch.setattr(plots, "_save_memos", lambda fig: contextlib.nullcontext())
+    plain = _save(plots.save_figure, makers[kind](), tmp_path / "b.png")
+    assert fast == plain
+
+
+def test_memos_serve_only_the_figure_being_saved(tmp_path, makers):
+    """A second figure drawn inside the save (here: in the middle of it, by another caller) gets
+    matplotlib's own methods, not the saved figure's memo."""
+    from matplotlib.text import Text
+
+    other = makers["step"]()
+    seen = []
+    real = Text.draw
+
+    def spy(self, renderer):
+        if not seen:
+            seen.append(True)
+            buf = io.BytesIO()
+            other.savefig(buf, format="png")                  # not through the memo (not the saved figure)
+            seen.append(buf.getvalue())
+        return real(self, renderer)
+
+    Text.draw = spy
+    try:
+        plots.save_figure(makers["cap"](), tmp_path / "a.png", svg=False)
+    finally:
+        Text.draw = real
+    ref = io.BytesIO()
+    makers["step"]().savefig(ref, format="png")
+    assert seen[1] == ref.getvalue()
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.lists(st.floats(-1e4, 1e4, allow_nan=False), min_size=3, max_size=12),
+       st.sampled_from(["linear", "log"]), st.booleans(), st.integers(1, 3))
+def test_memos_change_no_byte_on_random_figures(tmp_path_factory, ys, xscale, share, rows):
+    """Random data, scales and shared x axes (a formatter shared by several axes): with and without
+    the memos, the same bytes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    tmp = tmp_path_factory.mktemp("memo")
+
+    def make():
+        fig = Figure(figsize=(5.0, 1.5 + 1.2 * rows), dpi=100, layout="constrained")
+        FigureCanvasAgg(fig)
+        axs = np.atleast_1d(fig.subplots(rows, 1, sharex=share, squeeze=False)[:, 0])
+        x = np.geomspace(0.01, 100.0, len(ys))
+        for k, ax in enumerate(axs):
+            ax.plot(x, np.asarray(ys) * (k + 1), marker="o", label=f"row {k}")
+            ax.set_xscale(xscale)
+            ax.set_ylabel("y [-]")
+            ax.set_title(f"$\\omega$ row {k}")
+            ax.legend(fontsize=7)
+        fig.suptitle("random")
+        return fig
+
+    fast = _save(plots.save_figure, make(), tmp / "a.png")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_save_memos", lambda fig: contextlib.nullcontext())
+        plain = _save(plots.save_figure, make(), tmp / "b.png")
+    assert fast == plain
