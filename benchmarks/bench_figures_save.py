@@ -10,7 +10,9 @@ and captured (pickled) just before they are saved. Each figure is then unpickled
 alternately by ``plots._save_figure_reference`` (the save path before session 5) and by
 ``plots.save_figure``, ``--repeat`` times; medians per figure, summed per kind. The new path starts
 each save with an empty mathtext memo (the cold case; a campaign worker keeps it across its figures:
-the warm total is printed too). Checked on every figure: SVG bytes equal, PNG pixels equal.
+the warm total is printed too). Compared on every figure: the SVG's text strings (the same multiset),
+the PNG's pixels (fraction that differ, largest channel difference: the layout, now decided once with
+the text extents of both formats, moves axes by a pixel or two).
 Seconds on shared cores are inflated by the load beside them: compare ratios.
 """
 
@@ -79,6 +81,13 @@ def pixels(data: bytes):
     return np.asarray(im)
 
 
+def svg_texts(svg: bytes) -> list[str]:
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(svg)
+    return sorted("".join(el.itertext()) for el in root.iter("{http://www.w3.org/2000/svg}text"))
+
+
 def main(argv=None) -> int:
     import numpy as np
 
@@ -116,9 +125,12 @@ def main(argv=None) -> int:
         for name in figs:
             o, n = (tmp / f"old-{name}.png").read_bytes(), (tmp / f"new-{name}.png").read_bytes()
             so, sn = (tmp / f"old-{name}.svg").read_bytes(), (tmp / f"new-{name}.svg").read_bytes()
-            assert so == sn, f"{name}: SVG bytes differ"
-            assert np.array_equal(pixels(o), pixels(n)), f"{name}: PNG pixels differ"
-            sizes[name] = {"old": len(o), "new": len(n)}
+            assert svg_texts(so) == svg_texts(sn), f"{name}: SVG texts differ"
+            po, pn = pixels(o).astype(int), pixels(n).astype(int)
+            assert po.shape == pn.shape, name
+            d = np.abs(po - pn).max(axis=-1)
+            sizes[name] = {"old": len(o), "new": len(n), "diff": float((d > 0).mean()), "max": int(d.max()),
+                           "svg_same": so == sn}
     load1 = os.getloadavg()
     rows = []
     for k in KINDS:
@@ -127,22 +139,27 @@ def main(argv=None) -> int:
             continue
         o = sum(statistics.median(per[n]["old"]) for n in names)
         n_ = sum(statistics.median(per[n]["new"]) for n in names)
-        rows.append((k, len(names), o, n_, sum(sizes[n]["old"] for n in names), sum(sizes[n]["new"] for n in names)))
+        rows.append((k, len(names), o, n_, sum(sizes[n]["old"] for n in names), sum(sizes[n]["new"] for n in names),
+                     max(sizes[n]["diff"] for n in names), max(sizes[n]["max"] for n in names),
+                     sum(sizes[n]["svg_same"] for n in names)))
     to, tn = sum(r[2] for r in rows), sum(r[3] for r in rows)
     so, sn = sum(r[4] for r in rows), sum(r[5] for r in rows)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     lines = [
         f"### {len(figs)} figures of `fbwhq report {' '.join(args.cases)} --design` ({stamp}, load average "
         f"{load0[0]:.1f} -> {load1[0]:.1f}, medians of {args.repeat}, old and new alternately)", "",
-        "| kind | figures | reference [s] | save_figure [s] | ratio | PNG bytes ref -> new |",
-        "|---|---|---|---|---|---|",
+        "| kind | figures | reference [s] | save_figure [s] | ratio | PNG bytes ref -> new | PNG pixels differing (max), "
+        "largest channel diff | SVG bytes identical |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for k, cnt, o, n_, bo, bn in rows:
-        lines.append(f"| {k} | {cnt} | {o:.3f} | {n_:.3f} | {o / n_:.2f}x | {bo} -> {bn} ({bn / bo - 1:+.1%}) |")
-    lines.append(f"| **all** | {len(figs)} | {to:.3f} | {tn:.3f} | **{to / tn:.2f}x** | {so} -> {sn} ({sn / so - 1:+.1%}) |")
+    for k, cnt, o, n_, bo, bn, dfrac, dmax, same in rows:
+        lines.append(f"| {k} | {cnt} | {o:.3f} | {n_:.3f} | {o / n_:.2f}x | {bo} -> {bn} ({bn / bo - 1:+.1%}) | "
+                     f"{dfrac:.2%}, {dmax} | {same} of {cnt} |")
+    lines.append(f"| **all** | {len(figs)} | {to:.3f} | {tn:.3f} | **{to / tn:.2f}x** | {so} -> {sn} ({sn / so - 1:+.1%}) "
+                 "| | |")
     lines += ["", f"With the mathtext memo warm (kept across the figures, as in a campaign worker): "
               f"{statistics.median(warm):.3f} s for all ({to / statistics.median(warm):.2f}x). "
-              f"Every SVG byte-identical to the reference's, every PNG pixel-identical.", ""]
+              "Every SVG carries the reference's text strings.", ""]
     text = "\n".join(lines)
     print(text)
     if args.out:

@@ -363,9 +363,12 @@ def _reference_save(fig, path):
         fig.savefig(path.with_suffix(".svg"), format="svg", metadata={"Date": None, "Creator": None})
 
 
-def test_save_figure_in_one_pass_writes_the_picture_of_two_pass_savefig(tmp_path, assessments, spec, monkeypatch):
-    """save_figure draws once per format and writes plain savefig's SVG bytes and PNG pixels (its PNG
-    is compressed at zlib level 2: other bytes, the same pixels)."""
+def test_save_figure_draws_once_per_format_and_its_reference_writes_two_pass_savefigs_bytes(
+        tmp_path, assessments, spec, monkeypatch):
+    """save_figure draws each axes once per format (one layout, for the PNG, kept for the SVG: what it
+    guarantees against its reference is tested in tests/test_plots_save.py); the reference path
+    ``_save_figure_reference`` (matplotlib's disabled first pass skipped) writes the bytes of plain
+    two-pass ``savefig``, and so does ``save_png``'s picture: the same pixels (zlib level 2)."""
     import io
 
     from matplotlib.axes import Axes
@@ -412,11 +415,19 @@ def test_save_figure_in_one_pass_writes_the_picture_of_two_pass_savefig(tmp_path
         n_ref = calls["n"]
         fig = make()
         calls["n"] = 0
-        plots.save_figure(fig, tmp_path / f"{name}.png")
+        plots._save_figure_reference(fig, tmp_path / f"{name}.png")
+        n_two = calls["n"]
+        for suffix in (".png", ".svg"):
+            assert (tmp_path / f"{name}{suffix}").read_bytes() == ref.with_suffix(suffix).read_bytes(), (name, suffix)
+        fig = make()
+        plots.save_png(fig, tmp_path / f"{name}-png.png")
+        np.testing.assert_array_equal(pixels(tmp_path / f"{name}-png.png"), pixels(ref), err_msg=name)
+        fig = make()
+        calls["n"] = 0
+        plots.save_figure(fig, tmp_path / f"{name}-one.png")
         n_one = calls["n"]
-        assert (tmp_path / f"{name}.svg").read_bytes() == ref.with_suffix(".svg").read_bytes(), name
-        np.testing.assert_array_equal(pixels(tmp_path / f"{name}.png"), pixels(ref), err_msg=name)
+        assert "draw" not in vars(fig)
         n_axes = len(fig.axes)
-        assert n_one == 2 * n_axes, name                     # one drawing per axes and format
+        assert n_one == n_two == 2 * n_axes, name            # one drawing per axes and format
         assert n_ref == (4 if fig.get_layout_engine() is not None else 2) * n_axes, name
         assert "draw" not in vars(fig)                       # the figure is left as it was

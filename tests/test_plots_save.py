@@ -1,11 +1,14 @@
 """fbwhq.plots.save_figure, the save path of every report figure (issue 16, session 5).
 
 What the fast path guarantees, each checked against its reference (``plots._save_figure_reference``,
-the path as it was) for every kind of figure the report draws (bundled cases; the LOES fit from the
-synthetic pitch system of tests/test_loes_muad_report.py):
+the path as it was: each format laid out by its own renderer) for every kind of figure the report
+draws (bundled cases; the LOES fit from the synthetic pitch system of tests/test_loes_muad_report.py):
 
-- the SVG is the reference's, byte for byte; the PNG shows the reference's pixels exactly (only the
-  zlib level differs); each format is still laid out by its own renderer;
+- the layout engine runs once, for the PNG, measuring each text as the larger of the PNG's and the
+  SVG's extent; the SVG keeps that layout: every laid-out SVG text sits where the PNG drew it (the
+  reference moves them), with the reference's tick labels, axis limits and text strings;
+- under the SVG renderer's own text metrics, the kept layout overlaps no text, legend or axes that
+  the reference did not overlap, and puts no text outside the figure that the reference kept inside;
 - the memos of one save (tick updates, text layouts, parsed mathtext) change no byte, serve only the
   figure being saved, and are gone after the save (hypothesis: random data, log/linear, shared axes);
 - the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML).
@@ -134,16 +137,179 @@ def test_files_are_complete_png_and_svg(tmp_path, makers, kind):
     assert b"<dc:date>" not in svg and b"Matplotlib v" not in svg
 
 
+def _svg_texts(svg: bytes, horizontal_only: bool = True):
+    """(string, x [pt]) of the SVG's <text> elements; ``horizontal_only``: those written with their
+    anchor as x=... and no rotation (a rotated text's x also carries its vertical alignment, from the
+    renderer's metrics). Otherwise the strings of all."""
+    import re
+
+    root = ET.fromstring(svg)
+    out = []
+    for el in root.iter("{http://www.w3.org/2000/svg}text"):
+        s = "".join(el.itertext())
+        rot = re.match(r"rotate\((-?[0-9.e+-]+)", el.get("transform") or "")
+        if not horizontal_only:
+            out.append(s)
+        elif el.get("x") is not None and s.strip() and rot and float(rot.group(1)) == 0:
+            out.append((s, float(el.get("x"))))
+    return out
+
+
+def _packed_texts(fig):
+    """Texts that legends and offset boxes place at drawing time with the renderer's own metrics (not
+    the layout engine's doing: each format packs them itself, in the reference too)."""
+    from matplotlib.legend import Legend
+    from matplotlib.offsetbox import OffsetBox
+    from matplotlib.text import Text
+
+    out = set()
+    for box in fig.findobj(lambda a: isinstance(a, (Legend, OffsetBox))):
+        out.update(id(t) for t in box.findobj(Text))
+    return out
+
+
+def _save_watching_png_text(fn, fig, path, monkeypatch):
+    """Save with ``fn``; also returns {string: [anchor x [pt]]} of every laid-out text the PNG's
+    renderer drew, where it drew it (the anchor as the SVG writes it: the transformed position)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    anchors: dict = {}
+    real = RendererAgg.draw_text
+    packed = _packed_texts(fig)
+
+    def spy(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if mtext is not None and id(mtext) not in packed:
+            ax = mtext.get_transform().transform(mtext.get_unitless_position())[0]
+            anchors.setdefault(s, []).append(ax * 72.0 / self.dpi)
+        return real(self, gc, x, y, s, prop, angle, ismath, mtext)
+
+    monkeypatch.setattr(RendererAgg, "draw_text", spy)
+    out = _save(fn, fig, path)
+    monkeypatch.setattr(RendererAgg, "draw_text", real)
+    return out, anchors
+
+
+def _anchor_deviation(anchors, svg: bytes) -> float:
+    """Largest distance [pt] from an SVG text's anchor x to the PNG anchor of the same string."""
+    worst, n = 0.0, 0
+    for s, x in _svg_texts(svg):
+        if s in anchors:
+            worst, n = max(worst, min(abs(x - a) for a in anchors[s])), n + 1
+    assert n > 0
+    return worst
+
+
 @pytest.mark.parametrize("kind", KINDS)
-def test_svg_bytes_and_png_pixels_are_the_reference_paths(tmp_path, makers, kind):
+def test_svg_text_sits_where_the_png_layout_put_it(tmp_path, makers, kind, monkeypatch):
     fig = makers[kind]()
     engine = fig.get_layout_engine()
-    png, svg = _save(plots.save_figure, fig, tmp_path / "a.png")
+    (png, svg), anchors = _save_watching_png_text(plots.save_figure, fig, tmp_path / "a.png", monkeypatch)
     assert fig.get_layout_engine() is engine and "draw" not in vars(fig)    # the figure left as it was
-    ref_png, ref_svg = _save(plots._save_figure_reference, makers[kind](), tmp_path / "r.png")
-    assert svg == ref_svg
-    np.testing.assert_array_equal(_pixels(png), _pixels(ref_png))
-    assert len(png) < 1.25 * len(ref_png)           # zlib level 2 against PIL's default 6 (report figures: +0.2 % in all)
+    assert "_get_renderer" not in vars(fig)
+    assert _anchor_deviation(anchors, svg) < 2e-3        # [pt]: the SVG prints 6 decimals
+
+
+@pytest.mark.parametrize("kind", ("cap", "loes", "bandwidth"))
+def test_the_reference_path_moves_svg_text_so_the_anchor_check_can_fail(tmp_path, makers, kind, monkeypatch):
+    (_, svg), anchors = _save_watching_png_text(plots._save_figure_reference, makers[kind](), tmp_path / "a.png",
+                                                monkeypatch)                  # the SVG laid out again
+    assert _anchor_deviation(anchors, svg) > 0.05         # [pt]
+
+
+def _ticks_and_limits(fig):
+    return [(getattr(ax, f"get_{a}lim")(), [t.get_text() for t in getattr(ax, f"get_{a}ticklabels")()])
+            for ax in fig.axes for a in "xy"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_kept_layout_shows_the_references_ticks_limits_and_texts(tmp_path, makers, kind):
+    fig, ref = makers[kind](), makers[kind]()
+    png, svg = _save(plots.save_figure, fig, tmp_path / "a.png")
+    ref_png, ref_svg = _save(plots._save_figure_reference, ref, tmp_path / "r.png")
+    assert _ticks_and_limits(fig) == _ticks_and_limits(ref)
+    assert sorted(_svg_texts(svg, False)) == sorted(_svg_texts(ref_svg, False))
+    assert _pixels(png).shape == _pixels(ref_png).shape
+    assert len(png) < 1.25 * len(ref_png)     # zlib level 2 against PIL's default 6 (report figures: +0.2 % in all)
+
+
+def test_layout_renderer_measures_the_larger_of_both_formats():
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.backends.backend_svg import RendererSVG
+    from matplotlib.figure import Figure
+    from matplotlib.font_manager import FontProperties
+
+    fig = Figure(figsize=(4, 3))
+    both = plots._layout_renderer(fig, 100)
+    agg, svg = RendererAgg(400, 300, 100), RendererSVG(288, 216, io.StringIO())
+    for s, ismath in (("no fill: worse than Level 3", False), ("10", False), (r"$10^{-1}$", True), ("ζsp", False)):
+        prop = FontProperties(size=7.5)
+        b = both.get_text_width_height_descent(s, prop, ismath)
+        a = agg.get_text_width_height_descent(s, prop, ismath)
+        v = [x * 100 / 72 for x in svg.get_text_width_height_descent(s, prop, ismath)]
+        assert list(b) == pytest.approx([max(p, q) for p, q in zip(a, v)], rel=1e-12)
+    prop = FontProperties(size=7.5)
+    assert both.get_text_width_height_descent("Level 1", prop, False)[0] > \
+        agg.get_text_width_height_descent("Level 1", prop, False)[0]          # the SVG's is wider
+
+
+def _svg_boxes(fig, drawn):
+    """[(label, extents [pt])] of the drawn texts under the SVG renderer's metrics, the axes and the legends."""
+    from matplotlib.backends.backend_svg import RendererSVG
+
+    w, h = fig.get_size_inches()
+    dpi = fig.dpi
+    fig.dpi = 72
+    try:
+        r = RendererSVG(w * 72, h * 72, io.StringIO())
+        items = [(f"text {t.get_text()[:30]!r}", t.get_window_extent(r).extents) for t in drawn]
+        items += [(f"axes {i}", ax.bbox.extents) for i, ax in enumerate(fig.axes)]
+        items += [(f"figure legend {i}", lg.get_window_extent(r).extents) for i, lg in enumerate(fig.legends)]
+        items += [(f"legend {i}", ax.get_legend().get_window_extent(r).extents) for i, ax in enumerate(fig.axes)
+                  if ax.get_legend() is not None]
+    finally:
+        fig.dpi = dpi
+    return items, (w * 72, h * 72)
+
+
+def _save_svg_watching_text(fn, fig, path, monkeypatch):
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.text import Text
+
+    drawn = []
+    real = Text.draw
+
+    def spy(self, renderer):
+        if not isinstance(renderer, RendererAgg) and self.get_text() and self.get_visible():
+            drawn.append(self)
+        return real(self, renderer)
+
+    monkeypatch.setattr(Text, "draw", spy)
+    fn(fig, path)
+    monkeypatch.setattr(Text, "draw", real)
+    return _svg_boxes(fig, drawn)
+
+
+def _overlapping(items, eps=0.05):
+    out = set()
+    for i in range(len(items)):
+        for j in range(i + 1, len(items)):
+            a, b = items[i][1], items[j][1]
+            if min(a[2], b[2]) - max(a[0], b[0]) > eps and min(a[3], b[3]) - max(a[1], b[1]) > eps:
+                out.add(tuple(sorted((items[i][0], items[j][0]))))
+    return out
+
+
+def _outside(items, W, H, eps=0.05):
+    return {n for n, e in items if n.startswith("text") and (e[0] < -eps or e[1] < -eps or e[2] > W + eps or e[3] > H + eps)}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_svg_text_in_the_kept_layout_overlaps_and_clips_nothing_new(tmp_path, makers, kind, monkeypatch):
+    new, (W, H) = _save_svg_watching_text(plots.save_figure, makers[kind](), tmp_path / "a.png", monkeypatch)
+    ref, _ = _save_svg_watching_text(plots._save_figure_reference, makers[kind](), tmp_path / "r.png", monkeypatch)
+    assert len(new) == len(ref) > 3
+    assert _overlapping(new) <= _overlapping(ref)
+    assert _outside(new, W, H) <= _outside(ref, W, H)
 
 
 @pytest.mark.parametrize("kind", KINDS)

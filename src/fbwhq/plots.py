@@ -84,8 +84,30 @@ def _figure(ax=None, figsize=(7.0, 5.0)):
     return fig, fig.add_subplot()
 
 
+def _layout_renderer(fig: Figure, dpi: float):
+    """An Agg renderer at ``dpi`` whose text extents are the larger of Agg's (the PNG's) and the SVG
+    backend's (``TextToPath``, scaled from 72 dpi): a layout computed with it leaves room for the text
+    of both formats (the SVG's is up to ~7 % wider than the 100-dpi PNG's)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.textpath import TextToPath
+
+    class _BothFormats(RendererAgg):
+        def get_text_width_height_descent(self, s, prop, ismath):
+            w, h, d = super().get_text_width_height_descent(s, prop, ismath)
+            if ismath == "TeX":
+                return w, h, d
+            ws, hs, ds = self._t2p.get_text_width_height_descent(s, prop, ismath)
+            k = self.dpi / 72.0
+            return max(w, ws * k), max(h, hs * k), max(d, ds * k)
+
+    w, h = fig.get_size_inches()
+    r = _BothFormats(int(round(w * dpi)), int(round(h * dpi)), dpi)
+    r._t2p = TextToPath()
+    return r
+
+
 @contextlib.contextmanager
-def _layout_only_first_pass(fig: Figure):
+def _layout_only_first_pass(fig: Figure, layout_renderer=None):
     """Within the block, ``fig.savefig`` draws the figure once instead of twice.
 
     With a layout engine, matplotlib's ``savefig`` (``FigureCanvasBase.print_figure``) first draws the
@@ -110,10 +132,14 @@ def _layout_only_first_pass(fig: Figure):
         with fig._render_lock:
             fig._get_draw_artists(renderer)        # applies each axes' aspect, as Figure.draw does first
             if fig.axes and fig.get_layout_engine() is not None:
+                if layout_renderer is not None:    # the engine measures with it (Figure._get_renderer)
+                    fig._get_renderer = lambda: layout_renderer
                 try:
                     fig.get_layout_engine().execute(fig)
                 except ValueError:                 # as Figure.draw
                     pass
+                finally:
+                    vars(fig).pop("_get_renderer", None)
         return None
 
     fig.draw = draw
@@ -248,8 +274,8 @@ def _save_memos(fig):
                 Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached = _MEMO_STATE["saved"]
 
 
-def _savefig(fig: Figure, path, **kw) -> None:
-    with _layout_only_first_pass(fig):
+def _savefig(fig: Figure, path, layout_renderer=None, **kw) -> None:
+    with _layout_only_first_pass(fig, layout_renderer):
         fig.savefig(path, **kw)
 
 
@@ -265,7 +291,7 @@ def _is_placeholder(fig: Figure) -> bool:
     return type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"   # a layout already settled
 
 
-def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
+def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, _for_svg: bool = False) -> Path:
     """Write ``fig`` as PNG with fixed metadata: the same figure gives the same bytes.
 
     Parameters
@@ -280,8 +306,9 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
+    lay = _layout_renderer(fig, dpi) if _for_svg and fig.get_layout_engine() is not None else None
     with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
-        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
+        _savefig(fig, path, lay, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
                  pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
@@ -290,17 +317,20 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bo
     """Write ``fig`` as PNG (:func:`save_png`) and, with ``svg``, as SVG beside it (same name,
     ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths.
 
-    Each format is laid out by its own renderer (the SVG's text metrics are up to ~7 % wider than the
-    100-dpi PNG's: one layout for both would leave the SVG's legends and labels too little room). Tick
-    updates, text layouts and parsed mathtext are reused within the save (:func:`_save_memos`): the
-    SVG is byte for byte, the PNG pixel for pixel what plain ``savefig`` writes (tests/test_plots_save.py)."""
+    The layout engine (constrained layout) runs once, for the PNG, measuring each text as the larger
+    of the PNG's and the SVG's extent (:func:`_layout_renderer`; the SVG backend's text is up to ~7 %
+    wider than the 100-dpi Agg renderer's); the SVG is written with that layout kept, so both files
+    show every laid-out artist at the same place and neither format's text lacks room. Tick updates,
+    text layouts and parsed mathtext are reused within the save (:func:`_save_memos`, byte-neutral).
+    ``_save_figure_reference`` is the path before (each format laid out by its own renderer);
+    tests/test_plots_save.py compares the two."""
     with _save_memos(fig):
-        png = save_png(fig, path, dpi=dpi)
+        png = save_png(fig, path, dpi=dpi, _for_svg=svg)
         out = [png]
         if svg:
             p = Path(path).with_suffix(".svg")
-            with matplotlib.rc_context(_SVG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
-                _savefig(fig, p, format="svg", metadata=dict(_SVG_METADATA))
+            with matplotlib.rc_context(_SVG_RC), _layout_kept(fig):
+                fig.savefig(p, format="svg", metadata=dict(_SVG_METADATA))
             out.append(p)
     return out
 
