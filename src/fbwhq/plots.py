@@ -233,7 +233,8 @@ def _save_memos(fig):
                     return upd(self)
                 key = (id(self),) + _axis_key(self)
                 hit = memo.get(key)
-                if hit is None or hit[0] is not self or any(a is not b for a, b in zip(hit[2], _formatter_states(self))):
+                if (hit is None or hit[0] is not self
+                        or any(a is not b for a, b in zip(hit[2], _formatter_states(self)))):
                     # (not yet, or a formatter shared with another axis was given that axis's ticks since)
                     ticks = upd(self)
                     hit = memo[key] = (self, ticks, _formatter_states(self))
@@ -279,8 +280,9 @@ def _savefig(fig: Figure, path, layout_renderer=None, **kw) -> None:
         fig.savefig(path, **kw)
 
 
-#: zlib level of the PNG files (PIL's ``compress_level``; PIL's default is 6): the same pixels, files
-#: within ~1 % of the default's size, the encoding ~1/3 faster (benchmarks/results/figures-save.md).
+#: zlib level of the PNG files (PIL's ``compress_level``; PIL's default is 6): the same pixels, the
+#: encoding ~1/3 faster, the report's figures +0.2 % in all (small ones up to +15 %;
+#: benchmarks/results/figures-save.md).
 PNG_COMPRESS_LEVEL = 2
 _PNG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True}
 _SVG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}
@@ -291,7 +293,7 @@ def _is_placeholder(fig: Figure) -> bool:
     return type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"   # a layout already settled
 
 
-def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, _for_svg: bool = False) -> Path:
+def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     """Write ``fig`` as PNG with fixed metadata: the same figure gives the same bytes.
 
     Parameters
@@ -303,10 +305,15 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, _for_svg: 
     dpi : int
         Resolution [dots per inch].
     """
+    return _save_png(fig, path, dpi)
+
+
+def _save_png(fig: Figure, path, dpi: int, for_svg: bool = False) -> Path:
+    """:func:`save_png`; ``for_svg``: the layout leaves room for the SVG's text too (:func:`_layout_renderer`)."""
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    lay = _layout_renderer(fig, dpi) if _for_svg and fig.get_layout_engine() is not None else None
+    lay = _layout_renderer(fig, dpi) if for_svg and fig.get_layout_engine() is not None else None
     with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
         _savefig(fig, path, lay, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
                  pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
@@ -325,7 +332,7 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bo
     ``_save_figure_reference`` is the path before (each format laid out by its own renderer);
     tests/test_plots_save.py compares the two."""
     with _save_memos(fig):
-        png = save_png(fig, path, dpi=dpi, _for_svg=svg)
+        png = _save_png(fig, path, dpi, for_svg=svg)
         out = [png]
         if svg:
             p = Path(path).with_suffix(".svg")
