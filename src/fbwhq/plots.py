@@ -250,15 +250,15 @@ def _save_memos(fig):
                     hit = memo[key] = (self, renderer, lay(self, renderer))
                 return hit[2]
 
-            def _parse_cached(self, s, dpi, prop, antialiased, load_glyph_flags):
+            def _parse_cached(self, *args):   # (s, dpi, prop, antialiased[, load_glyph_flags]): its cache key
                 if getattr(_MEMO_LOCAL, "fig", None) is None:
-                    return parse(self, s, dpi, prop, antialiased, load_glyph_flags)
-                key = (self._output_type, s, dpi, prop, antialiased, load_glyph_flags)
+                    return parse(self, *args)
+                key = (self._output_type, *args)
                 hit = _MATHTEXT.get(key)
                 if hit is None:
                     if len(_MATHTEXT) >= _MATHTEXT_MAX:
                         _MATHTEXT.clear()
-                    hit = _MATHTEXT[key] = parse(self, s, dpi, prop, antialiased, load_glyph_flags)
+                    hit = _MATHTEXT[key] = parse(self, *args)
                 return hit
 
             Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
