@@ -213,8 +213,11 @@ def _save_memos(fig):
     """Within the block, the tick updates and text layouts of ``fig`` (and only of ``fig``, only in
     this thread) are computed once per state and then reused: ``Axis._update_ticks`` per axis and
     :func:`_axis_key`, ``Text._get_layout`` per text and :func:`_text_key`. matplotlib redoes both
-    many times per drawing (each layout iteration, each sibling's tick boxes, the title's place);
-    the bytes written are the same (tests/test_plots_save.py)."""
+    many times per drawing (each layout iteration, each sibling's tick boxes, the title's place).
+    Parsed mathtext is kept in :data:`_MATHTEXT` across saves (keyed as matplotlib's own cache, plus
+    the output type). The three methods are replaced on their classes only while a save runs (a
+    lock and a depth count; other threads' and figures' calls pass through) and put back after.
+    The bytes written are the same as without (tests/test_plots_save.py)."""
     from matplotlib.axis import Axis
     from matplotlib.mathtext import MathTextParser
     from matplotlib.text import Text
