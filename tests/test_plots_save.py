@@ -209,11 +209,35 @@ def test_svg_text_sits_where_the_png_layout_put_it(tmp_path, makers, kind, monke
     assert _anchor_deviation(anchors, svg) < 2e-3        # [pt]: the SVG prints 6 decimals
 
 
-@pytest.mark.parametrize("kind", ("cap", "loes", "bandwidth"))
-def test_the_reference_path_moves_svg_text_so_the_anchor_check_can_fail(tmp_path, makers, kind, monkeypatch):
-    (_, svg), anchors = _save_watching_png_text(plots._save_figure_reference, makers[kind](), tmp_path / "a.png",
-                                                monkeypatch)                  # the SVG laid out again
+def _constrained_figure(log: bool):
+    """A figure that reaches the save with its constrained layout engine (figure functions may lay
+    theirs out and freeze it when they build it)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.0), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    axs = fig.subplots(1, 2)
+    w = np.geomspace(0.1, 100.0, 50)
+    for ax in axs:
+        ax.plot(w, 20 * np.log10(1 / np.abs(1 + 1j * w)), label="no fill: worse than Level 3")
+        ax.set_xscale("log" if log else "linear")
+        ax.set_xlabel("ω [rad/s]")
+        ax.set_ylabel("gain [dB]")
+        ax.set_title("short period, Level 1")
+    fig.legend(fontsize=7.5, loc="outside right upper")
+    fig.suptitle("Case 1a design")
+    return fig
+
+
+@pytest.mark.parametrize("log", (False, True))
+def test_the_reference_path_moves_svg_text_so_the_anchor_check_can_fail(tmp_path, log, monkeypatch):
+    (_, svg), anchors = _save_watching_png_text(plots._save_figure_reference, _constrained_figure(log),
+                                                tmp_path / "a.png", monkeypatch)   # the SVG laid out again
     assert _anchor_deviation(anchors, svg) > 0.05         # [pt]
+    (_, svg), anchors = _save_watching_png_text(plots.save_figure, _constrained_figure(log), tmp_path / "b.png",
+                                                monkeypatch)                       # laid out once
+    assert _anchor_deviation(anchors, svg) < 2e-3
 
 
 def _ticks_and_limits(fig):
@@ -383,3 +407,13 @@ def test_memos_change_no_byte_on_random_figures(tmp_path_factory, ys, xscale, sh
         mp.setattr(plots, "_save_memos", lambda fig: contextlib.nullcontext())
         plain = _save(plots.save_figure, make(), tmp / "b.png")
     assert fast == plain
+
+
+@pytest.mark.parametrize("log", (False, True))
+def test_svg_text_of_a_constrained_figure_overlaps_and_clips_nothing_new(tmp_path, log, monkeypatch):
+    new, (W, H) = _save_svg_watching_text(plots.save_figure, _constrained_figure(log), tmp_path / "a.png", monkeypatch)
+    ref, _ = _save_svg_watching_text(plots._save_figure_reference, _constrained_figure(log), tmp_path / "r.png",
+                                     monkeypatch)
+    assert len(new) == len(ref) > 3
+    assert _overlapping(new) <= _overlapping(ref)
+    assert _outside(new, W, H) <= _outside(ref, W, H)
