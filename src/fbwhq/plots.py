@@ -18,6 +18,7 @@ import contextlib
 import math
 import os
 import textwrap
+import threading
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -83,8 +84,30 @@ def _figure(ax=None, figsize=(7.0, 5.0)):
     return fig, fig.add_subplot()
 
 
+def _layout_renderer(fig: Figure, dpi: float):
+    """An Agg renderer at ``dpi`` whose text extents are the larger of Agg's (the PNG's) and the SVG
+    backend's (``TextToPath``, scaled from 72 dpi): a layout computed with it leaves room for the text
+    of both formats (the SVG's is up to ~7 % wider than the 100-dpi PNG's)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.textpath import TextToPath
+
+    class _BothFormats(RendererAgg):
+        def get_text_width_height_descent(self, s, prop, ismath):
+            w, h, d = super().get_text_width_height_descent(s, prop, ismath)
+            if ismath == "TeX":
+                return w, h, d
+            ws, hs, ds = self._t2p.get_text_width_height_descent(s, prop, ismath)
+            k = self.dpi / 72.0
+            return max(w, ws * k), max(h, hs * k), max(d, ds * k)
+
+    w, h = fig.get_size_inches()
+    r = _BothFormats(int(round(w * dpi)), int(round(h * dpi)), dpi)
+    r._t2p = TextToPath()
+    return r
+
+
 @contextlib.contextmanager
-def _layout_only_first_pass(fig: Figure):
+def _layout_only_first_pass(fig: Figure, layout_renderer=None):
     """Within the block, ``fig.savefig`` draws the figure once instead of twice.
 
     With a layout engine, matplotlib's ``savefig`` (``FigureCanvasBase.print_figure``) first draws the
@@ -109,10 +132,14 @@ def _layout_only_first_pass(fig: Figure):
         with fig._render_lock:
             fig._get_draw_artists(renderer)        # applies each axes' aspect, as Figure.draw does first
             if fig.axes and fig.get_layout_engine() is not None:
+                if layout_renderer is not None:    # the engine measures with it (Figure._get_renderer)
+                    fig._get_renderer = lambda: layout_renderer
                 try:
                     fig.get_layout_engine().execute(fig)
                 except ValueError:                 # as Figure.draw
                     pass
+                finally:
+                    vars(fig).pop("_get_renderer", None)
         return None
 
     fig.draw = draw
@@ -122,9 +149,151 @@ def _layout_only_first_pass(fig: Figure):
         del fig.draw
 
 
-def _savefig(fig: Figure, path, **kw) -> None:
-    with _layout_only_first_pass(fig):
+@contextlib.contextmanager
+def _layout_kept(fig: Figure):
+    """Within the block the figure has no layout engine: every artist stays where the last layout put
+    it, and ``savefig`` draws once (for a settled figure, whose placeholder engine lays out nothing,
+    matplotlib's first pass is then not run at all). The engine is put back on leaving."""
+    engine = fig.get_layout_engine()
+    if engine is None:
+        yield
+        return
+    fig._layout_engine = None      # (set_layout_engine(None) would consult rcParams' autolayout)
+    try:
+        yield
+    finally:
+        fig._layout_engine = engine
+
+
+
+_MEMO_LOCK = threading.RLock()
+_MEMO_STATE = {"depth": 0, "saved": None}
+_MEMO_LOCAL = threading.local()
+#: Parsed mathtext (log-axis tick labels, units) kept across the saves of this process, per output
+#: type ("raster" for the PNG, "vector" for the SVG) and the arguments matplotlib's own cache keys on
+#: (its cache belongs to each renderer's parser, so every figure and format parsed every label anew).
+_MATHTEXT: dict = {}
+_MATHTEXT_MAX = 1024
+
+
+def _axis_key(axis):
+    """What ``Axis._update_ticks`` reads that can change between the calls of one save: the view
+    and data intervals, the axes' place on the canvas (and so the dpi), of this axis and of the
+    axes its (possibly shared) locator and formatter look at."""
+    key = [tuple(axis.get_view_interval()), tuple(axis.get_data_interval()), axis.axes.bbox.bounds,
+           axis.figure.dpi]
+    for t in (axis.major, axis.minor):
+        for obj in (t.locator, t.formatter):
+            other = getattr(obj, "axis", None)
+            key.append(id(obj))
+            if other is not None and other is not axis:
+                key += [tuple(other.get_view_interval()), other.axes.bbox.bounds]
+    return tuple(key)
+
+
+def _formatter_states(axis):
+    """The tick locations each formatter of ``axis`` was last given (by identity: a formatter shared
+    with another axis may have been given that axis's since)."""
+    return tuple(vars(t.formatter).get("_locs", vars(t.formatter).get("locs")) for t in (axis.major, axis.minor))
+
+
+def _text_key(text, renderer):
+    """What ``Text._get_layout`` reads: the string (and the place, where it wraps), the font, the
+    alignment, rotation and spacing, the dpi and the renderer (whose metrics it asks)."""
+    return (id(renderer), text.figure.dpi, text.get_text(),
+            text.get_unitless_position() if text.get_wrap() else None,
+            hash(text._fontproperties), text._fontproperties.get_size_in_points(),
+            text._horizontalalignment, text._verticalalignment, text._multialignment,
+            text._linespacing, text.get_rotation(), text.get_rotation_mode(), text.get_usetex(),
+            text._parse_math, text.get_transform_rotates_text())
+
+
+@contextlib.contextmanager
+def _save_memos(fig):
+    """Within the block, the tick updates and text layouts of ``fig`` (and only of ``fig``, only in
+    this thread) are computed once per state and then reused: ``Axis._update_ticks`` per axis and
+    :func:`_axis_key`, ``Text._get_layout`` per text and :func:`_text_key`. matplotlib redoes both
+    many times per drawing (each layout iteration, each sibling's tick boxes, the title's place).
+    Parsed mathtext is kept in :data:`_MATHTEXT` across saves (keyed as matplotlib's own cache, plus
+    the output type). The three methods are replaced on their classes only while a save runs (a
+    lock and a depth count; other threads' and figures' calls pass through) and put back after.
+    The bytes written are the same as without (tests/test_plots_save.py)."""
+    from matplotlib.axis import Axis
+    from matplotlib.mathtext import MathTextParser
+    from matplotlib.text import Text
+
+    if getattr(_MEMO_LOCAL, "fig", None) is not None:
+        yield
+        return
+    with _MEMO_LOCK:
+        if _MEMO_STATE["depth"] == 0:
+            upd, lay, parse = Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached
+            _MEMO_STATE["saved"] = (upd, lay, parse)
+
+            def _update_ticks(self):
+                memo = getattr(_MEMO_LOCAL, "ticks", None)
+                if memo is None or self.figure is not _MEMO_LOCAL.fig:
+                    return upd(self)
+                key = (id(self),) + _axis_key(self)
+                hit = memo.get(key)
+                if (hit is None or hit[0] is not self
+                        or any(a is not b for a, b in zip(hit[2], _formatter_states(self)))):
+                    # (not yet, or a formatter shared with another axis was given that axis's ticks since)
+                    ticks = upd(self)
+                    hit = memo[key] = (self, ticks, _formatter_states(self))
+                return list(hit[1])
+
+            def _get_layout(self, renderer):
+                memo = getattr(_MEMO_LOCAL, "texts", None)
+                if memo is None or self.figure is not _MEMO_LOCAL.fig:
+                    return lay(self, renderer)
+                key = (id(self),) + _text_key(self, renderer)
+                hit = memo.get(key)
+                if hit is None or hit[0] is not self or hit[1] is not renderer:
+                    hit = memo[key] = (self, renderer, lay(self, renderer))
+                return hit[2]
+
+            def _parse_cached(self, *args):   # (s, dpi, prop, antialiased[, load_glyph_flags]): its cache key
+                if getattr(_MEMO_LOCAL, "fig", None) is None:
+                    return parse(self, *args)
+                key = (self._output_type, *args)
+                hit = _MATHTEXT.get(key)
+                if hit is None:
+                    if len(_MATHTEXT) >= _MATHTEXT_MAX:
+                        _MATHTEXT.clear()
+                    hit = _MATHTEXT[key] = parse(self, *args)
+                return hit
+
+            Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
+            MathTextParser._parse_cached = _parse_cached
+        _MEMO_STATE["depth"] += 1
+    _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
+    try:
+        yield
+    finally:
+        _MEMO_LOCAL.fig = _MEMO_LOCAL.ticks = _MEMO_LOCAL.texts = None
+        with _MEMO_LOCK:
+            _MEMO_STATE["depth"] -= 1
+            if _MEMO_STATE["depth"] == 0:
+                Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached = _MEMO_STATE["saved"]
+
+
+def _savefig(fig: Figure, path, layout_renderer=None, **kw) -> None:
+    with _layout_only_first_pass(fig, layout_renderer):
         fig.savefig(path, **kw)
+
+
+#: zlib level of the PNG files (PIL's ``compress_level``; PIL's default is 6): the same pixels, the
+#: encoding ~1/3 faster, the report's figures +0.2 % in all (small ones up to +15 %;
+#: benchmarks/results/figures-save.md).
+PNG_COMPRESS_LEVEL = 2
+_PNG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True}
+_SVG_RC = {"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}
+_SVG_METADATA = {"Date": None, "Creator": None}
+
+
+def _is_placeholder(fig: Figure) -> bool:
+    return type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"   # a layout already settled
 
 
 def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
@@ -139,23 +308,56 @@ def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     dpi : int
         Resolution [dots per inch].
     """
+    return _save_png(fig, path, dpi)
+
+
+def _save_png(fig: Figure, path, dpi: int, for_svg: bool = False) -> Path:
+    """:func:`save_png`; ``for_svg``: the layout leaves room for the SVG's text too (:func:`_layout_renderer`)."""
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True}):
-        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA))
+    lay = _layout_renderer(fig, dpi) if for_svg and fig.get_layout_engine() is not None else None
+    with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
+        _savefig(fig, path, lay, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
+                 pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
     """Write ``fig`` as PNG (:func:`save_png`) and, with ``svg``, as SVG beside it (same name,
-    ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths."""
-    png = save_png(fig, path, dpi=dpi)
-    out = [png]
+    ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths.
+
+    The layout engine (constrained layout) runs once, for the PNG, measuring each text as the larger
+    of the PNG's and the SVG's extent (:func:`_layout_renderer`; the SVG backend's text is up to ~7 %
+    wider than the 100-dpi Agg renderer's); the SVG is written with that layout kept, so both files
+    show every laid-out artist at the same place and neither format's text lacks room. Tick updates,
+    text layouts and parsed mathtext are reused within the save (:func:`_save_memos`, byte-neutral).
+    ``_save_figure_reference`` is the path before (each format laid out by its own renderer);
+    tests/test_plots_save.py compares the two."""
+    with _save_memos(fig):
+        png = _save_png(fig, path, dpi, for_svg=svg)
+        out = [png]
+        if svg:
+            p = Path(path).with_suffix(".svg")
+            with matplotlib.rc_context(_SVG_RC), _layout_kept(fig):
+                fig.savefig(p, format="svg", metadata=dict(_SVG_METADATA))
+            out.append(p)
+    return out
+
+
+def _save_figure_reference(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
+    """The reference of :func:`save_figure` (as it was before session 5): no memos, the placeholder
+    engine's empty first pass run, PIL's default PNG compression."""
+    path = Path(path)
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    with matplotlib.rc_context(_PNG_RC):
+        _savefig(fig, path, format="png", dpi=dpi, metadata=dict(PNG_METADATA))
+    out = [path]
     if svg:
-        p = Path(path).with_suffix(".svg")
-        with matplotlib.rc_context({"svg.hashsalt": "fbwhq", "path.simplify": True, "svg.fonttype": "none"}):
-            _savefig(fig, p, format="svg", metadata={"Date": None, "Creator": None})
+        p = path.with_suffix(".svg")
+        with matplotlib.rc_context(_SVG_RC):
+            _savefig(fig, p, format="svg", metadata=dict(_SVG_METADATA))
         out.append(p)
     return out
 

@@ -1,0 +1,419 @@
+"""fbwhq.plots.save_figure, the save path of every report figure (issue 16, session 5).
+
+What the fast path guarantees, each checked against its reference (``plots._save_figure_reference``,
+the path as it was: each format laid out by its own renderer) for every kind of figure the report
+draws (bundled cases; the LOES fit from the synthetic pitch system of tests/test_loes_muad_report.py):
+
+- the layout engine runs once, for the PNG, measuring each text as the larger of the PNG's and the
+  SVG's extent; the SVG keeps that layout: every laid-out SVG text sits where the PNG drew it (the
+  reference moves them), with the reference's tick labels, axis limits and text strings;
+- under the SVG renderer's own text metrics, the kept layout overlaps no text, legend or axes that
+  the reference did not overlap, and puts no text outside the figure that the reference kept inside;
+- the memos of one save (tick updates, text layouts, parsed mathtext) change no byte, serve only the
+  figure being saved, and are gone after the save (hypothesis: random data, log/linear, shared axes);
+- the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML).
+"""
+
+import contextlib
+import io
+import struct
+import xml.etree.ElementTree as ET
+import zlib
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("matplotlib")
+
+from fbwhq import loes, plots  # noqa: E402
+from fbwhq.criteria import load_spec  # noqa: E402
+from fbwhq.grading import grade  # noqa: E402
+from fbwhq.manoeuvre import manoeuvre_points  # noqa: E402
+from fbwhq.model import load_model  # noqa: E402
+
+CASES = ("1a", "1b", "2a", "1e", "1f", "b747-etkin-40kft")
+KINDS = ("splane", "design-splane", "ladder", "ladder-cap", "dutch-roll", "cap", "cg", "step", "steps",
+         "loops", "loes", "bandwidth")
+
+
+@pytest.fixture(scope="module")
+def makers():
+    spec = load_spec("mil-f-8785c")
+    assessments = {c: grade(load_model(c)) for c in CASES}
+    graded = list(assessments.values())
+    a, b = load_model("1a"), load_model("1b")
+    pts = manoeuvre_points(a, b, "exact")
+    t = np.linspace(0, 10, 101)
+    K = np.zeros((len(a.inputs), len(a.states)))
+    K[a.inputs.index("elevon_sym"), a.states.index("q")] = -0.5
+    from fbwhq.loops.broken import LoopAtInputs
+
+    loop = LoopAtInputs.from_state_feedback(a.A, a.B, a.states, a.inputs, K)
+    closed = np.linalg.eigvals(a.A + a.B @ K)
+    w = loes.default_frequencies()     # the synthetic pitch system of tests/test_loes_muad_report.py
+    p = {"K": 2.0, "a1_sp": 2 * 0.6 * 3.0, "a0_sp": 9.0, "inv_T_theta2": 1.2, "tau": 0.08}
+    h = loes.loes_response("pitch", p, w) * (1 + 0j) / (1 + 1j * w / 30.0)
+    fits = {"pitch": loes.fit_loes((w, h), "pitch"), "roll": "not fitted: no roll input"}
+    spec_bw = load_spec("mil-std-1797a")
+    bw = {"omega_bw": 8.0, "tau_p": 0.01, "limited_by": "phase", "reasons": []}
+
+    def steps():   # as fbwhq.report.build draws the design's step responses (tight_layout, no engine)
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(7.0, 5.2))
+        for ax, k in zip(np.atleast_1d(fig.subplots(2, 1)), (1, 3)):
+            plots.step_plot({"open loop": (t, 1 - np.exp(-t)), "closed loop": (t, 1 - np.exp(-k * t))}, ax=ax,
+                            ylabel="q per rad", title=f"channel {k}")
+        fig.tight_layout()
+        return fig
+
+    return {
+        "splane": lambda: plots.splane_plot(assessments["1a"].analysis, regions=plots.splane_regions(
+            assessments["1a"].grades["dutch_roll"].bounds, "Dutch roll")),
+        "design-splane": lambda: plots.splane_plot(assessments["1a"].analysis, closed),
+        "ladder": lambda: plots.level_ladder_plot(graded, "short_period"),
+        "ladder-cap": lambda: plots.level_ladder_plot(graded, "cap"),     # log axis: mathtext tick labels
+        "dutch-roll": lambda: plots.dutch_roll_plane_plot(graded, spec, "B", aircraft_class="III"),
+        "cap": lambda: plots.cap_plot(graded, spec, "B", aircraft_class="III"),
+        "cg": lambda: plots.root_locus_cg_plot(a, b, pts, (0.1, 0.5), n=41),
+        "step": lambda: plots.step_plot({"open loop": (t, 1 - np.exp(-t)), "closed loop": (t, 1 - np.exp(-2 * t))}),
+        "steps": steps,
+        "loops": lambda: plots.loop_plots(loop, n=200),
+        "loes": lambda: plots.loes_fit_plot(fits, title="t", tau_limits={"pitch": (0.1, "mil-f-8785c-time-delay")}),
+        "bandwidth": lambda: plots.bandwidth_plot(bw, spec_bw, "A", aircraft_class="IV"),
+    }
+
+
+def _save(fn, fig, path):
+    fn(fig, path)
+    return path.read_bytes(), path.with_suffix(".svg").read_bytes()
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    from PIL import Image
+
+    im = Image.open(io.BytesIO(png))
+    im.load()
+    return np.asarray(im)
+
+
+def _chunks(png: bytes):
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    i, out = 8, []
+    while i < len(png):
+        n, kind = struct.unpack(">I4s", png[i:i + 8])
+        data = png[i + 8:i + 8 + n]
+        (crc,) = struct.unpack(">I", png[i + 8 + n:i + 12 + n])
+        assert crc == zlib.crc32(kind + data), kind
+        out.append((kind, data))
+        i += 12 + n
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_same_figure_twice_gives_the_same_bytes(tmp_path, makers, kind):
+    one = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
+    two = _save(plots.save_figure, makers[kind](), tmp_path / "b.png")
+    assert one == two
+    again = _save(plots.save_figure, makers[kind](), tmp_path / "c.png")   # a third figure, memos warm
+    assert again == one
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_files_are_complete_png_and_svg(tmp_path, makers, kind):
+    fig = makers[kind]()
+    png, svg = _save(plots.save_figure, fig, tmp_path / "a.png")
+    chunks = _chunks(png)
+    assert chunks[0][0] == b"IHDR" and chunks[-1] == (b"IEND", b"")
+    w, h = struct.unpack(">II", chunks[0][1][:8])
+    assert (w, h) == tuple(int(round(v * 100)) for v in fig.get_size_inches())
+    assert not any(k in (b"tEXt", b"iTXt", b"zTXt") and b"Software" in d for k, d in chunks)
+    assert _pixels(png).shape[:2] == (h, w)
+    root = ET.fromstring(svg)
+    assert root.tag == "{http://www.w3.org/2000/svg}svg"
+    assert float(root.get("width").removesuffix("pt")) == pytest.approx(fig.get_size_inches()[0] * 72)
+    assert b"<dc:date>" not in svg and b"Matplotlib v" not in svg
+
+
+def _svg_texts(svg: bytes, horizontal_only: bool = True):
+    """(string, x [pt]) of the SVG's <text> elements; ``horizontal_only``: those written with their
+    anchor as x=... and no rotation (a rotated text's x also carries its vertical alignment, from the
+    renderer's metrics). Otherwise the strings of all."""
+    import re
+
+    root = ET.fromstring(svg)
+    out = []
+    for el in root.iter("{http://www.w3.org/2000/svg}text"):
+        s = "".join(el.itertext())
+        rot = re.match(r"rotate\((-?[0-9.e+-]+)", el.get("transform") or "")
+        if not horizontal_only:
+            out.append(s)
+        elif el.get("x") is not None and s.strip() and rot and float(rot.group(1)) == 0:
+            out.append((s, float(el.get("x"))))
+    return out
+
+
+def _packed_texts(fig):
+    """Texts that legends and offset boxes place at drawing time with the renderer's own metrics (not
+    the layout engine's doing: each format packs them itself, in the reference too)."""
+    from matplotlib.legend import Legend
+    from matplotlib.offsetbox import OffsetBox
+    from matplotlib.text import Text
+
+    out = set()
+    for box in fig.findobj(lambda a: isinstance(a, (Legend, OffsetBox))):
+        out.update(id(t) for t in box.findobj(Text))
+    return out
+
+
+def _save_watching_png_text(fn, fig, path, monkeypatch):
+    """Save with ``fn``; also returns {string: [anchor x [pt]]} of every laid-out text the PNG's
+    renderer drew, where it drew it (the anchor as the SVG writes it: the transformed position)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    anchors: dict = {}
+    real = RendererAgg.draw_text
+    packed = _packed_texts(fig)
+
+    def spy(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if mtext is not None and id(mtext) not in packed:
+            ax = mtext.get_transform().transform(mtext.get_unitless_position())[0]
+            anchors.setdefault(s, []).append(ax * 72.0 / self.dpi)
+        return real(self, gc, x, y, s, prop, angle, ismath, mtext)
+
+    monkeypatch.setattr(RendererAgg, "draw_text", spy)
+    out = _save(fn, fig, path)
+    monkeypatch.setattr(RendererAgg, "draw_text", real)
+    return out, anchors
+
+
+def _anchor_deviation(anchors, svg: bytes) -> float:
+    """Largest distance [pt] from an SVG text's anchor x to the PNG anchor of the same string."""
+    worst, n = 0.0, 0
+    for s, x in _svg_texts(svg):
+        if s in anchors:
+            worst, n = max(worst, min(abs(x - a) for a in anchors[s])), n + 1
+    assert n > 0
+    return worst
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_svg_text_sits_where_the_png_layout_put_it(tmp_path, makers, kind, monkeypatch):
+    fig = makers[kind]()
+    engine = fig.get_layout_engine()
+    (png, svg), anchors = _save_watching_png_text(plots.save_figure, fig, tmp_path / "a.png", monkeypatch)
+    assert fig.get_layout_engine() is engine and "draw" not in vars(fig)    # the figure left as it was
+    assert "_get_renderer" not in vars(fig)
+    assert _anchor_deviation(anchors, svg) < 2e-3        # [pt]: the SVG prints 6 decimals
+
+
+def _constrained_figure(log: bool):
+    """A figure that reaches the save with its constrained layout engine (figure functions may lay
+    theirs out and freeze it when they build it)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 4.0), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    axs = fig.subplots(1, 2)
+    w = np.geomspace(0.1, 100.0, 50)
+    for ax in axs:
+        ax.plot(w, 20 * np.log10(1 / np.abs(1 + 1j * w)), label="no fill: worse than Level 3")
+        ax.set_xscale("log" if log else "linear")
+        ax.set_xlabel("ω [rad/s]")
+        ax.set_ylabel("gain [dB]")
+        ax.set_title("short period, Level 1")
+    fig.legend(fontsize=7.5, loc="outside right upper")
+    fig.suptitle("Case 1a design")
+    return fig
+
+
+@pytest.mark.parametrize("log", (False, True))
+def test_the_reference_path_moves_svg_text_so_the_anchor_check_can_fail(tmp_path, log, monkeypatch):
+    (_, svg), anchors = _save_watching_png_text(plots._save_figure_reference, _constrained_figure(log),
+                                                tmp_path / "a.png", monkeypatch)   # the SVG laid out again
+    assert _anchor_deviation(anchors, svg) > 0.05         # [pt]
+    (_, svg), anchors = _save_watching_png_text(plots.save_figure, _constrained_figure(log), tmp_path / "b.png",
+                                                monkeypatch)                       # laid out once
+    assert _anchor_deviation(anchors, svg) < 2e-3
+
+
+def _ticks_and_limits(fig):
+    return [(getattr(ax, f"get_{a}lim")(), [t.get_text() for t in getattr(ax, f"get_{a}ticklabels")()])
+            for ax in fig.axes for a in "xy"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_kept_layout_shows_the_references_ticks_limits_and_texts(tmp_path, makers, kind):
+    fig, ref = makers[kind](), makers[kind]()
+    png, svg = _save(plots.save_figure, fig, tmp_path / "a.png")
+    ref_png, ref_svg = _save(plots._save_figure_reference, ref, tmp_path / "r.png")
+    assert _ticks_and_limits(fig) == _ticks_and_limits(ref)
+    assert sorted(_svg_texts(svg, False)) == sorted(_svg_texts(ref_svg, False))
+    assert _pixels(png).shape == _pixels(ref_png).shape
+    assert len(png) < 1.25 * len(ref_png)     # zlib level 2 against PIL's default 6 (report figures: +0.2 % in all)
+
+
+def test_layout_renderer_measures_the_larger_of_both_formats():
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.backends.backend_svg import RendererSVG
+    from matplotlib.figure import Figure
+    from matplotlib.font_manager import FontProperties
+
+    fig = Figure(figsize=(4, 3))
+    both = plots._layout_renderer(fig, 100)
+    agg, svg = RendererAgg(400, 300, 100), RendererSVG(288, 216, io.StringIO())
+    for s, ismath in (("no fill: worse than Level 3", False), ("10", False), (r"$10^{-1}$", True), ("ζsp", False)):
+        prop = FontProperties(size=7.5)
+        b = both.get_text_width_height_descent(s, prop, ismath)
+        a = agg.get_text_width_height_descent(s, prop, ismath)
+        v = [x * 100 / 72 for x in svg.get_text_width_height_descent(s, prop, ismath)]
+        assert list(b) == pytest.approx([max(p, q) for p, q in zip(a, v)], rel=1e-12)
+    prop = FontProperties(size=7.5)
+    assert both.get_text_width_height_descent("Level 1", prop, False)[0] > \
+        agg.get_text_width_height_descent("Level 1", prop, False)[0]          # the SVG's is wider
+
+
+def _svg_boxes(fig, drawn):
+    """[(label, extents [pt])] of the drawn texts under the SVG renderer's metrics, the axes and the legends."""
+    from matplotlib.backends.backend_svg import RendererSVG
+
+    w, h = fig.get_size_inches()
+    dpi = fig.dpi
+    fig.dpi = 72
+    try:
+        r = RendererSVG(w * 72, h * 72, io.StringIO())
+        items = [(f"text {t.get_text()[:30]!r}", t.get_window_extent(r).extents) for t in drawn]
+        items += [(f"axes {i}", ax.bbox.extents) for i, ax in enumerate(fig.axes)]
+        items += [(f"figure legend {i}", lg.get_window_extent(r).extents) for i, lg in enumerate(fig.legends)]
+        items += [(f"legend {i}", ax.get_legend().get_window_extent(r).extents) for i, ax in enumerate(fig.axes)
+                  if ax.get_legend() is not None]
+    finally:
+        fig.dpi = dpi
+    return items, (w * 72, h * 72)
+
+
+def _save_svg_watching_text(fn, fig, path, monkeypatch):
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.text import Text
+
+    drawn = []
+    real = Text.draw
+
+    def spy(self, renderer):
+        if not isinstance(renderer, RendererAgg) and self.get_text() and self.get_visible():
+            drawn.append(self)
+        return real(self, renderer)
+
+    monkeypatch.setattr(Text, "draw", spy)
+    fn(fig, path)
+    monkeypatch.setattr(Text, "draw", real)
+    return _svg_boxes(fig, drawn)
+
+
+def _overlapping(items, eps=0.05):
+    out = set()
+    for i in range(len(items)):
+        for j in range(i + 1, len(items)):
+            a, b = items[i][1], items[j][1]
+            if min(a[2], b[2]) - max(a[0], b[0]) > eps and min(a[3], b[3]) - max(a[1], b[1]) > eps:
+                out.add(tuple(sorted((items[i][0], items[j][0]))))
+    return out
+
+
+def _outside(items, W, H, eps=0.05):
+    return {n for n, e in items if n.startswith("text") and (e[0] < -eps or e[1] < -eps or e[2] > W + eps or e[3] > H + eps)}
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_svg_text_in_the_kept_layout_overlaps_and_clips_nothing_new(tmp_path, makers, kind, monkeypatch):
+    new, (W, H) = _save_svg_watching_text(plots.save_figure, makers[kind](), tmp_path / "a.png", monkeypatch)
+    ref, _ = _save_svg_watching_text(plots._save_figure_reference, makers[kind](), tmp_path / "r.png", monkeypatch)
+    assert len(new) == len(ref) > 3
+    assert _overlapping(new) <= _overlapping(ref)
+    assert _outside(new, W, H) <= _outside(ref, W, H)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_memos_change_no_byte_and_are_removed_after_the_save(tmp_path, makers, kind, monkeypatch):
+    from matplotlib.axis import Axis
+    from matplotlib.mathtext import MathTextParser
+    from matplotlib.text import Text
+
+    originals = (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached)
+    fast = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
+    assert (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached) == originals
+    monkeypatch.setattr(plots, "_save_memos", lambda fig: contextlib.nullcontext())
+    plain = _save(plots.save_figure, makers[kind](), tmp_path / "b.png")
+    assert fast == plain
+
+
+def test_memos_serve_only_the_figure_being_saved(tmp_path, makers):
+    """A second figure drawn inside the save (here: in the middle of it, by another caller) gets
+    matplotlib's own methods, not the saved figure's memo."""
+    from matplotlib.text import Text
+
+    other = makers["step"]()
+    seen = []
+    real = Text.draw
+
+    def spy(self, renderer):
+        if not seen:
+            seen.append(True)
+            buf = io.BytesIO()
+            other.savefig(buf, format="png")                  # not through the memo (not the saved figure)
+            seen.append(buf.getvalue())
+        return real(self, renderer)
+
+    Text.draw = spy
+    try:
+        plots.save_figure(makers["cap"](), tmp_path / "a.png", svg=False)
+    finally:
+        Text.draw = real
+    ref = io.BytesIO()
+    makers["step"]().savefig(ref, format="png")
+    assert seen[1] == ref.getvalue()
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.lists(st.floats(-1e4, 1e4, allow_nan=False), min_size=3, max_size=12),
+       st.sampled_from(["linear", "log"]), st.booleans(), st.integers(1, 3))
+def test_memos_change_no_byte_on_random_figures(tmp_path_factory, ys, xscale, share, rows):
+    """Random data, scales and shared x axes (a formatter shared by several axes): with and without
+    the memos, the same bytes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    tmp = tmp_path_factory.mktemp("memo")
+
+    def make():
+        fig = Figure(figsize=(5.0, 1.5 + 1.2 * rows), dpi=100, layout="constrained")
+        FigureCanvasAgg(fig)
+        axs = np.atleast_1d(fig.subplots(rows, 1, sharex=share, squeeze=False)[:, 0])
+        x = np.geomspace(0.01, 100.0, len(ys))
+        for k, ax in enumerate(axs):
+            ax.plot(x, np.asarray(ys) * (k + 1), marker="o", label=f"row {k}")
+            ax.set_xscale(xscale)
+            ax.set_ylabel("y [-]")
+            ax.set_title(f"$\\omega$ row {k}")
+            ax.legend(fontsize=7)
+        fig.suptitle("random")
+        return fig
+
+    fast = _save(plots.save_figure, make(), tmp / "a.png")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_save_memos", lambda fig: contextlib.nullcontext())
+        plain = _save(plots.save_figure, make(), tmp / "b.png")
+    assert fast == plain
+
+
+@pytest.mark.parametrize("log", (False, True))
+def test_svg_text_of_a_constrained_figure_overlaps_and_clips_nothing_new(tmp_path, log, monkeypatch):
+    new, (W, H) = _save_svg_watching_text(plots.save_figure, _constrained_figure(log), tmp_path / "a.png", monkeypatch)
+    ref, _ = _save_svg_watching_text(plots._save_figure_reference, _constrained_figure(log), tmp_path / "r.png",
+                                     monkeypatch)
+    assert len(new) == len(ref) > 3
+    assert _overlapping(new) <= _overlapping(ref)
+    assert _outside(new, W, H) <= _outside(ref, W, H)
