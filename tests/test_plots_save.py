@@ -9,7 +9,7 @@ draws (bundled cases; the LOES fit from the synthetic pitch system of tests/test
   reference moves them), with the reference's tick labels, axis limits and text strings;
 - under the SVG renderer's own text metrics, the kept layout overlaps no text, legend or axes that
   the reference did not overlap, and puts no text outside the figure that the reference kept inside;
-- the memos of one save (tick updates, text layouts, parsed mathtext) change no byte, serve only the
+- the memos of one save (tick updates, text layouts) change no byte, serve only the
   figure being saved, and are gone after the save (hypothesis: random data, log/linear, shared axes);
 - the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML).
 """

@@ -169,11 +169,6 @@ def _layout_kept(fig: Figure):
 _MEMO_LOCK = threading.RLock()
 _MEMO_STATE = {"depth": 0, "saved": None}
 _MEMO_LOCAL = threading.local()
-#: Parsed mathtext (log-axis tick labels, units) kept across the saves of this process, per output
-#: type ("raster" for the PNG, "vector" for the SVG) and the arguments matplotlib's own cache keys on
-#: (its cache belongs to each renderer's parser, so every figure and format parsed every label anew).
-_MATHTEXT: dict = {}
-_MATHTEXT_MAX = 1024
 
 
 def _axis_key(axis):
@@ -214,12 +209,13 @@ def _save_memos(fig):
     this thread) are computed once per state and then reused: ``Axis._update_ticks`` per axis and
     :func:`_axis_key`, ``Text._get_layout`` per text and :func:`_text_key`. matplotlib redoes both
     many times per drawing (each layout iteration, each sibling's tick boxes, the title's place).
-    Parsed mathtext is kept in :data:`_MATHTEXT` across saves (keyed as matplotlib's own cache, plus
-    the output type). The three methods are replaced on their classes only while a save runs (a
-    lock and a depth count; other threads' and figures' calls pass through) and put back after.
+    The two methods are replaced on their classes only while a save runs (a lock and a depth count;
+    other threads' and figures' calls pass through) and put back after. (Parsed mathtext is not kept
+    across saves: a parsed expression holds glyph indices into matplotlib's shared FT2Font objects,
+    which other texts clear and a forked worker inherits; a cache of them failed in FreeType,
+    "too many hints", on the report's worker processes.)
     The bytes written are the same as without (tests/test_plots_save.py)."""
     from matplotlib.axis import Axis
-    from matplotlib.mathtext import MathTextParser
     from matplotlib.text import Text
 
     if getattr(_MEMO_LOCAL, "fig", None) is not None:
@@ -227,8 +223,8 @@ def _save_memos(fig):
         return
     with _MEMO_LOCK:
         if _MEMO_STATE["depth"] == 0:
-            upd, lay, parse = Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached
-            _MEMO_STATE["saved"] = (upd, lay, parse)
+            upd, lay = Axis._update_ticks, Text._get_layout
+            _MEMO_STATE["saved"] = (upd, lay)
 
             def _update_ticks(self):
                 memo = getattr(_MEMO_LOCAL, "ticks", None)
@@ -253,19 +249,7 @@ def _save_memos(fig):
                     hit = memo[key] = (self, renderer, lay(self, renderer))
                 return hit[2]
 
-            def _parse_cached(self, *args):   # (s, dpi, prop, antialiased[, load_glyph_flags]): its cache key
-                if getattr(_MEMO_LOCAL, "fig", None) is None:
-                    return parse(self, *args)
-                key = (self._output_type, *args)
-                hit = _MATHTEXT.get(key)
-                if hit is None:
-                    if len(_MATHTEXT) >= _MATHTEXT_MAX:
-                        _MATHTEXT.clear()
-                    hit = _MATHTEXT[key] = parse(self, *args)
-                return hit
-
             Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
-            MathTextParser._parse_cached = _parse_cached
         _MEMO_STATE["depth"] += 1
     _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
     try:
@@ -275,7 +259,7 @@ def _save_memos(fig):
         with _MEMO_LOCK:
             _MEMO_STATE["depth"] -= 1
             if _MEMO_STATE["depth"] == 0:
-                Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached = _MEMO_STATE["saved"]
+                Axis._update_ticks, Text._get_layout = _MEMO_STATE["saved"]
 
 
 def _savefig(fig: Figure, path, layout_renderer=None, **kw) -> None:
