@@ -4,20 +4,27 @@
 ``concurrent.futures.Executor`` (threads, processes, ``client.get_executor()``) or a Dask
 ``Client``; ``grade_sweep(A, speed, executor=...)`` grades a stack in chunks and joins the parts
 into one :class:`fbwhq.batch.GradeManyResult`. See ``docs/batch.md``.
+
+``process_pool(workers)`` is the local process pool of the report campaign (designs and pages): its workers
+run numpy's and scipy's BLAS on one thread each (:func:`single_threaded_worker`; the workers already fill the
+cores) and are terminated, not waited for, when the block is left by an error, Ctrl-C or SIGTERM.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import functools
 import math
 import os
+import sys
 
 import numpy as np
 
 from .batch import GradeManyResult, grade_many, track_modes
 
-__all__ = ["sweep", "grade_sweep", "grade_parallel", "PARALLEL_MIN"]
+__all__ = ["sweep", "grade_sweep", "grade_parallel", "PARALLEL_MIN", "process_pool", "terminate_pool", "blas_threads",
+           "single_threaded_worker"]
 
 #: :func:`grade_parallel` splits a stack over processes only from this many models per worker: below
 #: it, starting the workers and sending the arrays costs more than the second core gains.
@@ -147,3 +154,110 @@ def grade_parallel(A, speed=None, *, workers=None, min_per_worker=None, **kwargs
         ctx = None
     with concurrent.futures.ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as ex:
         return grade_sweep(A, speed, executor=ex, chunksize=math.ceil(N / n_workers), **kwargs)
+
+
+# --------------------------------------------------------------------------- pools of the report campaign
+
+#: (set, get) symbol pairs of OpenBLAS builds: plain, and the prefixed ones numpy (64-bit integers) and
+#: scipy ship (``scipy_openblas``).
+_OPENBLAS_SYMBOLS = (("openblas_set_num_threads", "openblas_get_num_threads"),
+                     ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
+                     ("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
+                     ("openblas_set_num_threads64_", "openblas_get_num_threads64_"))
+#: Read by BLAS / OpenMP libraries when they are loaded (a library a worker loads later starts with one thread).
+_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _openblas_libraries() -> list:
+    """``(path, set_num_threads, get_num_threads)`` of each OpenBLAS loaded in this process (Linux, from
+    ``/proc/self/maps``); [] where that cannot be read."""
+    if not sys.platform.startswith("linux"):
+        return []
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            paths = sorted({line.split(None, 5)[5].strip() for line in fh
+                            if line.count(" ") >= 5 and "openblas" in line.rsplit("/", 1)[-1].lower()})
+    except (OSError, IndexError):
+        return []
+    import ctypes  # noqa: PLC0415
+
+    out = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)   # already loaded: the same library, its count of users raised
+        except OSError:
+            continue
+        for set_name, get_name in _OPENBLAS_SYMBOLS:
+            setter, getter = getattr(lib, set_name, None), getattr(lib, get_name, None)
+            if setter is not None and getter is not None:
+                setter.argtypes, setter.restype, getter.argtypes, getter.restype = [ctypes.c_int], None, [], ctypes.c_int
+                out.append((path, setter, getter))
+                break
+    return out
+
+
+@contextlib.contextmanager
+def blas_threads(n: int):
+    """Within the block, every loaded OpenBLAS (numpy's, scipy's, a solver's) uses ``n`` threads; the
+    earlier counts are restored after it. Where none is found (another BLAS, another system) nothing changes.
+
+    Why (issue 16): OpenBLAS threads wait for work by spinning; with one busy process per core, a second
+    BLAS thread per process only takes CPU time from the other processes (the results are the same: the
+    18 campaign designs, compared in ``tests/test_report_schedule.py``).
+    """
+    libs = _openblas_libraries()
+    before = []
+    for path, setter, getter in libs:
+        before.append((setter, int(getter())))
+        setter(int(n))
+    try:
+        yield [path for path, _, _ in libs]
+    finally:
+        for setter, k in before:
+            setter(k)
+
+
+def single_threaded_worker() -> None:
+    """Process-pool initializer: numpy's and scipy's BLAS on one thread in this worker (the loaded libraries
+    now, and via ``OPENBLAS_NUM_THREADS`` / ``OMP_NUM_THREADS`` / ``MKL_NUM_THREADS`` the ones loaded later)."""
+    for name in _THREAD_ENV:
+        os.environ[name] = "1"
+    for _path, setter, _getter in _openblas_libraries():
+        setter(1)
+
+
+def terminate_pool(ex) -> None:
+    """Stop a ``ProcessPoolExecutor`` now: queued work cancelled, its worker processes terminated (SIGTERM,
+    then SIGKILL after 2 s) and reaped, so none keeps working for a caller that is gone."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())   # (shutdown forgets them)
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except (OSError, AttributeError, ValueError):
+            pass
+    for p in procs:
+        try:
+            p.join(2.0)
+            if p.is_alive():
+                p.kill()
+                p.join(2.0)
+        except (OSError, AttributeError, ValueError, AssertionError):
+            pass
+
+
+@contextlib.contextmanager
+def process_pool(workers: int, *, initializer=single_threaded_worker, initargs=()):
+    """A local ``ProcessPoolExecutor`` of ``workers`` processes for the block.
+
+    Left normally: shut down, waiting for the submitted work. Left by an exception (an error, Ctrl-C,
+    SIGTERM turned into an exception): :func:`terminate_pool`, then the exception goes on. ``initializer``
+    runs in each worker first (default :func:`single_threaded_worker`; None: nothing).
+    """
+    ex = concurrent.futures.ProcessPoolExecutor(max_workers=int(workers), initializer=initializer, initargs=initargs)
+    try:
+        yield ex
+    except BaseException:
+        terminate_pool(ex)
+        raise
+    ex.shutdown(wait=True)

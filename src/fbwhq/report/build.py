@@ -27,6 +27,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import math
 import os
 import re
 import sys
@@ -524,27 +525,19 @@ def _listing(folder: Path) -> set[str]:
     return {p.name for p in folder.iterdir() if p.is_file()}
 
 
-def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress, variant,
-           page_cache: bool = False, workers: int | None = None, robust: bool = False) -> None:
-    plots = _LazyPlots()  # matplotlib only when a figure is drawn (not on page-cache hits)
-    from ..seed.cases import partner_id  # noqa: PLC0415
+#: ``build_report(workers=n)``, n >= 2: designs, pages and index figures as one schedule on one pool
+#: (:func:`_build_pool`). False: the two phases of session 4 (all designs, then the pages), kept as the
+#: reference the tests compare with.
+_ONE_POOL = True
+#: The last one-pool build's task timeline (:attr:`fbwhq.report.campaign._Schedule.timeline`), for the benchmark.
+_LAST_TIMELINE: list = []
+
+
+def _make_cases(targets, models, spec, bundled) -> list[_Case]:
+    """One :class:`_Case` per target: its page name (unique, case-insensitively), analysis and grades."""
     from ..analysis import analyse  # noqa: PLC0415
     from ..grading import grade  # noqa: PLC0415
-    from ..model import list_cases, load_model  # noqa: PLC0415
 
-    bundled = {c["id"]: c for c in list_cases()}
-    seed_ids = [c["id"] for c in bundled.values() if c["kind"] == "cases"]
-    design_fn, design_reason = _design_function() if design else (None, "")
-    if design_fn is not None and robust:  # the robust design, as `fbwhq design CASE` (one place: every call below)
-        import functools  # noqa: PLC0415
-
-        design_fn = functools.partial(design_fn, robust=True)
-
-    # load every target first: a bad target fails the build before anything is drawn
-    models = []
-    for t in targets:
-        v = variant if (variant is None or t not in bundled or variant in bundled[t]["variants"]) else None
-        models.append(load_model(t, variant=v))
     cases: list[_Case] = []
     used: set[str] = {"index"}
     for t, m in zip(targets, models):
@@ -560,6 +553,58 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
         except FbwhqError as err:
             c.grade_error = str(err)
         cases.append(c)
+    return cases
+
+
+def _case_pair(c: _Case, cases: list[_Case], pair_cache: dict, bundled: dict, seed_ids) -> dict | None:
+    """A bundled case's c.g. partner, its pair's figure name and the link to the partner's page (set on ``c``);
+    returns the pair's shared entry (made by the pair's first case, kept in ``pair_cache``), or None."""
+    from ..model import load_model  # noqa: PLC0415
+    from ..seed.cases import partner_id  # noqa: PLC0415
+
+    m = c.model
+    pid = partner_id(c.target, seed_ids) if c.target in bundled else None
+    if not pid:
+        return None
+    pv = m.variant if m.variant in bundled[pid]["variants"] else None
+    partner = load_model(pid, variant=pv)
+    key = tuple(sorted((c.target, pid))) + (m.variant,)
+    if key not in pair_cache:
+        pts = None   # computed by the first case of the pair that is drawn (not on page-cache hits)
+        lo_m, hi_m = sorted((m, partner), key=lambda x: x.condition.cg)
+        x1, x2 = lo_m.condition.cg, hi_m.condition.cg
+        d = x2 - x1
+        cg_range = (round(x1 - 1.5 * d, 6), round(x2 + 1.5 * d, 6))
+        name = f"cg-{_slug(lo_m.id)}-{_slug(hi_m.id)}.png"
+        pair_cache[key] = {"name": name, "pts": pts, "models": (m, partner), "cg": (lo_m, hi_m, cg_range)}
+    c.partner = partner
+    c.cg_image = pair_cache[key]["name"]
+    c.partner_href = next((f"{o.slug}.html" for o in cases if o.target == pid), "")
+    return pair_cache[key]
+
+
+def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress, variant,
+           page_cache: bool = False, workers: int | None = None, robust: bool = False) -> None:
+    plots = _LazyPlots()  # matplotlib only when a figure is drawn (not on page-cache hits)
+    from ..model import list_cases, load_model  # noqa: PLC0415
+
+    bundled = {c["id"]: c for c in list_cases()}
+    seed_ids = [c["id"] for c in bundled.values() if c["kind"] == "cases"]
+    design_fn, design_reason = _design_function() if design else (None, "")
+    if design_fn is not None and robust:  # the robust design, as `fbwhq design CASE` (one place: every call below)
+        import functools  # noqa: PLC0415
+
+        design_fn = functools.partial(design_fn, robust=True)
+
+    # load every target first: a bad target fails the build before anything is drawn
+    models = []
+    for t in targets:
+        v = variant if (variant is None or t not in bundled or variant in bundled[t]["variants"]) else None
+        models.append(load_model(t, variant=v))
+    if workers is not None and workers > 1 and _ONE_POOL:   # designs and drawing on one pool (issue 16)
+        return _build_pool(targets, models, folder, spec, design, bar, page_cache, workers, robust, design_fn,
+                           design_reason, bundled, seed_ids)
+    cases = _make_cases(targets, models, spec, bundled)
 
     if design_fn is not None:  # every case designed up front, on all cores, cached (fbwhq.report.campaign)
         from .campaign import prefetch_designs  # noqa: PLC0415
@@ -576,22 +621,7 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
     cg_assigned: set[str] = set()
     for c in cases:
         m = c.model
-        pid = partner_id(c.target, seed_ids) if c.target in bundled else None
-        if pid:
-            pv = m.variant if m.variant in bundled[pid]["variants"] else None
-            partner = load_model(pid, variant=pv)
-            key = tuple(sorted((c.target, pid))) + (m.variant,)
-            if key not in pair_cache:
-                pts = None   # computed by the first case of the pair that is drawn (not on page-cache hits)
-                lo_m, hi_m = sorted((m, partner), key=lambda x: x.condition.cg)
-                x1, x2 = lo_m.condition.cg, hi_m.condition.cg
-                d = x2 - x1
-                cg_range = (round(x1 - 1.5 * d, 6), round(x2 + 1.5 * d, 6))
-                name = f"cg-{_slug(lo_m.id)}-{_slug(hi_m.id)}.png"
-                pair_cache[key] = {"name": name, "pts": pts, "models": (m, partner), "cg": (lo_m, hi_m, cg_range)}
-            c.partner = partner
-            c.cg_image = pair_cache[key]["name"]
-            c.partner_href = next((f"{o.slug}.html" for o in cases if o.target == pid), "")
+        pair = _case_pair(c, cases, pair_cache, bundled, seed_ids)
         pkey = None
         if page_cache:
             state, apply = _design_state(c, design_fn, design_reason) if design else (["off"], None)
@@ -605,7 +635,6 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
                     bar.step(m.id)
                     continue
         case_keys.append(pkey)
-        pair = pair_cache[tuple(sorted((c.target, pid))) + (m.variant,)] if c.partner is not None else None
         if parallel:
             state = (_design_state(c, design_fn, design_reason)[0] if design else ["off"])
             if state is not None:   # drawn by a worker (a live design result is drawn here, below)
@@ -661,6 +690,241 @@ def _build(targets: list[str], folder: Path, spec, design: bool, bar: _Progress,
     _write(folder / "index.html", _render_html("fbwhq handling-qualities report", index, generator=True))
     _write(folder / "index.md", _render_md(index))
     bar.step("index")
+
+
+def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progress, page_cache: bool, workers: int,
+                robust: bool, design_fn, design_reason: str, bundled: dict, seed_ids) -> None:
+    """:func:`_build` as one schedule on one pool of ``workers`` processes (issue 16).
+
+    The designs not in the design cache are started first (in case order), before this process analyses
+    and grades the cases; a case's page is looked up in the page cache, or queued for drawing, as soon as
+    its design is known; the index figures are one more drawing job. A free worker takes the next design
+    if one is left, else the drawing job with the most figures. The files are written at the end in case
+    order, as :func:`_build` writes them: the same bytes, manifest and page-cache entries.
+    """
+    import shutil  # noqa: PLC0415
+
+    from ..executors import blas_threads  # noqa: PLC0415
+    from .campaign import (_Schedule, _design_one, _future_result, _plan, _spec_doc, _stand_in, page_key,  # noqa: PLC0415
+                           read_pages, store_pages)
+    from .campaign import _write as _write_design  # noqa: PLC0415
+
+    n = len(models)
+    stage = tempfile.mkdtemp(prefix="fbwhq-pages-")
+    sched = _Schedule(workers)
+    _LAST_TIMELINE[:] = []
+    sb = _ScheduleBar(bar, sched)
+    try:
+        with sched, blas_threads(1):   # this process's BLAS too: one busy process per core
+            results: list = [None] * n
+            known = [design_fn is None] * n
+            if design_fn is not None:   # as prefetch_designs -> design_all asks for them
+                partners, dfolder, dkeys, results, todo = _plan(models, None, target="level1", method="auto",
+                                                                margin=None, spec=None, robust=robust, cache=True,
+                                                                cache_folder=None)
+                for i in range(n):
+                    known[i] = results[i] is not None
+                sb.designs_total = len(todo)
+
+                def design_done(i):
+                    def on_done(fut):
+                        r = _future_result(fut)
+                        results[i] = r
+                        known[i] = True
+                        if isinstance(r, dict):
+                            _write_design(dfolder, dkeys[i], models[i].id, r)
+                        sb.design_done()
+                        ready(i)
+                    return on_done
+
+                for i in todo:
+                    sched.add("design", models[i].id, _design_one,
+                              (models[i], partners[i], "level1", "auto", None, None, bool(robust)),
+                              rank=(0, i), on_done=design_done(i))
+                sched.pump()   # the workers start (and import the solvers) while this process grades
+
+            cases = _make_cases(targets, models, spec, bundled)
+            pair_cache: dict = {}
+            pairs = [_case_pair(c, cases, pair_cache, bundled, seed_ids) for c in cases]
+            spec_doc = _spec_doc(spec) if page_cache else ""
+            case_keys: list = [None] * n
+            settled = [False] * n
+            jobs: dict = {}        # case index -> (c, pkey, pair, state, draw_cg)
+            drawn: dict = {}       # case index -> (files, fields)
+            cg_assigned: set = set()
+            index: dict = {"queued": False, "result": None}
+
+            def page_done(i):
+                def on_done(fut):
+                    drawn[i] = fut.result()   # a drawing that failed fails the build (the workers are stopped)
+                    sb.page_done(cases[i].model.id)
+                return on_done
+
+            def index_done(fut):
+                index["result"] = fut.result()
+                sb.draw()
+
+            def queue_index():
+                if not index["queued"]:
+                    index["queued"] = True
+                    sched.add("index", "index", _index_job, ([c.assessment for c in cases], spec, stage),
+                              rank=(1, -_index_cost(cases), n), on_done=index_done, cost=_index_cost(cases))
+
+            def ready(i):   # case i's design is known: its page from the cache, or a drawing job
+                c = cases[i]
+                if design:
+                    fn = None if design_fn is None else _stand_in(design_fn, {id(c.model): results[i]}, robust)
+                    state, apply = _design_state(c, fn, design_reason)
+                else:
+                    state, apply = ["off"], None
+                pkey = None
+                if page_cache:
+                    pkey = page_key(_page_doc(c, spec_doc, design, state))
+                    hit = read_pages(pkey, folder)
+                    if hit is not None:
+                        if apply is not None:
+                            apply(c)
+                        case_keys[i], settled[i] = pkey, True
+                        sb.page_done(c.model.id)
+                        return
+                case_keys[i], settled[i] = pkey, True
+                pair = pairs[i]
+                draw_cg = pair is not None and not (folder / c.cg_image).exists() and c.cg_image not in cg_assigned
+                if draw_cg:
+                    cg_assigned.add(c.cg_image)
+                jobs[i] = (c, pkey, pair, state, draw_cg)
+                sched.add("page", c.model.id, _draw_job, (c, spec, design, pair, state, draw_cg, stage),
+                          rank=(1, -_job_cost(jobs[i]), i), on_done=page_done(i), cost=_job_cost(jobs[i]))
+                queue_index()   # a page drawn: the index key misses (its figures drawn meanwhile)
+
+            if not page_cache:
+                queue_index()
+            for i in range(n):
+                if known[i]:
+                    ready(i)
+            sb.expected_pages = n - sum(settled)
+            sched.pump()
+            sb.draw()
+            while sched.active:
+                sched.wait()
+                sb.draw()
+            # every page is known now; the index from its cache entry if nothing was drawn and it is stored
+            ikey = page_key({"kind": "index", "spec": spec_doc, "cases": case_keys}) if page_cache and all(case_keys) else None
+            hit = read_pages(ikey, folder) if ikey else None
+            index_cached = hit is not None and isinstance(hit[0], list)
+            if not index_cached and index["result"] is None:
+                queue_index()
+                while sched.active:
+                    sched.wait()
+        _LAST_TIMELINE[:] = sched.timeline
+        for i in sorted(drawn):   # the files in case order, as _build writes them
+            files, fields = drawn[i]
+            for name in sorted(files):
+                with open(folder / name, "wb") as fh:
+                    fh.write(files[name])
+            for k, v in fields.items():
+                setattr(cases[i], k, v)
+        for i in sorted(drawn):
+            c, pkey = jobs[i][0], jobs[i][1]
+            if pkey:
+                store_pages(pkey, folder, _stored_names(c, folder, set(drawn[i][0])))
+        if index_cached:
+            figures = [(str(cap), str(name)) for cap, name in hit[0]]
+        else:
+            figures, files = index["result"]
+            for name in sorted(files):
+                with open(folder / name, "wb") as fh:
+                    fh.write(files[name])
+            if ikey:
+                store_pages(ikey, folder, set(files), extra=[list(f) for f in figures])
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    index_page = pages._index_page(cases, spec, design, design_reason if design_fn is None else "", figures)
+    _write(folder / "index.html", _render_html("fbwhq handling-qualities report", index_page, generator=True))
+    _write(folder / "index.md", _render_md(index_page))
+    sb.page_done("index")
+
+
+class _ScheduleBar:
+    """The one-pool build's progress: the report's callback after each page and the index (as
+    :class:`_Progress`), and on a terminal one line naming what the workers are doing, with an ETA:
+    ``report [#####.....] 7/20 pages, 12/18 designs  working on design 1d, page 2e  ETA 25s``."""
+
+    def __init__(self, bar: _Progress, sched):
+        self.bar, self.sched = bar, sched
+        self.pages = 0
+        self.designs = 0
+        self.designs_total = 0
+        self.expected_pages = 0
+
+    def design_done(self) -> None:
+        self.designs += 1
+        self.draw()
+
+    def page_done(self, label: str) -> None:
+        self.pages += 1
+        self.bar.done = self.pages
+        if self.bar.callback is not None:
+            self.bar.callback(self.pages, self.bar.total, label)
+        self.draw(final=self.pages >= self.bar.total)
+
+    def eta(self) -> str:
+        """Seconds left: the tasks queued, running and still to come (a page per design not back yet, the
+        index), at the mean wall time per design and per figure of the tasks ended so far, over the workers."""
+        tl = self.sched.timeline
+        des = [t["end"] - t["start"] for t in tl if t["kind"] == "design"]
+        figs = [(t["end"] - t["start"]) / max(t["cost"], 1.0) for t in tl if t["kind"] != "design"]
+        if not des and not figs:
+            return "ETA --"
+        per_design = sum(des) / len(des) if des else 6.0 * sum(figs) / len(figs)
+        per_fig = sum(figs) / len(figs) if figs else per_design / 6.0
+        left = 0.0
+        for kind, _label, cost in self.sched.queued():
+            left += per_design if kind == "design" else per_fig * cost
+        for kind, label, run in self.sched.busy():
+            left += max(0.0, (per_design if kind == "design" else per_fig * 6.0) - run)
+        left += (self.designs_total - self.designs) * per_fig * 6.0   # their pages, to come
+        left /= max(1, self.sched.workers)
+        m, s = divmod(int(math.ceil(left)), 60)
+        return f"ETA {m}m{s:02d}s" if m else f"ETA {s}s"
+
+    def draw(self, final: bool = False) -> None:
+        if not self.bar.bar:
+            return
+        width = 24
+        k = int(round(width * self.pages / max(self.bar.total, 1)))
+        busy = [f"{kind} {label}" if kind != "index" else "index" for kind, label, _ in self.sched.busy()]
+        names = ", ".join(busy[:3]) + (", ..." if len(busy) > 3 else "")
+        des = f", {self.designs}/{self.designs_total} designs" if self.designs_total else ""
+        sys.stderr.write(f"\rreport [{'#' * k}{'.' * (width - k)}] {self.pages}/{self.bar.total} pages{des}  "
+                         f"{('working on ' + names) if names else ('done' if final else ''):<40.40}  "
+                         f"{'' if final else self.eta():<12}")
+        if final:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _index_cost(cases) -> int:
+    """Figures the index draws (as :func:`_index_figures` chooses them), the cost the schedule ranks it by."""
+    graded = [c.assessment for c in cases if c.assessment is not None]
+    if not graded:
+        return 0
+    n = sum(any(m in g.grades for g in graded) for m in ("phugoid", "short_period", "cap", "dutch_roll", "roll", "spiral"))
+    for cat, cls in sorted({(g.category, g.aircraft_class) for g in graded}):
+        sel = [g for g in graded if g.category == cat and g.aircraft_class == cls]
+        n += any("dutch_roll" in g.values for g in sel) + any("cap" in g.values for g in sel)
+    return n
+
+
+def _index_job(assessments, spec, stage: str):
+    """In a worker: the index's across-case figures; returns ``([(caption, file name)], {name: bytes})``."""
+    from types import SimpleNamespace  # noqa: PLC0415
+
+    from .. import plots  # noqa: PLC0415
+
+    folder = Path(tempfile.mkdtemp(prefix="index-", dir=stage))
+    figures = _index_figures([SimpleNamespace(assessment=a) for a in assessments], spec, folder, plots)
+    return figures, {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
 
 
 def _pair_points(pm, pp) -> list:
@@ -745,31 +1009,23 @@ def _draw_parallel(jobs: list, spec, design: bool, workers: int, bar: _Progress,
     import concurrent.futures  # noqa: PLC0415
     import shutil  # noqa: PLC0415
 
+    from ..executors import process_pool  # noqa: PLC0415
+
     order = sorted(range(len(jobs)), key=lambda i: -_job_cost(jobs[i]))   # stable: ties in case order
     stage = tempfile.mkdtemp(prefix="fbwhq-pages-")
     out: list = [None] * len(jobs)
-    ex = concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(jobs)))
     try:
-        futs = {}
-        for i in order:
-            c, _pkey, pair, state, draw_cg = jobs[i]
-            futs[ex.submit(_draw_job, c, spec, design, pair, state, draw_cg, stage)] = i
-        extra = meanwhile()
-        for f in concurrent.futures.as_completed(futs):
-            i = futs[f]
-            out[i] = f.result()
-            bar.step(jobs[i][0].model.id)
-    except BaseException:   # an error, Ctrl-C or SIGTERM: no worker keeps drawing for a build that is gone
-        procs = list((getattr(ex, "_processes", None) or {}).values())   # (shutdown forgets them)
-        ex.shutdown(wait=False, cancel_futures=True)
-        for p in procs:
-            try:
-                p.terminate()
-            except (OSError, AttributeError, ValueError):
-                pass
-        raise
-    else:
-        ex.shutdown(wait=True)
+        # an error, Ctrl-C or SIGTERM terminates the workers: none keeps drawing for a build that is gone
+        with process_pool(min(workers, len(jobs))) as ex:
+            futs = {}
+            for i in order:
+                c, _pkey, pair, state, draw_cg = jobs[i]
+                futs[ex.submit(_draw_job, c, spec, design, pair, state, draw_cg, stage)] = i
+            extra = meanwhile()
+            for f in concurrent.futures.as_completed(futs):
+                i = futs[f]
+                out[i] = f.result()
+                bar.step(jobs[i][0].model.id)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return extra, out

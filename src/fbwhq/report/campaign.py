@@ -219,26 +219,9 @@ class _Bar:
             sys.stderr.flush()
 
 
-def design_all(models, *, partners=None, target="level1", method="auto", margin=None, spec=None,
-               workers=None, cache=True, cache_folder=None, progress=None, robust=False) -> list:
-    """Design every model; results in input order (a JSON dict each, or ``("error", type name, message)``).
-
-    Parameters
-    ----------
-    models : sequence of LinearModel
-    partners : sequence of LinearModel or None, optional
-        Each model's c.g. partner (default: ``fbwhq.seed.cases.cg_partner(model)``).
-    target, method, margin, spec, robust :
-        As for :func:`fbwhq.design.design` (None: its defaults; ``robust`` False: the nominal design, the
-        library's default; the command line's ``fbwhq report --design`` passes True, as ``fbwhq design`` does).
-    workers : int, optional
-        Processes (default ``os.cpu_count()``); 1 designs in this process.
-    cache : bool
-        Read and write the design cache (:func:`cache_dir`, or ``cache_folder``).
-    progress : None, bool or callable
-        None: a bar on stderr when it is a terminal; True/False: on/off; a callable
-        ``progress(done, total, label)`` instead of the bar.
-    """
+def _plan(models, partners, *, target, method, margin, spec, robust, cache, cache_folder):
+    """The campaign's design keys and cache hits: ``(partners, folder, keys, out, todo)`` (``out[i]`` the
+    stored result or None, ``todo`` the indices to design, in input order)."""
     models = list(models)
     if partners is None:
         from ..seed.cases import cg_partner  # noqa: PLC0415
@@ -259,6 +242,33 @@ def design_all(models, *, partners=None, target="level1", method="auto", margin=
             out[i] = hit
         else:
             todo.append(i)
+    return partners, folder, keys, out, todo
+
+
+def design_all(models, *, partners=None, target="level1", method="auto", margin=None, spec=None,
+               workers=None, cache=True, cache_folder=None, progress=None, robust=False) -> list:
+    """Design every model; results in input order (a JSON dict each, or ``("error", type name, message)``).
+
+    Parameters
+    ----------
+    models : sequence of LinearModel
+    partners : sequence of LinearModel or None, optional
+        Each model's c.g. partner (default: ``fbwhq.seed.cases.cg_partner(model)``).
+    target, method, margin, spec, robust :
+        As for :func:`fbwhq.design.design` (None: its defaults; ``robust`` False: the nominal design, the
+        library's default; the command line's ``fbwhq report --design`` passes True, as ``fbwhq design`` does).
+    workers : int, optional
+        Processes (default ``os.cpu_count()``); 1 designs in this process. The pool's workers run BLAS on
+        one thread each and are terminated on an error or Ctrl-C (:func:`fbwhq.executors.process_pool`).
+    cache : bool
+        Read and write the design cache (:func:`cache_dir`, or ``cache_folder``).
+    progress : None, bool or callable
+        None: a bar on stderr when it is a terminal; True/False: on/off; a callable
+        ``progress(done, total, label)`` instead of the bar.
+    """
+    models = list(models)
+    partners, folder, keys, out, todo = _plan(models, partners, target=target, method=method, margin=margin,
+                                              spec=spec, robust=robust, cache=cache, cache_folder=cache_folder)
     workers = int(workers or os.cpu_count() or 1)
     bar = _Bar(len(models), progress, min(workers, max(len(todo), 1)))
     for i in range(len(models)):
@@ -279,7 +289,9 @@ def design_all(models, *, partners=None, target="level1", method="auto", margin=
                 bar.draw()
                 finish(i, _design_one(models[i], partners[i], *args))
         else:
-            with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(todo))) as ex:
+            from ..executors import process_pool  # noqa: PLC0415
+
+            with process_pool(min(workers, len(todo))) as ex:   # terminated on an error or Ctrl-C
                 futs = {}
                 for i in todo:
                     futs[ex.submit(_design_one, models[i], partners[i], *args)] = i
@@ -287,14 +299,18 @@ def design_all(models, *, partners=None, target="level1", method="auto", margin=
                 bar.draw()
                 for f in concurrent.futures.as_completed(futs):
                     i = futs[f]
-                    try:
-                        res = f.result()
-                    except Exception as err:  # noqa: BLE001  (a worker that died)
-                        res = ("error", type(err).__name__, str(err))
-                    finish(i, res)
+                    finish(i, _future_result(f))
     finally:
         bar.close()
     return out
+
+
+def _future_result(f):
+    """A design future's result, or the error of a worker that died, as a design error."""
+    try:
+        return f.result()
+    except Exception as err:  # noqa: BLE001  (a worker that died)
+        return ("error", type(err).__name__, str(err))
 
 
 class _Stored:
@@ -321,7 +337,12 @@ def prefetch_designs(design_fn, models, *, progress=None, workers=None, cache=Tr
     models = list(models)
     results = design_all(models, progress=progress, workers=workers, cache=cache, cache_folder=cache_folder,
                          robust=robust)
-    by_id = {id(m): r for m, r in zip(models, results)}
+    return _stand_in(design_fn, {id(m): r for m, r in zip(models, results)}, robust)
+
+
+def _stand_in(design_fn, by_id: dict, robust: bool):
+    """The function :func:`prefetch_designs` returns: the results of ``by_id`` (``id(model)`` -> a result
+    dict or an error tuple) for the prefetched target and method, ``design_fn`` for anything else."""
 
     def stand_in(model, target="level1", method="auto", **kw):
         r = by_id.get(id(model))
@@ -414,3 +435,120 @@ def store_pages(key: str, src: Path, names, extra=None, *, folder=None) -> bool:
     except OSError:
         return False
     return True
+
+
+# --------------------------------------------------------------------------- one pool for the campaign (issue 16)
+
+def _timed(fn, *args):
+    """In a worker: ``fn(*args)`` and when it ran: ``(result, start, end, cpu seconds, pid)`` (``time.monotonic``:
+    one clock for every process of the machine)."""
+    t0, c0 = time.monotonic(), time.process_time()
+    res = fn(*args)
+    return res, t0, time.monotonic(), time.process_time() - c0, os.getpid()
+
+
+class _Schedule:
+    """The campaign's tasks (designs, pages, index figures) on one process pool.
+
+    At most ``workers`` tasks run at once; when one ends, the next is chosen among those added so far:
+    the lowest ``rank`` first (the caller ranks designs before drawings, each longest expected first, then
+    in the order of the cases). ``add`` may be called from a task's ``on_done`` (a case's page is added
+    when its design returns). The pool (:func:`fbwhq.executors.process_pool`: BLAS on one thread per
+    worker) is started with the first task, so a campaign that has nothing to compute starts no process;
+    leaving the ``with`` block by an exception terminates the workers. ``timeline`` records each task:
+    kind, label, start and end (seconds from the schedule's start, as the worker measured them), CPU
+    seconds and the worker's pid.
+    """
+
+    def __init__(self, workers: int):
+        self.workers = max(1, int(workers))
+        self.pool = None
+        self._cm = None
+        self._queue: list = []
+        self._seq = 0
+        self.running: dict = {}
+        self.timeline: list = []
+        self.t0 = time.monotonic()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, et, ev, tb):
+        if self._cm is not None:
+            cm, self._cm, self.pool = self._cm, None, None
+            return cm.__exit__(et, ev, tb)
+        return False
+
+    def _start(self):
+        from ..executors import process_pool  # noqa: PLC0415
+
+        self._cm = process_pool(self.workers)
+        self.pool = self._cm.__enter__()
+
+    def add(self, kind: str, label: str, fn, args: tuple, *, rank: tuple, on_done, cost: float = 1.0) -> None:
+        """Queue ``fn(*args)`` (picklable); ``on_done(future)`` runs here when it has ended."""
+        import heapq  # noqa: PLC0415
+
+        self._seq += 1
+        heapq.heappush(self._queue, (tuple(rank), self._seq, (kind, label, fn, args, on_done, float(cost))))
+
+    @property
+    def active(self) -> bool:
+        return bool(self._queue or self.running)
+
+    def queued(self) -> list:
+        """``(kind, label, cost)`` of the tasks not started yet."""
+        return [(t[0], t[1], t[5]) for _r, _s, t in self._queue]
+
+    def pump(self) -> None:
+        """Start queued tasks while a worker is free."""
+        import heapq  # noqa: PLC0415
+
+        while self._queue and len(self.running) < self.workers:
+            _rank, _seq, task = heapq.heappop(self._queue)
+            if self.pool is None:
+                self._start()
+            kind, label, fn, args, _on_done, _cost = task
+            try:
+                fut = self.pool.submit(_timed, fn, *args)
+            except concurrent.futures.BrokenExecutor:   # a worker died: a new pool for what is left
+                from ..executors import terminate_pool  # noqa: PLC0415
+
+                terminate_pool(self.pool)
+                self._start()
+                fut = self.pool.submit(_timed, fn, *args)
+            self.running[fut] = (task, time.monotonic())
+
+    def wait(self) -> None:
+        """Wait for a task to end, hand each ended one to its ``on_done``, start the next ones."""
+        self.pump()
+        if not self.running:
+            return
+        done, _ = concurrent.futures.wait(list(self.running), return_when=concurrent.futures.FIRST_COMPLETED)
+        for fut in sorted(done, key=lambda f: self.running[f][1]):
+            task, _t = self.running.pop(fut)
+            kind, label, _fn, _args, on_done, cost = task
+            if fut.exception() is None:
+                _res, t0, t1, cpu, pid = fut.result()
+                self.timeline.append({"kind": kind, "label": label, "start": t0 - self.t0, "end": t1 - self.t0,
+                                      "cpu": cpu, "pid": pid, "cost": cost})
+            on_done(_Unwrapped(fut))
+        self.pump()
+
+    def busy(self) -> list:
+        """``(kind, label, seconds running)`` of the running tasks, oldest first."""
+        now = time.monotonic()
+        return [(t[0], t[1], now - s) for t, s in sorted(self.running.values(), key=lambda x: x[1])]
+
+
+class _Unwrapped:
+    """A finished future of :func:`_timed` seen as the future of the task itself."""
+
+    def __init__(self, fut):
+        self._f = fut
+
+    def result(self):
+        return self._f.result()[0]
+
+    def exception(self):
+        return self._f.exception()
