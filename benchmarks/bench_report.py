@@ -2,6 +2,13 @@
 
     python benchmarks/bench_report.py [--repeat N] [--no-design] [CASE ...]
     python benchmarks/bench_report.py --campaign [--repeat N] [--cache DIR] [CASE ...]
+    python benchmarks/bench_report.py --schedule --out DIR --cache DIR [--timeline FILE] [CASE ...]
+
+``--schedule`` (issue 16, one pool): runs ``fbwhq report --all --design --out DIR --cache DIR`` (or the CASEs)
+in this process, as ``fbwhq.cli.main`` does (run it under ``/usr/bin/time -v`` for the whole process), then
+prints the one-pool schedule's timeline: each design, page and index job with its worker, start, end and
+CPU seconds (the workers' own clocks), the busy and idle core-seconds, and the design stages recorded in the
+results (``DesignResult.timings``); ``--timeline FILE`` also writes it as JSON.
 
 ``--campaign`` (issue 16, the cold ``report --all --design``): (1) every figure of the report saved
 with plain two-pass ``Figure.savefig`` (the reference) and with ``fbwhq.plots.save_figure`` (one
@@ -47,9 +54,14 @@ def main(argv=None) -> int:
     ap.add_argument("--campaign", action="store_true", help="figure saving and campaign structure (see above)")
     ap.add_argument("--cache", default=None, help="design cache folder for --campaign (default: a temporary one)")
     ap.add_argument("--skip-figures", action="store_true", help="--campaign: the campaign structure only")
+    ap.add_argument("--schedule", action="store_true", help="the campaign in this process and its timeline (see above)")
+    ap.add_argument("--out", default=None, help="--schedule: the report folder")
+    ap.add_argument("--timeline", default=None, help="--schedule: write the timeline as JSON here")
     args = ap.parse_args(argv)
     if args.campaign:
         return campaign(args)
+    if args.schedule:
+        return schedule(args)
 
     cases = args.cases or [c["id"] for c in list_cases()]
     design = not args.no_design and importlib.util.find_spec("fbwhq.design") is not None
@@ -205,6 +217,64 @@ def campaign(args) -> int:
               f"reports byte-identical: {outs[None] == outs[2] == outs['before']}")
     print(f"load average {load0[0]:.1f} -> {os.getloadavg()[0]:.1f} (2 shared cores)")
     return 0
+
+
+def schedule(args) -> int:
+    import json
+    import os
+
+    from fbwhq import cli
+    from fbwhq.report import build as report_build
+
+    if not args.out or not args.cache:
+        raise SystemExit("--schedule needs --out DIR and --cache DIR")
+    load0 = os.getloadavg()
+    t0 = time.perf_counter()
+    c0 = os.times()
+    rc = cli.main(["report", *(args.cases or ["--all"]), "--design", "--out", args.out, "--cache", args.cache, "--quiet"])
+    wall = time.perf_counter() - t0
+    c1 = os.times()
+    tl = sorted(report_build._LAST_TIMELINE, key=lambda t: t["start"])
+    print(f"fbwhq report {' '.join(args.cases or ['--all'])} --design: exit {rc}, {wall:.1f} s in cli.main; this "
+          f"process {c1.user - c0.user + c1.system - c0.system:.1f} CPU-s, its workers "
+          f"{c1.children_user - c0.children_user + c1.children_system - c0.children_system:.1f} CPU-s; "
+          f"load average {load0[0]:.1f} -> {os.getloadavg()[0]:.1f}")
+    if not tl:
+        print("no task ran on the pool (everything from the caches)")
+        return rc
+    pids = sorted({t["pid"] for t in tl})
+    print(f"{'kind':<7} {'label':<20} {'worker':>6} {'start':>7} {'end':>7} {'wall':>6} {'cpu':>6}")
+    for t in tl:
+        print(f"{t['kind']:<7} {t['label']:<20} {pids.index(t['pid']):>6} {t['start']:>7.2f} {t['end']:>7.2f} "
+              f"{t['end'] - t['start']:>6.2f} {t['cpu']:>6.2f}")
+    first, last = min(t["start"] for t in tl), max(t["end"] for t in tl)
+    busy = sum(t["end"] - t["start"] for t in tl)
+    span = last - first
+    for kind in ("design", "page", "index"):
+        sel = [t for t in tl if t["kind"] == kind]
+        if sel:
+            print(f"{kind}: {len(sel)} jobs, {sum(t['end'] - t['start'] for t in sel):.1f} s wall, "
+                  f"{sum(t['cpu'] for t in sel):.1f} CPU-s, first start {min(t['start'] for t in sel):.2f}, "
+                  f"last end {max(t['end'] for t in sel):.2f}")
+    print(f"pool: {len(pids)} workers, from the first start {first:.2f} s to the last end {last:.2f} s after the "
+          f"schedule began: {busy:.1f} of {len(pids) * span:.1f} worker-seconds busy ({busy / (len(pids) * span):.0%}), "
+          f"idle {len(pids) * span - busy:.1f}")
+    for w, pid in enumerate(pids):
+        mine = [t for t in tl if t["pid"] == pid]
+        gaps = sum(max(0.0, b["start"] - a["end"]) for a, b in zip(mine, mine[1:]))
+        print(f"  worker {w}: {len(mine)} jobs, first start {mine[0]['start']:.2f}, last end {mine[-1]['end']:.2f}, "
+              f"gaps between its jobs {gaps:.2f} s")
+    stages: dict = {}
+    for p in Path(args.cache).glob("*.json"):
+        doc = json.loads(p.read_text(encoding="utf-8"))
+        for k, v in (doc.get("result", {}).get("timings") or {}).items():
+            stages.setdefault(k, {})[doc.get("case")] = v
+    if stages:
+        print("design stages recorded in the results [s], sum over the cases (2e):",
+              ", ".join(f"{k} {sum(v.values()):.2f} ({v.get('2e', float('nan')):.2f})" for k, v in stages.items()))
+    if args.timeline:
+        Path(args.timeline).write_text(json.dumps({"wall": wall, "timeline": tl, "stages": stages}, indent=1))
+    return rc
 
 
 if __name__ == "__main__":

@@ -40,12 +40,21 @@ def _pages(cache: Path) -> list:
     return sorted(out, key=lambda x: x[0])
 
 
+def _timeless(x):
+    """A design result without its run times (``seconds``, ``timings``, at any depth)."""
+    if isinstance(x, dict):
+        return {k: _timeless(v) for k, v in x.items() if k not in ("seconds", "timings")}
+    if isinstance(x, list):
+        return [_timeless(v) for v in x]
+    return x
+
+
 def _designs(cache: Path) -> dict:
     """The design cache's results by case, without their run times."""
     out = {}
     for p in cache.glob("*.json"):
         doc = json.loads(p.read_text(encoding="utf-8"))
-        out[doc["case"]] = {k: v for k, v in doc["result"].items() if k not in ("timings", "seconds")}
+        out[doc["case"]] = _timeless(doc["result"])
     return out
 
 
@@ -92,9 +101,10 @@ def test_one_pool_gives_the_bytes_of_the_two_phases_and_of_one_process(tmp_path)
     assert {"2e", "2f"} <= set(d0) and sorted(d0) == sorted(d1)
     assert json.dumps(d0, sort_keys=True) == json.dumps(d1, sort_keys=True)
     assert _pages(tmp_path / "c1") == _pages(tmp_path / "c0") == _pages(tmp_path / "c2")
-    # warm: every design and page from the caches, nothing started on a pool
+    # warm: every design and page from the caches; only a design that failed (not cached) is tried again
+    failed = sorted(set(targets) - set(d1))
     warm = _build(targets, tmp_path / "warm", tmp_path / "c1", workers=2, **kw)
-    assert report_build._LAST_TIMELINE == []
+    assert sorted((t["kind"], t["label"]) for t in report_build._LAST_TIMELINE) == [("design", f) for f in failed]
     assert _files(warm) == ref
 
 
@@ -190,11 +200,10 @@ def test_design_all_pool_is_terminated_on_an_error(tmp_path, monkeypatch):
 def test_schedule_progress_names_the_work_and_gives_an_eta(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(campaign, "_design_one", _slow_error_design)
     seen = []
-    _build(["1a", "2e"], tmp_path / "a", tmp_path / "c", workers=2, design=True,
-           progress=lambda d, t, lab: seen.append((d, t, lab)))
+    with campaign.use_cache(tmp_path / "c"):
+        build_report(["1a", "2e"], tmp_path / "a", design=True, workers=2, progress=lambda d, t, lab: seen.append((d, t, lab)))
     assert [d for d, _, _ in seen] == [1, 2, 3] and seen[-1] == (3, 3, "index") and {x[2] for x in seen[:2]} == {"1a", "2e"}
     assert capsys.readouterr().err == ""              # a callback replaces the bar
-    report_build._ONE_POOL = True
     with campaign.use_cache(tmp_path / "c2"):
         build_report(["1a", "2e"], tmp_path / "b", design=True, workers=2, progress=True)
     err = capsys.readouterr().err

@@ -395,11 +395,12 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
         patching a function) would otherwise get files drawn by the unchanged code.
     workers : int, optional
         Processes for the designs and the pages. None (default): designs on every core, pages drawn
-        in this process (a caller patching the drawing code sees its patch). ``n``: designs on ``n``
-        processes and each case's figures and pages drawn on ``n`` worker processes (longest cases
-        first), the index figures in this process meanwhile; the files are written in a fixed order
-        and are the same bytes for any ``n`` (1: everything in this process). ``fbwhq report`` uses
-        every core.
+        in this process (a caller patching the drawing code sees its patch). ``n`` >= 2: one schedule on
+        one pool of ``n`` processes: the designs first (in case order), each case's figures and pages as
+        soon as its design is known, the index figures as one more job; a free worker takes the next
+        design, else the drawing with the most figures (numpy's and scipy's BLAS on one thread per
+        process meanwhile: the processes fill the cores). The files are written in a fixed order and are
+        the same bytes for any ``n`` (1: everything in this process). ``fbwhq report`` uses every core.
 
     Returns
     -------
