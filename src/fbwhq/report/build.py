@@ -803,7 +803,6 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
             for i in range(n):
                 if known[i]:
                     ready(i)
-            sb.expected_pages = n - sum(settled)
             sched.pump()
             sb.draw()
             while sched.active:
@@ -856,7 +855,6 @@ class _ScheduleBar:
         self.pages = 0
         self.designs = 0
         self.designs_total = 0
-        self.expected_pages = 0
 
     def design_done(self) -> None:
         self.designs += 1
