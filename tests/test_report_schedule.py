@@ -132,6 +132,13 @@ def test_design_errors_reported_as_before_and_pages_start_while_designs_run(tmp_
     assert any(t["kind"] in ("page", "index") and t["start"] < end_1a for t in tl)
     assert len({t["pid"] for t in tl}) == 2   # one pool of two workers did everything
     assert not list((tmp_path / "c1").glob("*.json"))   # failed designs are not cached
+    # each design's run time is kept beside the cache: the next campaign starts 1a (the one that paused) first
+    times = campaign.read_run_times(tmp_path / "c1")
+    assert len(times) == 4 and times[f"1a\t{fbwhq.load_model('1a').variant}\tnominal"] >= 4.0
+    models = [fbwhq.load_model(c) for c in targets]
+    assert campaign.design_order(models, [0, 1, 2, 3], False, tmp_path / "c1")[0] == 0
+    assert campaign.design_order(models[::-1], [0, 1, 2, 3], False, tmp_path / "c1")[0] == 3
+    assert campaign.design_order(models, [1, 2, 3], False, tmp_path / "none") == [1, 2, 3]   # no record: case order
 
 
 def _record_pid_and_wait(folder, label):

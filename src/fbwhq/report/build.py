@@ -396,7 +396,8 @@ def build_report(targets, out_dir, *, spec="mil-f-8785c", design: bool = False, 
     workers : int, optional
         Processes for the designs and the pages. None (default): designs on every core, pages drawn
         in this process (a caller patching the drawing code sees its patch). ``n`` >= 2: one schedule on
-        one pool of ``n`` processes: the designs first (in case order), each case's figures and pages as
+        one pool of ``n`` processes: the designs first (the longest by the run times kept beside the design
+        cache first, else in case order), each case's figures and pages as
         soon as its design is known, the index figures as one more job; a free worker takes the next
         design, else the drawing with the most figures (numpy's and scipy's BLAS on one thread per
         process meanwhile: the processes fill the cores). The files are written in a fixed order and are
@@ -697,7 +698,8 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
                 robust: bool, design_fn, design_reason: str, bundled: dict, seed_ids) -> None:
     """:func:`_build` as one schedule on one pool of ``workers`` processes (issue 16).
 
-    The designs not in the design cache are started first (in case order), before this process analyses
+    The designs not in the design cache are started first (the longest by the run times recorded beside
+    the design cache first, :func:`fbwhq.report.campaign.design_order`; else in case order), before this process analyses
     and grades the cases; a case's page is looked up in the page cache, or queued for drawing, as soon as
     its design is known; the index figures are one more drawing job. A free worker takes the next design
     if one is left, else the drawing job with the most figures. The files are written at the end in case
@@ -706,8 +708,8 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
     import shutil  # noqa: PLC0415
 
     from ..executors import blas_threads  # noqa: PLC0415
-    from .campaign import (_Schedule, _design_one, _future_result, _plan, _spec_doc, _stand_in, page_key,  # noqa: PLC0415
-                           read_pages, store_pages)
+    from .campaign import (_Schedule, _design_one, _future_result, _plan, _spec_doc, _stand_in,  # noqa: PLC0415
+                           design_order, page_key, read_pages, store_pages, write_run_times)
     from .campaign import _write as _write_design  # noqa: PLC0415
 
     n = len(models)
@@ -738,10 +740,10 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
                         ready(i)
                     return on_done
 
-                for i in todo:
+                for rank, i in enumerate(design_order(models, todo, robust, dfolder)):   # longest expected first
                     sched.add("design", models[i].id, _design_one,
                               (models[i], partners[i], "level1", "auto", None, None, bool(robust)),
-                              rank=(0, i), on_done=design_done(i))
+                              rank=(0, rank), on_done=design_done(i))
                 sched.pump()   # the workers start (and import the solvers) while this process grades
 
             cases = _make_cases(targets, models, spec, bundled)
@@ -817,6 +819,10 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
                 while sched.active:
                     sched.wait()
         _LAST_TIMELINE[:] = sched.timeline
+        if design_fn is not None:   # each design's wall time (its worker's clock), to order the next campaign
+            ids = {models[i].id: i for i in todo} if len({m.id for m in models}) == n else {}
+            write_run_times(dfolder, models, {ids[t["label"]]: t["end"] - t["start"] for t in sched.timeline
+                                              if t["kind"] == "design" and t["label"] in ids}, robust)
         for i in sorted(drawn):   # the files in case order, as _build writes them
             files, fields = drawn[i]
             for name in sorted(files):

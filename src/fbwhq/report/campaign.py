@@ -439,6 +439,56 @@ def store_pages(key: str, src: Path, names, extra=None, *, folder=None) -> bool:
 
 # --------------------------------------------------------------------------- one pool for the campaign (issue 16)
 
+#: Beside the design cache: how long each case's design took the last time it ran (tab-separated: the
+#: model's id, its variant, ``robust`` or ``nominal``, seconds), so that a campaign starts the designs it
+#: expects to be longest first. Only an ordering hint: a missing or unreadable file gives case order.
+RUN_TIMES = "design-seconds.tsv"
+
+
+def _run_time_key(model, robust: bool) -> str:
+    return f"{model.id}\t{getattr(model, 'variant', None) or ''}\t{'robust' if robust else 'nominal'}"
+
+
+def read_run_times(folder) -> dict:
+    """``{key: seconds}`` of :data:`RUN_TIMES` in ``folder`` ({} when absent or unreadable)."""
+    out = {}
+    try:
+        text = (Path(folder) / RUN_TIMES).read_text(encoding="utf-8")
+    except (OSError, ValueError):
+        return out
+    for line in text.splitlines():
+        parts = line.split("\t")
+        if len(parts) == 4:
+            try:
+                out["\t".join(parts[:3])] = float(parts[3])
+            except ValueError:
+                continue
+    return out
+
+
+def design_order(models, todo, robust: bool, folder) -> list:
+    """The indices ``todo`` in the order a campaign starts their designs: the longest recorded run time
+    first (:data:`RUN_TIMES`), the cases without one after them, ties in the order given."""
+    times = read_run_times(folder)
+    return sorted(todo, key=lambda i: -times.get(_run_time_key(models[i], robust), -1.0))
+
+
+def write_run_times(folder, models, seconds: dict, robust: bool) -> None:
+    """Record ``seconds`` (index -> wall seconds of its design) in :data:`RUN_TIMES`, keeping the other
+    entries; a folder that cannot be written costs the hint, not the campaign."""
+    if not seconds:
+        return
+    times = read_run_times(folder)
+    for i, sec in seconds.items():
+        times[_run_time_key(models[i], robust)] = float(sec)
+    text = "".join(f"{k}\t{v:.3f}\n" for k, v in sorted(times.items()))
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        atomic_write(Path(folder) / RUN_TIMES, text, error=OSError)
+    except OSError:
+        pass
+
+
 def _timed(fn, *args):
     """In a worker: ``fn(*args)`` and when it ran: ``(result, start, end, cpu seconds, pid)`` (``time.monotonic``:
     one clock for every process of the machine)."""
