@@ -575,8 +575,9 @@ class _Schedule:
         if not self.running:
             return
         done, _ = concurrent.futures.wait(list(self.running), return_when=concurrent.futures.FIRST_COMPLETED)
-        for fut in sorted(done, key=lambda f: self.running[f][1]):
-            task, _t = self.running.pop(fut)
+        ended = [(fut, self.running.pop(fut)[0]) for fut in sorted(done, key=lambda f: self.running[f][1])]
+        self.pump()   # the freed workers first: what on_done adds is chosen at the next end
+        for fut, task in ended:
             kind, label, _fn, _args, on_done, cost = task
             if fut.exception() is None:
                 _res, t0, t1, cpu, pid = fut.result()
