@@ -125,9 +125,10 @@ def test_design_errors_reported_as_before_and_pages_start_while_designs_run(tmp_
     assert _files(one) == _files(phased)
     text = (one / "2e.md").read_text(encoding="utf-8")
     assert "design failed: FbwhqError: 2e: no synthesis method produced a controller (on purpose)" in text
-    # the schedule: designs first in case order; the other cases' pages drawn while 1a's design runs
+    # the schedule: designs first in case order (the first two handed to the two workers at once: which of them
+    # starts first on its worker's clock is a race); the other cases' pages drawn while 1a's design runs
     designs = [t for t in tl if t["kind"] == "design"]
-    assert [t["label"] for t in sorted(designs, key=lambda t: t["start"])][:2] == ["1a", "1c"]
+    assert {t["label"] for t in sorted(designs, key=lambda t: t["start"])[:2]} == {"1a", "1c"}
     end_1a = next(t["end"] for t in designs if t["label"] == "1a")
     assert any(t["kind"] in ("page", "index") and t["start"] < end_1a for t in tl)
     assert len({t["pid"] for t in tl}) == 2   # one pool of two workers did everything
