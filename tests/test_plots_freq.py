@@ -2,8 +2,8 @@
 way against the reference way, on bundled inputs.
 
 Fast: the unlabelled minor ticks of each log x axis as one artist (``plots._LogMinorTicks``: one
-gridline path, one tick-mark line) and the axes placed once when the figure is built
-(``plots._place_grid``). Reference: what the figures were drawn with before (matplotlib's minor
+gridline path, one tick-mark line) and the figure laid out once when it is built, by matplotlib's
+constrained layout, then frozen (``plots._freeze``). Reference: what the figures were drawn with before (matplotlib's minor
 ``Tick`` objects, constrained layout run at every save), recreated here by switching the two fast
 paths off. Checked: the curves and their gids with the same data, the same axes positions, the same
 major tick labels and minor tick positions, the same PNG bytes, nothing outside the canvas (long titles
@@ -33,7 +33,7 @@ def _reference(monkeypatch):
     """Build figures as before: matplotlib's minor ticks, constrained layout at every save."""
     with monkeypatch.context() as m:
         m.setattr(plots, "_light_log_minor_ticks", lambda *axes: [False] * len(axes))
-        m.setattr(plots, "_place_grid", lambda fig, axs, **kw: fig.set_layout_engine("constrained"))
+        m.setattr(plots, "_freeze", lambda fig, added=(), laid_out=True: None)   # the engine kept: at every save
         yield
 
 
@@ -109,7 +109,9 @@ def test_fast_figure_says_what_the_reference_figure_says(kind, monkeypatch, tmp_
         plots.save_png(ref, tmp_path / "ref.png")
     fast = make()
     plots.save_png(fast, tmp_path / "fast.png")
-    assert ref.get_layout_engine() is not None and fast.get_layout_engine() is None
+    # the reference keeps its constrained engine (a layout at every save); the fast figure was laid out once and
+    # frozen (matplotlib's placeholder engine, which lays nothing out)
+    assert ref.get_layout_engine() is not None and not plots._is_placeholder(ref) and plots._is_placeholder(fast)
     assert _gid_data(fast) == _gid_data(ref)
     for a, b in zip(fast.axes, ref.axes, strict=True):
         np.testing.assert_allclose(a.get_position().bounds, b.get_position().bounds, rtol=0, atol=1e-7)

@@ -1555,71 +1555,6 @@ def _light_log_minor_ticks(*axes) -> list[bool]:
     return done
 
 
-def _place_grid(fig, axs, *, passes: int = 2) -> None:
-    """Place a rows x columns grid of axes (a figure without a layout engine, with its suptitle and
-    ``supxlabel`` caption) the way constrained layout places it, once, when the figure is built.
-
-    The model is constrained layout's (rcParams ``figure.constrained_layout.h_pad``/``w_pad``; equal
-    inner axes sizes; each column's left and right margin the largest of its axes' decorations
-    there, each row's top and bottom likewise, plus a pad on every side (between axes at least half
-    the rc ``wspace``/``hspace`` over the number of columns/rows); the suptitle ``h_pad`` below
-    the top edge, the caption ``h_pad`` above the bottom edge, each with a pad around it), measured
-    with :meth:`matplotlib.axes.Axes.get_tightbbox` (``for_layout_only``, what constrained layout
-    measures) on the figure's Agg renderer, ``passes`` times as constrained layout does (the second
-    at the sizes the first gave: tick labels change with an axis' length). Saving then draws each
-    format once, with no layout pass: constrained layout measures twice per format (4 times for
-    PNG + SVG). On the bundled cases the PNG bytes are those of constrained layout (tested)."""
-    import matplotlib as mpl  # noqa: PLC0415
-
-    axs = np.atleast_2d(axs)
-    nr, nc = axs.shape
-    W, H = fig.bbox.width, fig.bbox.height
-    hp = mpl.rcParams["figure.constrained_layout.h_pad"] * fig.dpi
-    wp = mpl.rcParams["figure.constrained_layout.w_pad"] * fig.dpi
-    # between axes the pad is at least half the rc spacing shared among the columns (rows), as there
-    wpi = np.full(nc, max(wp, mpl.rcParams["figure.constrained_layout.wspace"] / 2 / nc * W))
-    hpi = np.full(nr, max(hp, mpl.rcParams["figure.constrained_layout.hspace"] / 2 / nr * H))
-    r = fig.canvas.get_renderer()
-    sup, cap = getattr(fig, "_suptitle", None), getattr(fig, "_supxlabel", None)
-    top0 = bot0 = 0.0
-    if sup is not None and sup.get_text():
-        sup.set_y(1.0 - hp / H)
-        sup.set_verticalalignment("top")
-        top0 = sup.get_window_extent(r).height + 2 * hp
-    if cap is not None and cap.get_text():
-        cap.set_y(hp / H)
-        cap.set_verticalalignment("bottom")
-        bot0 = cap.get_window_extent(r).height + 2 * hp
-    for _ in range(passes):
-        left, right = np.zeros(nc), np.zeros(nc)
-        top, bottom = np.zeros(nr), np.zeros(nr)
-        for i in range(nr):
-            for j in range(nc):
-                a = axs[i, j]
-                pos = a.get_position().transformed(fig.transFigure)
-                bb = a.get_tightbbox(r, for_layout_only=True)
-                if bb is None:
-                    continue
-                left[j] = max(left[j], pos.x0 - bb.x0)
-                right[j] = max(right[j], bb.x1 - pos.x1)
-                top[i] = max(top[i], bb.y1 - pos.y1)
-                bottom[i] = max(bottom[i], pos.y0 - bb.y0)
-        left, right, top, bottom = left + wpi, right + wpi, top + hpi, bottom + hpi
-        left[0] += wp - wpi[0]
-        right[-1] += wp - wpi[-1]
-        top[0] += hp - hpi[0]
-        bottom[-1] += hp - hpi[-1]
-        aw = (W - left.sum() - right.sum()) / nc
-        ah = (H - top0 - bot0 - top.sum() - bottom.sum()) / nr
-        if aw <= 0 or ah <= 0:
-            return          # no room: leave matplotlib's default grid (as constrained layout gives up)
-        x = np.cumsum(left) + np.concatenate([[0.0], np.cumsum(right + aw)[:-1]])
-        y = H - top0 - np.cumsum(top) - np.concatenate([[0.0], np.cumsum(bottom + ah)[:-1]]) - ah
-        for i in range(nr):
-            for j in range(nc):
-                axs[i, j].set_position([x[j] / W, y[i] / H, aw / W, ah / H])
-
-
 def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500):
     """Bode (magnitude, phase) and Nichols chart of each loop broken at an actuator input, the other
     loops closed, with its margins marked.
@@ -1650,7 +1585,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
     loop = broken_loop_of(obj, controller)
     names = list(loop.inputs)
     k = len(names)
-    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100)   # placed by _place_grid once built
+    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")   # laid out once, by _freeze
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(k, 3, squeeze=False))
     w_lo, w_hi = frequency_range(loop.A, loop.closed_loop())
@@ -1727,7 +1662,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
                   "▼ GM: the factor by which the loop gain may rise before instability; ▲ GM: may fall (a negative "
                   "dB value: the loop needs at least that much of its gain). ● PM at the gain crossover, arrow to "
                   "-180°. Curves: python-control frequency_response; margins: fbwhq.loops.margins.", width=150)
-    _place_grid(fig, axs)
+    _freeze(fig, laid_out=False)
     return fig
 
 
@@ -1782,7 +1717,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     if not docs:
         raise ValueError(f"no LOES fit with a frequency response among {list(fits)}")
     n = len(docs)
-    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100)   # placed by _place_grid once built
+    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")   # laid out once, by _freeze
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(2, n, squeeze=False, sharex="col"))
     for j, (axis, d) in enumerate(docs.items()):
@@ -1850,7 +1785,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                   "coefficients via C. Regan LoesBound.m and a second public MATLAB source; MIL-STD-1797A itself "
                   "not read): the HOS should stay inside. The mismatch guidance 10 is not a published bound.",
              width=60 * n + 40)
-    _place_grid(fig, axs)
+    _freeze(fig, laid_out=False)
     return fig
 
 
@@ -1881,8 +1816,8 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     spec = _spec(spec)
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
     own = ax is None
-    if own:     # placed by _place_grid once built (a given axes stays with its figure's layout)
-        fig = Figure(figsize=(6.0, 4.4), dpi=100)
+    if own:     # laid out once, by _freeze (a given axes stays with its figure's layout)
+        fig = Figure(figsize=(6.0, 4.4), dpi=100, layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
     fig = ax.figure
@@ -1930,5 +1865,5 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     _caption(fig, "Level regions lie right of (higher ω_BW) and below (lower τp) each curve. Curves: " + src
              + ("; " + shown[0].note if shown and shown[0].note else "") + "." + note, width=95)
     if own:
-        _place_grid(fig, [[ax]])
+        _freeze(fig, laid_out=False)
     return fig
