@@ -1,9 +1,5 @@
 """Issue 16 (session 5): the LQR weight search's fast paths give the answers of their reference paths.
 
-* ``lqr._CareSolver`` (scipy 1.17's CARE driver steps with the pieces that do not depend on ``Q`` built once,
-  LAPACK's QZ ordering, balancing and triangular solves called directly) against ``lqr._care_gain``
-  (``scipy.linalg.solve_continuous_are`` + ``numpy.linalg.solve``): ``numpy.array_equal`` on every weight set the
-  bundled cases' searches solve, and on random systems (hypothesis);
 * ``lqr._RootScreen`` (a failed verdict from the closed-loop roots alone): never True where ``satisfied`` is True,
   on every closed loop the bundled searches screen and on random perturbations of them (hypothesis);
 * ``lqr_design`` against ``lqr._lqr_design_reference`` (every visit re-solved by ``control.lqr`` and checked by
@@ -52,106 +48,18 @@ def _kw(m, input_max):
 
 
 class _Spy:
-    """Records the weights each ``_CareSolver.gain`` call solves and the closed loops each screen judges."""
+    """Records the closed loops each screen judges."""
 
     def __init__(self, monkeypatch):
-        self.gains, self.screens = [], []
-        gain, unreachable = lq._CareSolver.gain, lq._RootScreen.unreachable
-
-        def spy_gain(solver, Q):
-            K = gain(solver, Q)
-            self.gains.append((solver.A, solver.B, np.array(Q), solver.R, K))
-            return K
+        self.screens = []
+        unreachable = lq._RootScreen.unreachable
 
         def spy_screen(screen, A_cl):
             r = unreachable(screen, A_cl)
             self.screens.append((np.array(A_cl), r))
             return r
 
-        monkeypatch.setattr(lq._CareSolver, "gain", spy_gain)
         monkeypatch.setattr(lq._RootScreen, "unreachable", spy_screen)
-
-
-def test_installed_scipy_care_driver_is_the_one_repeated():
-    # the fast CARE is used only where the installed driver's source hashes to the one _CareSolver repeats
-    pytest.importorskip("scipy")
-    import scipy
-
-    if not scipy.__version__.startswith("1.17"):
-        pytest.skip(f"scipy {scipy.__version__}: the driver check may be False (then _care_gain is used)")
-    assert lq._scipy_care_is_known()
-
-
-@pytest.mark.parametrize("case", CASES)
-def test_care_solver_bit_identical_on_every_weight_set_of_the_search(case, monkeypatch):
-    if not lq._scipy_care_is_known():
-        pytest.skip("another scipy CARE driver: the search uses _care_gain")
-    spy = _Spy(monkeypatch)
-    m, tg = _problem(case)
-    for im in _scales(m):
-        lq.lqr_design(m.A, m.B, list(m.states), tg, demand=False, **_kw(m, im))
-    assert len(spy.gains) > 20
-    for A, B, Q, R, K in spy.gains:
-        assert np.array_equal(K, lq._care_gain(A, B, Q, R))
-    # re-verified with numpy eigenvalues: every gain the search solved stabilises the loop
-    assert all(np.max(np.linalg.eigvals(A - B @ K).real) < 0 for A, B, _, _, K in spy.gains)
-
-
-def test_care_solver_workspace_query_is_constant_over_the_search(monkeypatch):
-    # xGGES's workspace is queried once per solver: a fresh query answers the same on every pencil of a search
-    if not lq._scipy_care_is_known():
-        pytest.skip("another scipy CARE driver")
-    seen = []
-    ordqz = lq._CareSolver._ordqz_lhp
-
-    def spy(solver, AA, BB):
-        seen.append((int(solver._gges(lambda x: None, AA.copy(), BB.copy(), lwork=-1)[-2][0].real), solver))
-        return ordqz(solver, AA, BB)
-
-    monkeypatch.setattr(lq._CareSolver, "_ordqz_lhp", spy)
-    m, tg = _problem("2e")
-    lq.lqr_design(m.A, m.B, list(m.states), tg, demand=False, **_kw(m, _scales(m)[0]))
-    assert len(seen) > 20
-    assert all(q == s._lwork for q, s in seen)
-
-
-@settings(max_examples=80, deadline=None)
-@given(st_.integers(0, 2 ** 32 - 1), st_.integers(1, 8), st_.integers(1, 3), st_.booleans())
-def test_care_solver_equals_scipy_on_random_systems(seed, n, m_in, diagonal):
-    rng = np.random.default_rng(seed)
-    A = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-2, 2)
-    B = rng.normal(size=(n, m_in))
-    R = np.diag(10.0 ** rng.uniform(-2, 3, m_in))
-    if diagonal:
-        Q = np.diag(10.0 ** rng.uniform(-6, 4, n))
-    else:
-        L = rng.normal(size=(n, n))
-        Q = L @ L.T
-    s = lq._CareSolver(A, B, R)
-    try:
-        K_ref = lq._care_gain(A, B, Q, R)
-    except Exception as err:  # noqa: BLE001 -- then the fast path fails the same way
-        with pytest.raises(type(err)):
-            s.gain(Q)
-        return
-    for _ in range(2):  # a fresh deflation, then the kept one
-        assert np.array_equal(s.gain(Q), K_ref)
-
-
-def test_care_solver_rejects_what_scipy_rejects():
-    A, B = np.array([[0.0, 1.0], [-1.0, -0.5]]), np.array([[0.0], [1.0]])
-    s = lq._CareSolver(A, B, np.eye(1))
-    with pytest.raises(ValueError, match="symmetric"):
-        s.gain(np.array([[1.0, 2.0], [0.0, 1.0]]))
-    with pytest.raises(ValueError, match="infs or NaNs"):
-        s.gain(np.array([[np.nan, 0.0], [0.0, 1.0]]))
-    with pytest.raises(ValueError, match="same shape"):
-        s.gain(np.eye(3))
-    with pytest.raises(ValueError, match="singular"):
-        lq._CareSolver(A, B, np.zeros((1, 1)))
-    for bad in ([[1.0, 2.0], [0.0, 1.0]], [[np.nan, 0.0], [0.0, 1.0]]):
-        with pytest.raises(ValueError):
-            lq._care_gain(A, B, np.array(bad), np.eye(1))
 
 
 @pytest.mark.parametrize("case,margin", [(c, 0.2) for c in CASES] + [("1d", 0.1)])
@@ -261,13 +169,3 @@ def test_peak_demand_equals_sample_by_sample_recursion(case):
     for k in (1.0, 0.3):  # the design's gain, and a weaker one (slower modes, longer horizons)
         ref = lq._peak_demand_reference(m.A, m.B, k * K, list(m.states), list(m.inputs), xm)
         assert lq.peak_demand(m.A, m.B, k * K, list(m.states), list(m.inputs), xm) == ref
-
-
-def test_search_without_the_fast_care_equals_reference(monkeypatch):
-    # where the installed scipy's driver is another, the search solves with _care_gain: the same answer
-    monkeypatch.setattr(lq, "_scipy_care_known", False)
-    m, tg = _problem("1g")
-    kw = _kw(m, _scales(m)[0])
-    ref = lq._lqr_design_reference(m.A, m.B, list(m.states), tg, **kw)
-    new = lq.lqr_design(m.A, m.B, list(m.states), tg, **kw)
-    assert np.array_equal(new.K, ref.K) and new.history == ref.history and new.violations == ref.violations

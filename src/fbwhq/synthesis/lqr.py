@@ -148,221 +148,10 @@ def _care_gain(A, B, Q, R):
     (python-control ``mateqn.care``, method "scipy": the same two calls on the same arrays, so the
     same K to the bit); what it leaves out is python-control's per-call overhead (the attempted
     slycot import, shape and symmetry checks, and the closed-loop ``eig`` it returns and the
-    search does not use), about 3 of its 4.9 ms on the 8x8 models. The reference of
-    :class:`_CareSolver` (the search's path; tests/test_lqr_speed.py: bit-identical) and its stand-in
-    where the installed scipy's CARE driver is not the one :class:`_CareSolver` repeats; the answer's K
+    search does not use), about 3 of its 4.9 ms on the 8x8 models. The search's path; the answer's K
     is computed by ``control.lqr`` (tests/test_synthesis_perf.py checks that the two agree)."""
     X = scipy.linalg.solve_continuous_are(A, B, Q, R)
     return np.linalg.solve(R, B.T @ X)
-
-
-# sha256 of the source of scipy.linalg._solvers._solve_continuous_are whose steps _CareSolver repeats (scipy 1.17)
-_SCIPY_CARE_SOURCE_SHA256 = {"3baef234fdd422f1da32bb9bf6e33a28c457cedb1c464d617404b5a30de0c715"}
-_scipy_care_known: bool | None = None
-
-
-def _scipy_care_is_known() -> bool:
-    """Is the installed scipy's CARE driver the one :class:`_CareSolver` repeats (its source, hashed)?
-    Checked once per process; False (then :func:`_care_gain` is used) where the source cannot be read."""
-    global _scipy_care_known
-    if _scipy_care_known is None:
-        import hashlib  # noqa: PLC0415
-        import inspect  # noqa: PLC0415
-
-        try:
-            from scipy.linalg import _solvers  # noqa: PLC0415
-
-            f = _solvers._solve_continuous_are
-            src = inspect.getsource(getattr(f, "__wrapped__", f))
-            _scipy_care_known = hashlib.sha256(src.encode()).hexdigest() in _SCIPY_CARE_SOURCE_SHA256
-        except Exception:  # noqa: BLE001 -- any doubt: the public function
-            _scipy_care_known = False
-    return _scipy_care_known
-
-
-_SPACING_1000 = float(np.spacing(1000.))
-
-
-class _CareSolver:
-    """:func:`_care_gain` for one ``(A, B, R)`` and many ``Q``, the same floating-point operations.
-
-    ``scipy.linalg.solve_continuous_are`` (scipy 1.17, ``_solve_continuous_are``; no ``e``, no ``s``,
-    ``balanced=True``) validates its four arguments, builds the extended Hamiltonian pencil
-    ``H = [[A, 0, B], [-Q, -A', 0], [0, B', R]]``, ``J = diag(I, I, 0)``, balances it with
-    ``matrix_balance(|H| + |J|)`` (diagonal zeroed; Benner's symplectic power-of-two scaling ``sca``),
-    deflates it to ``2n x 2n`` with the QR factor of its last ``m`` columns, orders the QZ form of
-    the pencil (stable roots first) and solves for ``X`` from the stable subspace. Here the
-    arguments are validated once (shapes, finiteness, ``R`` symmetric and non-singular; ``Q``
-    symmetric and finite per call), ``H`` is refilled (only its ``-Q`` block changes), and the QR
-    factor and the deflated ``J``, which depend on ``(A, B, R)`` and ``sca`` only, are kept per
-    ``sca``; every other step is the driver's own call on the same arrays, so ``X`` (and ``K``) are
-    the same to the bit (tests/test_lqr_speed.py: ``numpy.array_equal`` on every weight set of
-    the bundled cases' searches and on random systems). Used only where the installed scipy's
-    driver is the one repeated here (:func:`_scipy_care_is_known`)."""
-
-    def __init__(self, A, B, R):
-        a = np.atleast_2d(np.asarray(A, dtype=float))
-        b = np.atleast_2d(np.asarray(B, dtype=float))
-        r = np.atleast_2d(np.asarray(R, dtype=float))
-        m, n = b.shape
-        if not (a.shape == (m, m) and r.shape == (n, n) and np.all(np.isfinite(a)) and np.all(np.isfinite(b))
-                and np.all(np.isfinite(r))):
-            raise ValueError("_CareSolver: A (n, n), B (n, m), R (m, m) finite expected")
-        if np.linalg.norm(r - r.T, 1) > np.spacing(np.linalg.norm(r, 1)) * 100:
-            raise ValueError("Matrix r should be symmetric/hermitian.")
-        min_sv = np.linalg.svd(r, compute_uv=False)[-1]
-        if min_sv == 0. or min_sv < np.spacing(1.) * np.linalg.norm(r, 1):
-            raise ValueError("Matrix r is numerically singular.")
-        self.A, self.B, self.R, self.m, self.n = a, b, r, m, n
-        H = np.empty((2 * m + n, 2 * m + n))
-        H[:m, :m] = a
-        H[:m, m:2 * m] = 0.
-        H[:m, 2 * m:] = b
-        H[m:2 * m, m:2 * m] = -a.conj().T
-        H[m:2 * m, 2 * m:] = 0.
-        H[2 * m:, :m] = 0.
-        H[2 * m:, m:2 * m] = b.conj().T
-        H[2 * m:, 2 * m:] = r
-        self._H = H  # the -Q block is filled per call
-        self._J = scipy.linalg.block_diag(np.eye(2 * m), np.zeros_like(r, dtype=float))
-        self._M = np.abs(H) + np.abs(self._J)  # the |-Q| block (zeros here) is filled per call
-        self._lwork = None  # xGGES's workspace (its query depends on the order only)
-        self._deflate = {}  # sca bytes (b"" unscaled) -> (q[:, n:]^H, deflated J)
-        from scipy.linalg import get_lapack_funcs  # noqa: PLC0415
-
-        self._gebal = get_lapack_funcs("gebal", (H,))
-        self._gges, self._tgsen = get_lapack_funcs(("gges", "tgsen"), (H, H))
-        self._trtrs = get_lapack_funcs("trtrs", (H, H))
-
-    def _trsolve(self, a1, b1, lower=False, unit_diagonal=False):
-        """``scipy.linalg.solve_triangular(a1, b1, lower=lower, unit_diagonal=unit_diagonal)`` for finite
-        2-D float arrays (scipy 1.17 ``_solve_triangular``: xTRTRS on ``a1``, or on ``a1.T`` with ``lower``
-        and ``trans`` flipped where ``a1`` is not Fortran-ordered; ``b1`` not overwritten)."""
-        from numpy.linalg import LinAlgError  # noqa: PLC0415
-
-        if a1.flags.f_contiguous:
-            x, info = self._trtrs(a1, b1, overwrite_b=False, lower=lower, trans=0, unitdiag=unit_diagonal)
-        else:
-            x, info = self._trtrs(a1.T, b1, overwrite_b=False, lower=not lower, trans=1, unitdiag=unit_diagonal)
-        if info == 0:
-            return x
-        if info > 0:
-            raise LinAlgError(f"singular matrix: resolution failed at diagonal {info-1}")
-        raise ValueError(f'illegal value in {-info}-th argument of internal trtrs')
-
-    @staticmethod
-    def _cond(x):
-        """``numpy.linalg.cond(x)`` of one square matrix: ``s_max / s_min`` of ``svd(x, compute_uv=False)``,
-        NaN turned to inf unless ``x`` holds a NaN."""
-        sv = np.linalg.svd(x, compute_uv=False)
-        with np.errstate(all="ignore"):
-            r = sv[0] / sv[-1]
-        if np.isnan(r) and not np.isnan(x).any():
-            r = np.inf
-        return r
-
-    def _ordqz_lhp(self, AA, BB):
-        """``ordqz(AA, BB, sort='lhp', overwrite_a=True, overwrite_b=True, check_finite=False, output='real')[5]``
-        (scipy 1.17 ``_qz`` + ``ordqz``: xGGES with its workspace query, the left-half-plane selection of
-        ``_lhp``, xTGSEN with ``ijob=0``, the same error checks), ``AA`` and ``BB`` overwritten."""
-        from numpy.linalg import LinAlgError  # noqa: PLC0415
-
-        gges, tgsen = self._gges, self._tgsen
-        n = AA.shape[0]
-        lwork = self._lwork
-        if lwork is None:  # LAPACK's xGGES workspace query: a function of N alone (MAXWRK from N and ILAENV)
-            lwork = self._lwork = gges(lambda x: None, AA, BB, lwork=-1)[-2][0].real.astype(int)
-        AA, BB, _, ar, ai, beta, Q, Z, _, info = gges(lambda x: None, AA, BB, lwork=lwork, overwrite_a=True,
-                                                     overwrite_b=True, sort_t=0)
-        if info < 0:
-            raise ValueError(f"Illegal value in argument {-info} of gges")
-        elif 0 < info <= n:
-            import warnings  # noqa: PLC0415
-
-            from scipy.linalg import LinAlgWarning  # noqa: PLC0415
-
-            warnings.warn("The QZ iteration failed. (a,b) are not in Schur form, but ALPHAR(j), ALPHAI(j), and "
-                          f"BETA(j) should be correct for J={info-1},...,N", LinAlgWarning, stacklevel=3)
-        elif info == n + 1:
-            raise LinAlgError("Something other than QZ iteration failed")
-        elif info == n + 2:
-            raise LinAlgError("After reordering, roundoff changed values of some complex eigenvalues so that "
-                              "leading eigenvalues in the Generalized Schur form no longer satisfy sort=True. "
-                              "This could also be due to scaling.")
-        elif info == n + 3:
-            raise LinAlgError("Reordering failed in <s,d,c,z>tgsen")
-        alpha = ar + ai * 1.j
-        select = np.empty_like(alpha, dtype=bool)
-        nonzero = beta != 0
-        select[~nonzero] = False
-        select[nonzero] = np.real(alpha[nonzero] / beta[nonzero]) < 0.0
-        *_, ZZ, _, _, _, _, info = tgsen(select, AA, BB, Q, Z, ijob=0, lwork=4 * n + 16, liwork=1)
-        if info < 0:
-            raise ValueError(f"Illegal value in argument {-info} of tgsen")
-        elif info == 1:
-            raise ValueError("Reordering of (A, B) failed because the transformed matrix pair (A, B) would be "
-                             "too far from generalized Schur form; the problem is very ill-conditioned. (A, B) "
-                             "may have been partially reordered.")
-        return ZZ
-
-    def gain(self, Q):
-        """``K`` of ``solve_continuous_are(A, B, Q, R)`` followed by ``numpy.linalg.solve(R, B' X)``."""
-        from numpy.linalg import LinAlgError, norm  # noqa: PLC0415
-        from scipy.linalg import lu, qr  # noqa: PLC0415
-
-        m, n = self.m, self.n
-        q = np.atleast_2d(np.asarray(Q, dtype=float))
-        if q.shape != (m, m):
-            raise ValueError("Matrix a and q should have the same shape.")
-        if not np.isfinite(q).all():
-            raise ValueError("array must not contain infs or NaNs")
-        if not np.array_equal(q, q.T) and norm(q - q.conj().T, 1) > np.spacing(norm(q, 1)) * 100:
-            raise ValueError("Matrix q should be symmetric/hermitian.")
-        H = self._H.copy()
-        H[m:2 * m, :m] = -q
-        J = self._J
-        M = self._M.copy()  # = |H| + |J| with its diagonal zeroed: only the |-Q| block changes (|J| is 0 there)
-        M[m:2 * m, :m] = np.abs(H[m:2 * m, :m])
-        np.fill_diagonal(M, 0.)
-        # matrix_balance(M, separate=1, permute=0): xGEBAL's scaling vector (lo = 0, hi = n - 1 without permuting)
-        _, lo, hi, ps, info = self._gebal(M, scale=1, permute=0)
-        if info < 0:
-            raise ValueError(f'xGEBAL exited with the internal error "illegal value in argument number {-info}.".')
-        sca = np.ones_like(ps, dtype=float)
-        sca[lo:hi + 1] = ps[lo:hi + 1]
-        # = not numpy.allclose(sca, 1) (|sca - 1| <= 1e-8 + 1e-5; NaN compares False), written out
-        scaled = not bool((np.abs(sca - 1.0) <= 1e-8 + 1e-5 * 1.0).all())
-        if scaled:
-            sca = np.log2(sca)
-            s = np.round((sca[m:2 * m] - sca[:m]) / 2)
-            sca = 2 ** np.concatenate((s, -s, sca[2 * m:]))
-            elwisescale = sca[:, None] * np.reciprocal(sca)
-            H *= elwisescale
-        key = sca.tobytes() if scaled else b""
-        d = self._deflate.get(key)
-        if d is None:
-            Js = J * elwisescale if scaled else J.copy()
-            qq, _ = qr(H[:, -n:])
-            d = (qq[:, n:].conj().T, qq[:2 * m, n:].conj().T.dot(Js[:2 * m, :2 * m]))
-            self._deflate[key] = d
-        Hd = d[0].dot(H[:, :2 * m])
-        u = self._ordqz_lhp(Hd, d[1].copy())
-        u00 = u[:m, :m]
-        u10 = u[m:, :m]
-        up, ul, uu = lu(u00)
-        if 1 / self._cond(uu) < np.spacing(1.):
-            raise LinAlgError('Failed to find a finite solution.')
-        x = self._trsolve(ul.conj().T, self._trsolve(uu.conj().T, u10.conj().T, lower=True),
-                          unit_diagonal=True).conj().T.dot(up.conj().T)
-        x *= sca[:m, None] * sca[:m]  # as the driver does (balanced=True), scaled or not
-        u_sym = u00.conj().T.dot(u10)
-        n_u_sym = norm(u_sym, 1)
-        u_sym = u_sym - u_sym.conj().T
-        sym_threshold = max(_SPACING_1000, 0.1 * n_u_sym)  # = np.max([np.spacing(1000.), 0.1 * n_u_sym])
-        if norm(u_sym, 1) > sym_threshold:
-            raise LinAlgError('The associated Hamiltonian pencil has eigenvalues too close to the imaginary axis')
-        X = (x + x.conj().T) / 2
-        return np.linalg.solve(self.R, self.B.T @ X)
 
 
 # ----------------------------------------------------------------------------- the verdict from the roots alone
@@ -542,9 +331,7 @@ def lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max: 
     Each weight set is solved once: the bisection and the final solve revisit sets already
     tried (the same multipliers, compared exactly), and those reuse the stored gain and verdict
     (``history`` still lists every visit). Inside the search the Riccati gain comes from
-    :class:`_CareSolver` (scipy's CARE driver with the pieces that do not depend on ``Q`` built once;
-    the same K to the bit as :func:`_care_gain`; :func:`_care_gain` itself where the installed scipy's
-    driver is another); the returned K from ``control.lqr``. The bisection reads only whether a weight
+    :func:`_care_gain` (scipy's CARE, as ``control.lqr`` computes it); the returned K from ``control.lqr``. The bisection reads only whether a weight
     set meets the targets: there a verdict the closed-loop roots decide (:class:`_RootScreen`: no
     assignment of roots to the targeted modes meets their bounds) is taken without naming the modes, and
     the violations are named only if the set is visited again where they are read. Reference (every
@@ -595,7 +382,6 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
     notes = []
 
     solved = {}  # exact multipliers -> (K, Q, ok, violations or None) of the fast path
-    care = _CareSolver(A, B, R) if fast and _scipy_care_is_known() else None
     screen = _RootScreen(states, targets, 1e-9)
 
     def solve(r, final=False, verdict_only=False):
@@ -614,7 +400,7 @@ def _lqr_design(A, B, states, targets: DesignTargets, *, inputs=None, state_max:
         else:
             Q = sum(r[k] * blocks[k] for k in weighted)
         if fast and not final:
-            K = care.gain(Q) if care is not None else _care_gain(A, B, Q, R)
+            K = _care_gain(A, B, Q, R)
         else:
             K, _, _ = control.lqr(A, B, Q, R)
             K = np.asarray(K, float)
