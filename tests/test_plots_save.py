@@ -11,6 +11,9 @@ draws (bundled cases; the LOES fit from the synthetic pitch system of tests/test
   the reference did not overlap, and puts no text outside the figure that the reference kept inside;
 - the memos of one save (tick updates, text layouts) change no byte, serve only the
   figure being saved, and are gone after the save (hypothesis: random data, log/linear, shared axes);
+  the same memos in the layouts the plot functions run before saving (``plots._execute_layout``,
+  ``plots.tight_layout``, session 6) change no byte either (the makers are built with the memos
+  switched off too);
 - the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML).
 """
 
@@ -66,7 +69,7 @@ def makers():
         for ax, k in zip(np.atleast_1d(fig.subplots(2, 1)), (1, 3)):
             plots.step_plot({"open loop": (t, 1 - np.exp(-t)), "closed loop": (t, 1 - np.exp(-k * t))}, ax=ax,
                             ylabel="q per rad", title=f"channel {k}")
-        fig.tight_layout()
+        plots.tight_layout(fig)
         return fig
 
     return {

@@ -262,6 +262,22 @@ def _save_memos(fig):
                 Axis._update_ticks, Text._get_layout = _MEMO_STATE["saved"]
 
 
+def _execute_layout(fig: Figure) -> None:
+    """Run ``fig``'s layout engine (if any) now, its tick updates and text layouts memoised as in a save
+    (:func:`_save_memos`: the same positions, each tick set and text measured once per state)."""
+    eng = fig.get_layout_engine()
+    if eng is not None:
+        with _save_memos(fig):
+            eng.execute(fig)
+
+
+def tight_layout(fig: Figure, **kw) -> None:
+    """``fig.tight_layout(**kw)`` with the tick updates and text layouts memoised (:func:`_save_memos`):
+    the same layout."""
+    with _save_memos(fig):
+        fig.tight_layout(**kw)
+
+
 def _savefig(fig: Figure, path, layout_renderer=None, **kw) -> None:
     with _layout_only_first_pass(fig, layout_renderer):
         fig.savefig(path, **kw)
@@ -397,8 +413,7 @@ def _label_points(ax, pts, fontsize=8):
     ``pts`` is a sequence of (text, x, y) in data coordinates. Call once the layout is settled.
     """
     fig = ax.figure
-    if fig.get_layout_engine() is not None:
-        fig.get_layout_engine().execute(fig)
+    _execute_layout(fig)
     px = fig.dpi / 72.0
     h = fontsize * 1.25 * px
     centres = [ax.transData.transform((x, y)) for _, x, y in pts]
@@ -623,7 +638,7 @@ def _rays(ax, zeta_rays, box):
 def _settle(fig):
     """Run the layout once and freeze it, so that pixel positions used to place labels stay true."""
     if fig.get_layout_engine() is not None:
-        fig.get_layout_engine().execute(fig)
+        _execute_layout(fig)
         fig.set_layout_engine("none")
 
 
@@ -655,7 +670,7 @@ def _freeze(fig, added=(), *, laid_out=True):
     if not isinstance(eng, ConstrainedLayoutEngine):
         return
     if not laid_out or not _inside_axes(fig, added):
-        eng.execute(fig)
+        _execute_layout(fig)
     fig.set_layout_engine("none")
 
 
@@ -988,8 +1003,7 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
         cap += f". Marker colour = graded level, which also uses {', '.join(other)}"
     _caption(fig, cap + ".")
     # boundary labels last, once the layout is settled, so that they can be spread apart
-    if fig.get_layout_engine() is not None:
-        fig.get_layout_engine().execute(fig)
+    _execute_layout(fig)
     marks = [(x, v if (v is not None and math.isfinite(v)) else hi) for x, v in zip(xs, vals)]
     taken: list[tuple] = []
     n0 = len(ax.texts)
