@@ -31,7 +31,10 @@ For every named open-loop mode that has a target:
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -263,7 +266,23 @@ def nearest_pair(lams, b: EffectiveBounds) -> dict:
 
     Returns ``{"roots": [...], "form": "complex" | "real", "cost": sum |dlambda|^2, "active": [...]}``
     or ``{"roots": None, ...}`` when the region is empty.
+
+    For an oscillatory pair ``x +/- i y`` every real pair costs at least ``2 y^2`` (its cost is
+    ``(r1 - x)^2 + (r2 - x)^2 + 2 y^2``, and in floating point a sum of non-negative terms added to
+    ``2 y^2`` is not below it: rounding is monotone). So when the complex candidate costs no more than
+    ``2 y^2`` it is the answer (the choice below takes the first of equal costs, the complex one) and the
+    real-pair SLSQP search (:func:`_nearest_real_pair`, about 4 SLSQP runs) is not made: the same answer
+    to the bit. :func:`_nearest_pair_reference` always makes both (tests/test_place_speed.py).
     """
+    return _nearest_pair(lams, b, skip=True)
+
+
+def _nearest_pair_reference(lams, b: EffectiveBounds) -> dict:
+    """:func:`nearest_pair` with both candidates always computed (the path before the ``2 y^2`` bound)."""
+    return _nearest_pair(lams, b, skip=False)
+
+
+def _nearest_pair(lams, b: EffectiveBounds, *, skip: bool) -> dict:
     lams = np.asarray(lams, complex)
     oscill = abs(lams[0].imag) > 1e-12 * max(1.0, abs(lams[0]))
     if oscill:
@@ -279,7 +298,10 @@ def nearest_pair(lams, b: EffectiveBounds) -> dict:
         z, active = zc
         options.append({"roots": [z, z.conjugate()], "form": "complex",
                         "cost": 2 * abs(z - c) ** 2 + offset, "active": active})
-    rr = _nearest_real_pair(lams, b)
+    if skip and oscill and options and options[0]["cost"] <= 2 * c.imag ** 2:
+        rr = None  # no real pair can cost less (see nearest_pair)
+    else:
+        rr = _nearest_real_pair(lams, b)
     if rr is not None:
         r1, r2 = rr
         if oscill:
@@ -356,6 +378,23 @@ def _match_error(poles, eigs):
     return err
 
 
+# place_modes answers by the exact content of their inputs. The design runs place_modes twice on the same
+# airframe and targets (the structured method's start gain, then the place method itself): the same inputs
+# give the same deterministic computation, so a hit returns a deep copy of the stored answer (the same
+# bits); a miss (any byte different) computes it. Bounded (least recently used); the bookkeeping, not the
+# computation, under one lock. _place_modes is the computation (the reference the tests compare with).
+_PLACE_CACHE: dict = {}
+_PLACE_LOCK = threading.Lock()
+PLACE_CACHE_SIZE = 32
+
+
+def _targets_key(targets) -> tuple:
+    """Every field of a DesignTargets (and of each ModeTarget), as a hashable tuple."""
+    modes = tuple((k, tuple(getattr(v, f.name) for f in dataclasses.fields(v))) for k, v in targets.modes.items())
+    return (type(targets).__name__, modes) + tuple(getattr(targets, f.name) for f in dataclasses.fields(targets)
+                                                   if f.name != "modes")
+
+
 def place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8,
                 weak_tol: float = 1e-3) -> PlaceResult:
     """State feedback moving each mode to the nearest point of its target region.
@@ -380,6 +419,28 @@ def place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8,
     if hasattr(A, "A") and hasattr(A, "states"):
         states = A.states if states is None else states
         A = A.A
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    B = np.asarray(B, float).reshape(n, -1)
+    states = list(states)
+    key = (A.shape, A.tobytes(), B.shape, B.tobytes(), tuple(states), _targets_key(targets), float(pbh_tol),
+           float(weak_tol))
+    with _PLACE_LOCK:
+        r = _PLACE_CACHE.pop(key, None)
+    if r is None:
+        r = _place_modes(A, B, states, targets, pbh_tol=pbh_tol, weak_tol=weak_tol)
+    with _PLACE_LOCK:
+        _PLACE_CACHE[key] = r  # (re)inserted last: the least recently used entry is the first key
+        while len(_PLACE_CACHE) > PLACE_CACHE_SIZE:
+            del _PLACE_CACHE[next(iter(_PLACE_CACHE))]
+    return copy.deepcopy(r)
+
+
+def _place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8, weak_tol: float = 1e-3,
+                 nearest=None) -> PlaceResult:
+    """:func:`place_modes` computed (no memo); ``nearest`` the two-root target function (default
+    :func:`nearest_pair`; the tests pass :func:`_nearest_pair_reference`)."""
+    nearest = nearest_pair if nearest is None else nearest
     A = np.asarray(A, float)
     n = A.shape[0]
     B = np.asarray(B, float).reshape(n, -1)
@@ -419,7 +480,7 @@ def place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8,
                 rec.update(action="moved", reason=f"real root to the bound Re = {-ub:.4g} 1/s (nearest point)",
                            form="real")
         else:
-            sol = nearest_pair(lam, b)
+            sol = nearest(lam, b)
             if sol["roots"] is None:
                 rec.update(action="kept", reason="target region (with margin) is empty", unreachable=True)
                 targets_roots = None
