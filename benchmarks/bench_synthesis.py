@@ -173,7 +173,7 @@ def lqr_main(argv):
     runs = [(c, 0.2) for c in cases] + ([("1d", 0.1)] if "1d" in cases else [])
     out = {"load_before": os.getloadavg(), "before": argv[3] if len(argv) > 3 else "086c319", "cases": {}}
     counts = {"care": 0, "screened": 0, "screen_decided": 0, "satisfied": 0}
-    screen, gain, sat = lq._RootScreen.unreachable, lq._CareSolver.gain, lq.satisfied
+    screen, gain, sat = lq._RootScreen.unreachable, lq._care_gain, lq.satisfied
 
     def c_screen(self, A_cl):
         r = screen(self, A_cl)
@@ -181,9 +181,9 @@ def lqr_main(argv):
         counts["screen_decided"] += bool(r)
         return r
 
-    def c_gain(self, Q):
+    def c_gain(*a):
         counts["care"] += 1
-        return gain(self, Q)
+        return gain(*a)
 
     def c_sat(*a, **k):
         counts["satisfied"] += 1
@@ -205,11 +205,11 @@ def lqr_main(argv):
         a, b = r[0].details, r[1].details
         for key in counts:
             counts[key] = 0
-        lq._RootScreen.unreachable, lq._CareSolver.gain, lq.satisfied = c_screen, c_gain, c_sat
+        lq._RootScreen.unreachable, lq._care_gain, lq.satisfied = c_screen, c_gain, c_sat
         try:
             lq.run(m, tg, lim)
         finally:
-            lq._RootScreen.unreachable, lq._CareSolver.gain, lq.satisfied = screen, gain, sat
+            lq._RootScreen.unreachable, lq._care_gain, lq.satisfied = screen, gain, sat
         rec = {"margin": mg, "before": statistics.median(t[0]), "after": statistics.median(t[1]),
                "speedup": statistics.median(t[0]) / statistics.median(t[1]),
                "K_bit_identical": bool(np.array_equal(a.K, b.K)), "d_K_rel": rel(b.K, a.K),
@@ -235,8 +235,172 @@ def lqr_main(argv):
     os.replace(out_path + ".tmp", out_path)
 
 
+# ----------------------------------------------------------------------------- session 6: the calls of the campaign
+CALLS_USAGE = """PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_synthesis.py --calls OUT.json [CALLS.pkl] [REPS] [REV]
+
+Every ``place_modes`` and ``lqr_design`` call the 18 robust designs make (``design(model, cg_partner=..., robust=True)``
+as the campaign's ``_design_one`` runs it: the structured start gains and the place/lqr methods, every margin),
+recorded once by wrapping the two functions (arguments and answers; kept in CALLS.pkl, default
+/tmp/bench_synthesis_calls.pkl, and re-used when it exists: ~1 min to record), then replayed in one process on
+this tree's ``place.py``/``lqr.py`` and on the same files at git revision REV (default 9923d4a) imported beside them
+(``git show REV:src/fbwhq/synthesis/...``): old and new alternately (the first of each pair alternating), REPS
+(default 5) runs of the whole set each, CPU seconds (``time.process_time``), medians; the place memo is emptied
+before each new run (a campaign worker starts a design with whatever the last one left: emptied is the
+conservative count). Each answer is compared with the recorded one and old with new: the largest relative K
+difference over every call, and every other field (verdicts, violations, notes, records / multipliers, history,
+effort)."""
+
+
+def _old_module(rev, name):
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    src = subprocess.run(["git", "show", f"{rev}:src/fbwhq/synthesis/{name}.py"], capture_output=True, text=True,
+                         check=True, cwd=os.path.dirname(os.path.abspath(__file__))).stdout
+    fd, path = tempfile.mkstemp(suffix=f"_{name}_old.py")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(src)
+    spec = importlib.util.spec_from_file_location(f"fbwhq.synthesis._{name}_old_{rev}", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    os.unlink(path)
+    return mod
+
+
+def record_calls(path):
+    """Run the 18 robust designs and record each place_modes / lqr_design call: (case, kind, args, answer)."""
+    import copy
+    import pickle
+
+    from fbwhq.report.campaign import _design_one
+    from fbwhq.seed.cases import cg_partner
+    from fbwhq.synthesis import place as pl
+
+    calls = []
+
+    def args(A, B, states, targets, kw):
+        t = (dict(targets.modes), targets.margin, targets.augmented_decay_min)  # DesignTargets holds a mappingproxy
+        return (np.array(A, float), np.array(B, float), list(states), t, copy.deepcopy(kw))
+
+    def answer(kind, r):
+        return copy.deepcopy(_compare_fields(kind, r))
+
+    fp, fl = pl.place_modes, lq.lqr_design
+
+    def w_place(A, B, states, targets, **kw):
+        a = args(A, B, states, targets, kw)
+        r = fp(A, B, states, targets, **kw)
+        calls.append([None, "place", a, answer("place", r)])
+        return r
+
+    def w_lqr(A, B, states, targets, **kw):
+        a = args(A, B, states, targets, kw)
+        r = fl(A, B, states, targets, **kw)
+        calls.append([None, "lqr", a, answer("lqr", r)])
+        return r
+
+    pl.place_modes, lq.lqr_design = w_place, w_lqr
+    try:
+        for c in CASES:
+            n0 = len(calls)
+            m = load_model(c)
+            _design_one(m, cg_partner(m), "level1", "auto", None, None, robust=True)
+            for x in calls[n0:]:
+                x[0] = c
+            print(f"recorded {c}: {len(calls) - n0} calls", flush=True)
+    finally:
+        pl.place_modes, lq.lqr_design = fp, fl
+    with open(path + ".tmp", "wb") as fh:
+        pickle.dump([tuple(x) for x in calls], fh)
+    os.replace(path + ".tmp", path)
+
+
+def _compare(kind, r, ans):
+    """(relative K difference, names of the differing fields) of one answer against a recorded one."""
+    bad = []
+    for k, v in ans.items():
+        x = getattr(r, k)
+        if k == "records":
+            same = repr(x) == repr(v)
+        elif isinstance(v, np.ndarray):
+            same = np.array_equal(x, v)
+        else:
+            same = x == v
+        if not same:
+            bad.append(k)
+    return rel(r.K, ans["K"]), bad
+
+
+def calls_main(argv):
+    import pickle
+    import statistics
+
+    from fbwhq.synthesis import place as pl
+    from fbwhq.synthesis.targets import DesignTargets
+
+    if not argv:
+        print(CALLS_USAGE)
+        return
+    out_path = argv[0]
+    pkl = argv[1] if len(argv) > 1 and argv[1] else "/tmp/bench_synthesis_calls.pkl"
+    reps = int(argv[2]) if len(argv) > 2 else 5
+    rev = argv[3] if len(argv) > 3 else "9923d4a"
+    if not os.path.exists(pkl):
+        record_calls(pkl)
+    with open(pkl, "rb") as fh:
+        raw = pickle.load(fh)
+    calls = [(c, k, A, B, states, DesignTargets(dict(t[0]), margin=t[1], augmented_decay_min=t[2]), kw, ans)
+             for c, k, (A, B, states, t, kw), ans in raw]
+    old = {"place": _old_module(rev, "place"), "lqr": _old_module(rev, "lqr")}
+    new = {"place": pl, "lqr": lq}
+    fn = {"place": "place_modes", "lqr": "lqr_design"}
+    out = {"load_before": os.getloadavg(), "before": rev, "reps": reps, "calls": pkl, "kinds": {}}
+    for kind in ("place", "lqr"):
+        sel = [x for x in calls if x[1] == kind]
+        f = {0: getattr(old[kind], fn[kind]), 1: getattr(new[kind], fn[kind])}
+        t, res = {0: [], 1: []}, {0: None, 1: None}
+        for rep in range(reps):
+            for j in ((0, 1) if rep % 2 == 0 else (1, 0)):
+                pl._PLACE_CACHE.clear()
+                t0 = time.process_time()
+                res[j] = [f[j](A, B, states, tg, **kw) for _, _, A, B, states, tg, kw, _ in sel]
+                t[j].append(time.process_time() - t0)
+        d_rec, d_old, bad = 0.0, 0.0, []
+        for x, a, b in zip(sel, res[0], res[1]):
+            d1, f1 = _compare(kind, b, x[7])
+            d2, f2 = _compare(kind, b, _compare_fields(kind, a))
+            d_rec, d_old = max(d_rec, d1), max(d_old, d2)
+            if f1 or f2:
+                bad.append((x[0], f1, f2))
+        mb, ma = statistics.median(t[0]), statistics.median(t[1])
+        out["kinds"][kind] = {"calls": len(sel), "before_cpu_s": t[0], "after_cpu_s": t[1], "before_median": mb,
+                              "after_median": ma, "speedup": mb / ma, "largest_d_K_rel_vs_recorded": d_rec,
+                              "largest_d_K_rel_vs_old": d_old, "calls_with_differing_fields": bad}
+        print(f"{kind}: {len(sel)} calls, CPU before {mb:.3f} s, after {ma:.3f} s ({mb / ma:.2f}x; runs "
+              f"{[round(v, 3) for v in t[0]]} / {[round(v, 3) for v in t[1]]}); largest relative K difference "
+              f"{d_rec:.1e} (recorded), {d_old:.1e} (old); calls with a differing field: {len(bad)}", flush=True)
+    out["load_after"] = os.getloadavg()
+    print(f"load average {out['load_before']} -> {out['load_after']}")
+    with open(out_path + ".tmp", "w") as fh:
+        json.dump(out, fh, indent=1, default=str)
+    os.replace(out_path + ".tmp", out_path)
+
+
+_FIELDS = {"place": ("K", "poles", "ok", "violations", "margin_ok", "margin_violations", "notes", "records"),
+           "lqr": ("K", "Q", "ok", "violations", "margin_ok", "notes", "rho", "effort", "history")}
+
+
+def _compare_fields(kind, r):
+    """The fields of a PlaceResult / LQRResult that are compared (all but the derived eigenvalues, pole error)."""
+    return {k: getattr(r, k) for k in _FIELDS[kind]}
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--lqr":
         lqr_main(sys.argv[2:])
+    elif len(sys.argv) > 1 and sys.argv[1] == "--calls":
+        calls_main(sys.argv[2:])
     else:
         main()
