@@ -351,6 +351,7 @@ def calls_main(argv):
         record_calls(pkl)
     with open(pkl, "rb") as fh:
         raw = pickle.load(fh)
+    raw = raw["calls"] if isinstance(raw, dict) else raw  # a recording with the design dicts beside the calls
     calls = [(c, k, A, B, states, DesignTargets(dict(t[0]), margin=t[1], augmented_decay_min=t[2]), kw, ans)
              for c, k, (A, B, states, t, kw), ans in raw]
     old = {"place": _old_module(rev, "place"), "lqr": _old_module(rev, "lqr")}

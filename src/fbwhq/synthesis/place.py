@@ -415,6 +415,12 @@ def place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8,
     -------
     PlaceResult
         Never raises for an unreachable target: the record of the mode says why.
+
+    Notes
+    -----
+    Answers are kept by the exact content of the inputs (``A``, ``B`` bytes, states, every field of the
+    targets, the tolerances; 32 entries, least recently used first out): a repeated call returns a deep
+    copy of the stored answer. The computation is :func:`_place_modes`.
     """
     if hasattr(A, "A") and hasattr(A, "states"):
         states = A.states if states is None else states
