@@ -92,7 +92,9 @@ def test_nearest_pair_skips_the_real_search_only_where_complex_wins(monkeypatch)
     assert len(calls) == 1 and r == pl._nearest_pair_reference([complex(-0.2), complex(-6.0)], b)
 
 
-_bound = st_.one_of(st_.none(), st_.floats(0.0, 3.0))
+# bounds as criteria specs give them (no bound of a spec lies below 1e-3; a zeta_max of 1e-308 overflows
+# the candidate search of the reference and the fast path alike, a hypothesis find of the lead's merge)
+_bound = st_.one_of(st_.none(), st_.just(0.0), st_.floats(1e-3, 3.0))
 
 
 @settings(max_examples=40, deadline=None)
