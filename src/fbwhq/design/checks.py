@@ -220,13 +220,20 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
 GRID_EIG_COND = 1e6
 
 
-def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True) -> list:
+def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True,
+                    fast: bool = True) -> list:
     """Per c.g. ``x`` of ``xs``: every graded mode of the closed loop ``closed_fn(A(x))``, ``A(x) = a.A + (x - x1)
     dA``, at ``level`` or better. The modes are named point by point (:func:`closed_loop_modes`; participation
     from the eigenvectors of one batched ``eig`` where they are well conditioned, :data:`GRID_EIG_COND`, else the
     Schur projectors of :func:`closed_loop_assessment`), the grading batched over the grid
     (:func:`_batched_levels`); ``batched``
-    False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference)."""
+    False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference).
+
+    ``fast`` (with ``batched``): the points with well-conditioned eigenvectors named and graded together by
+    :func:`_fast_levels` (the levels :func:`_mode_rows` + :func:`_batched_levels` give, as for the robustness
+    samples; the model of each point is ``a`` with the plant ``A(x)``, what ``_airframe_n_alpha(a.replace(A=A(x)))``
+    reads); the points it leaves, and the Schur-named ones, by :func:`_mode_rows` as before. ``fast=False``: every
+    point by :func:`_mode_rows` (the path of session 5; tests/test_checks_speed.py compares them)."""
     from ..grading import _load_spec
 
     spec_obj = _load_spec(spec)
@@ -245,12 +252,24 @@ def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, b
         eigs = _eig_stack(np.array(A_cls))
     except Exception:  # noqa: BLE001 -- every point on the exact path
         return [exact(k) for k in range(len(xs))]
+    todo, items = [], []
     for k in range(len(xs)):
         # participation from the eigenvectors where they are well conditioned (mathematically the spectral
         # projectors of closed_loop_assessment's Schur namer), the Schur namer itself elsewhere
         e = eigs[k]
         if isinstance(e, Exception) or (e is not None and np.linalg.cond(e[2]) > GRID_EIG_COND):
             e = None
+        if fast and e is not None:
+            items.append((k, A_cls[k], list(names), a, A_xs[k], e))
+        else:
+            todo.append((k, e))
+    if items:  # named and graded together; the points _fast_levels leaves go to _mode_rows below
+        lv_fast, _, left = _fast_levels(spec_obj, cls, cat, items)
+        for k, lv in lv_fast.items():
+            ok[k] = all(v is not None and v <= level for v in lv.values())
+        eig_of = {it[0]: it[5] for it in items}
+        todo = sorted(todo + [(k, eig_of[k]) for k in left], key=lambda t: t[0])
+    for k, e in todo:
         try:
             _, vals, arr = _mode_rows(A_cls[k], list(names), a.replace(A=A_xs[k]), spec_obj, eig=e)
             rows.append((k, vals, arr))
