@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis import MODE_ORDER
+from ..core.constants import LN2
 from ..grading import grade_modes
 from ..model import CANONICAL_STATES, LinearModel
 
@@ -547,6 +548,70 @@ def _eig_stack(A_stack):
     return out
 
 
+#: :func:`_fast_levels` orders each mode's one or two roots by :func:`_root_order_small` and computes the parameters
+#: of every loop's mode at once by :func:`_mode_parameter_rows` (the numbers of :func:`fbwhq.core.modes._root_order` and
+#: :func:`fbwhq.core.modes.mode_parameters`, operation by operation); False: those two per mode (the reference,
+#: tests/test_robust_params.py).
+BATCHED_PARAMETERS = True
+
+
+def _root_order_small(w, idx) -> list:
+    """:func:`fbwhq.core.modes._root_order` for one or two roots without ``numpy.lexsort``: real part ascending, then
+    the larger imaginary part first, ties kept in order (lexsort is stable); more roots: ``_root_order``."""
+    from ..core.modes import _root_order
+
+    idx = list(idx)
+    if len(idx) == 1:
+        return idx
+    if len(idx) != 2:
+        return _root_order(w, idx)
+    a, b = w[idx[0]], w[idx[1]]
+    ra, rb = float(a.real), float(b.real)
+    if rb < ra or (rb == ra and -float(b.imag) < -float(a.imag)):
+        return [idx[1], idx[0]]
+    return idx
+
+
+def _mode_parameter_rows(lam: np.ndarray) -> dict:
+    """``oscillatory``, ``omega_n``, ``zeta``, ``time_constant``, ``time_to_double`` of many modes of one size, rows
+    of ``lam`` (n, k), k = 1 or 2 finite roots in ``Mode.eigenvalues`` order: the numbers
+    :func:`fbwhq.core.modes.mode_parameters` gives row by row (NaN for its None), the same operations on the same
+    numbers (elementwise ufuncs; ``math.hypot`` for an oscillatory pair's omega_n, as the scalar form)."""
+    lam = np.asarray(lam, complex)
+    n, k = lam.shape
+    tol = 1e-7 * np.maximum(np.max(np.abs(lam), axis=1), 1e-12)   # _cluster_tol of each row
+    osc = (np.abs(lam[:, 0].imag) > tol) if k == 2 else np.zeros(n, bool)
+    wn = np.full(n, np.nan)
+    zeta = np.full(n, np.nan)
+    gov = np.empty(n)
+    decaying = np.empty(n, bool)
+    if osc.any():
+        sigma = lam[osc, 0].real
+        om = np.abs(lam[osc, 0].imag)
+        w_o = np.array([math.hypot(float(s), float(o)) for s, o in zip(sigma, om)])
+        wn[osc] = w_o
+        zeta[osc] = -sigma / w_o
+        gov[osc] = sigma
+        decaying[osc] = sigma < 0
+    no = ~osc
+    if no.any():
+        re = np.sort(lam[no].real, axis=1)
+        if k == 2:
+            prod = re[:, 0] * re[:, 1]
+            pos = prod > 0
+            w_r = np.sqrt(np.where(pos, prod, 1.0))
+            z_r = -(re[:, 0] + re[:, 1]) / (2 * w_r)
+            wn[np.flatnonzero(no)[pos]] = w_r[pos]
+            zeta[np.flatnonzero(no)[pos]] = z_r[pos]
+        gov[no] = re[:, -1]
+        decaying[no] = np.all(re < 0, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # (the scalar form's inf where it overflows)
+        tc = np.where(gov != 0.0, -1.0 / gov, np.nan)
+        t2 = np.where(gov > 0, LN2 / gov, np.nan)
+    return {"oscillatory": osc, "omega_n": wn, "zeta": zeta, "time_constant": tc, "time_to_double": t2,
+            "decaying": decaying}
+
+
 def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
     """The levels :func:`_mode_rows` + :func:`_batched_levels` give, for many closed loops at once without building
     :class:`Mode` objects or per-sample value dicts: each loop's mode groups named as :func:`closed_loop_modes` names
@@ -587,10 +652,13 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
             roots = {}
             for name, idx in g["airframe"].items():
                 if name in MODE_ORDER:
-                    e = w[_root_order(w, idx)]
+                    e = w[_root_order_small(w, idx) if BATCHED_PARAMETERS else _root_order(w, idx)]
                     if len(e) != MODE_SIZES[name]:
                         raise ValueError("mode size")
-                    roots[name] = (np.asarray(e, dtype=complex), mode_parameters(e))
+                    if BATCHED_PARAMETERS and not np.all(np.isfinite(e)):
+                        raise ValueError("non-finite root")   # (eig gives finite roots; the per-loop path if not)
+                    # the parameters of all loops' modes at once below (BATCHED_PARAMETERS), else one by one
+                    roots[name] = (np.asarray(e, dtype=complex), None if BATCHED_PARAMETERS else mode_parameters(e))
             pb = np.nan
             speed = model.condition.speed
             if "dutch_roll" in roots and speed is not None and "phi" in names and "v" in names:
@@ -625,11 +693,19 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
                 continue
             present[j] = True
             eigv[j] = m[0]
+            if BATCHED_PARAMETERS:
+                continue
             osc[j] = bool(m[1]["oscillatory"])
             for p in par:
                 v = m[1][p]
                 if v is not None:
                     par[p][j] = float(v)
+        if BATCHED_PARAMETERS and present.any():
+            sel = np.flatnonzero(present)
+            pr = _mode_parameter_rows(eigv[sel])
+            osc[sel] = pr["oscillatory"]
+            for p in par:
+                par[p][sel] = pr[p]
         arrays[name] = {"present": present, "oscillatory": osc, "eigenvalues": eigv, **par}
     vals = mode_values_arrays(arrays, np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
                               spec_obj.cap_convention)
