@@ -649,14 +649,14 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
             if isinstance(g, Exception):
                 raise g
             w = g["eigenvalues"]
+            if BATCHED_PARAMETERS and not np.isfinite(w).all():
+                raise ValueError("non-finite root")   # (eig gives finite roots; the per-loop path if not)
             roots = {}
             for name, idx in g["airframe"].items():
                 if name in MODE_ORDER:
                     e = w[_root_order_small(w, idx) if BATCHED_PARAMETERS else _root_order(w, idx)]
                     if len(e) != MODE_SIZES[name]:
                         raise ValueError("mode size")
-                    if BATCHED_PARAMETERS and not np.all(np.isfinite(e)):
-                        raise ValueError("non-finite root")   # (eig gives finite roots; the per-loop path if not)
                     # the parameters of all loops' modes at once below (BATCHED_PARAMETERS), else one by one
                     roots[name] = (np.asarray(e, dtype=complex), None if BATCHED_PARAMETERS else mode_parameters(e))
             pb = np.nan

@@ -478,14 +478,7 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     x0 = np.zeros(p - 1) if d0 is None else d0
     best = (f(x0), x0)
     # Osborne-type start: balance |M|
-    absM = np.abs(M) + 1e-300
-    e = np.ones(p)
-    with np.errstate(all="ignore"):
-        for _ in range(30):
-            r = np.sqrt((absM.sum(0) - np.diag(absM) + 1e-300) / (absM.sum(1) - np.diag(absM) + 1e-300))
-            e = np.clip(e * np.sqrt(r), 1e-150, 1e150)
-            absM = np.abs(M) * e[:, None] / e[None, :]
-        x1 = np.log(e[1:] / e[0])
+    x1 = (_osborne_start if OSBORNE_DIRECT else _osborne_start_reference)(M)
     if np.all(np.isfinite(x1)) and f(x1) < best[0]:
         best = (f(x1), x1)
     if stop_below is None:
@@ -502,6 +495,40 @@ def _mu_upper(M: np.ndarray, d0=None, stop_below=None):
     if r.fun < best[0]:
         best = (float(r.fun), r.x)
     return best
+
+
+def _osborne_start_reference(M: np.ndarray) -> np.ndarray:
+    """The Osborne-type balancing of ``|M|`` :func:`_mu_upper` starts from (30 sweeps): ``log(e_i / e_0)``, i >= 1."""
+    absM = np.abs(M) + 1e-300
+    e = np.ones(M.shape[0])
+    with np.errstate(all="ignore"):
+        for _ in range(30):
+            r = np.sqrt((absM.sum(0) - np.diag(absM) + 1e-300) / (absM.sum(1) - np.diag(absM) + 1e-300))
+            e = np.clip(e * np.sqrt(r), 1e-150, 1e150)
+            absM = np.abs(M) * e[:, None] / e[None, :]
+        return np.log(e[1:] / e[0])
+
+
+def _osborne_start(M: np.ndarray) -> np.ndarray:
+    """:func:`_osborne_start_reference`'s numbers with less call overhead (called once per :func:`_mu_upper`): ``|M|``
+    once (the same values each sweep), the diagonal as a view (``np.diag`` copies the same values), ``clip`` as
+    ``minimum(maximum(x, lo), hi)`` (the same for every non-NaN x; NaN stays NaN in both), the same sums, roots and
+    products in the same order (tests/test_margins_speed.py: bit for bit)."""
+    A0 = np.abs(M)
+    absM = A0 + 1e-300
+    e = np.ones(M.shape[0])
+    sqrt, maximum, minimum = np.sqrt, np.maximum, np.minimum
+    with np.errstate(all="ignore"):
+        for _ in range(30):
+            dg = absM.diagonal()
+            r = sqrt((absM.sum(0) - dg + 1e-300) / (absM.sum(1) - dg + 1e-300))
+            e = minimum(maximum(e * sqrt(r), 1e-150), 1e150)
+            absM = A0 * e[:, None] / e[None, :]
+        return np.log(e[1:] / e[0])
+
+
+#: :func:`_mu_upper`'s Osborne start by :func:`_osborne_start` (False: :func:`_osborne_start_reference`).
+OSBORNE_DIRECT = True
 
 
 def _sigma_of(M: np.ndarray):
