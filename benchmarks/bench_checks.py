@@ -5,6 +5,12 @@ Run by hand (not a test)::
     PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py [--before REV] [--repeats 5] [--case 2e]
     PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_checks.py --attempts 2e 1a 1d --before 22a9ed0
 
+``--all-cases PICKLE`` (session 6): records the three checks' calls of all 18 robust designs once into ``PICKLE`` (the
+manoeuvre's closed-loop function left out: rebuilt from the last robustness call's model, controller, limits and loop
+options, with each module's own ``aircraft_loop``), or loads them when the file exists, and replays them on the before
+and after modules alternately (CPU seconds, ``time.process_time``, medians), with the largest relative differences and
+whether the gate verdicts and the robustness and manoeuvre records are identical.
+
 ``--attempts CASE ...`` (session 5): records every ``orchestrate._evaluate`` call of the robust designs and their final
 checks (step responses, limit checks), and replays them on the before and after modules alternately (per attempt,
 per method, in all; the largest relative difference of the assessments). Without it:
@@ -225,6 +231,78 @@ def attempts_main(args):
           + (f" at {worst[1]}" if worst[0] else ""))
 
 
+ALL_CASES = [f"1{c}" for c in "abcdefghij"] + [f"2{c}" for c in "abcdefgh"]
+
+
+def all_cases_main(args):
+    """``--all-cases PICKLE``: the recorded checks of the 18 robust designs, before and after, alternately."""
+    import pickle
+
+    path = Path(args.all_cases)
+    if path.exists():
+        rec = pickle.loads(path.read_bytes())
+    else:
+        rec = {}
+        for case in ALL_CASES:
+            r, _, t = record(case)
+            r["manoeuvre"] = [((a[:2] + (None,) + a[3:]), kw) for a, kw in r["manoeuvre"]]
+            rec[case] = r
+            print(f"recorded {case} ({t:.1f} s)", file=sys.stderr)
+        path.write_bytes(pickle.dumps(rec))
+    from fbwhq.design import checks as new
+
+    old = load_before(args.before)["checks"]
+
+    def calls(mod, case, name):
+        r0 = rec[case]
+        if hasattr(mod, "_VERDICTS"):   # as in one design: no verdicts of an earlier replay to share
+            mod._VERDICTS.clear()
+        model, ctl, limits = r0["robustness"][-1][0][:3]
+        lo = r0["robustness"][-1][1].get("loop_options") or {}
+        out = []
+        for a, kw in r0[name]:
+            if name == "manoeuvre":
+                a = a[:2] + ((lambda Ap: mod.aircraft_loop(model.replace(A=Ap), ctl, limits, **lo)[0].closed_loop()),
+                             ) + a[3:]
+            r = getattr(mod, name)(*a, **kw)
+            out.append(r.to_dict() if name == "gate_of" else r)
+        return out
+
+    names = ("gate_of", "robustness", "manoeuvre")
+    load0 = os.getloadavg()
+    times = {n: {"before": [], "after": []} for n in names}
+    res = {}
+    for rep in range(args.repeats):
+        for n in names:
+            order = (("before", old), ("after", new)) if rep % 2 == 0 else (("after", new), ("before", old))
+            for tag, mod in order:
+                t = time.process_time()
+                res[(n, tag)] = {c: calls(mod, c, n) for c in rec}
+                times[n][tag].append(time.process_time() - t)
+    load1 = os.getloadavg()
+    print(f"the recorded checks of the 18 robust designs ({args.all_cases}); before = {args.before}; {args.repeats} "
+          f"repeats alternately (order swapped every repeat), medians of CPU seconds; load average {load0[0]:.2f} -> "
+          f"{load1[0]:.2f}")
+    print()
+    print("| check | calls | before [CPU s] | after [CPU s] | before/after | largest relative difference |")
+    print("|---|---|---|---|---|---|")
+    tb = ta = 0.0
+    for n in names:
+        b, a = statistics.median(times[n]["before"]), statistics.median(times[n]["after"])
+        tb, ta = tb + b, ta + a
+        d, where = max_rel(res[(n, "before")], res[(n, "after")])
+        k = sum(len(rec[c][n]) for c in rec)
+        print(f"| {n} | {k} | {b:.3f} | {a:.3f} | {b / a:.2f}x | {d:.3g}{' at ' + where if d else ''} |")
+    print(f"| all three | | {tb:.3f} | {ta:.3f} | {tb / ta:.2f}x | |")
+    same = all([c["passed"] for c in x["gate"]] == [c["passed"] for c in y["gate"]]
+               and [c["name"] for c in x["gate"]] == [c["name"] for c in y["gate"]]
+               for c in rec for x, y in zip(res[("gate_of", "before")][c], res[("gate_of", "after")][c]))
+    print()
+    print(f"gate verdicts identical: {same}; robustness records identical: "
+          f"{res[('robustness', 'before')] == res[('robustness', 'after')]}; manoeuvre records identical: "
+          f"{res[('manoeuvre', 'before')] == res[('manoeuvre', 'after')]}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--before", default="9ed6903")
@@ -235,7 +313,12 @@ def main(argv=None):
     ap.add_argument("--attempts", nargs="*", metavar="CASE", dest="cases", default=None,
                     help="time each attempt's evaluation (loop, grades, gate) and the final checks of these cases "
                          "(session 5) instead of the three checks")
+    ap.add_argument("--all-cases", metavar="PICKLE", default=None,
+                    help="record (once) and replay the three checks of all 18 robust designs (session 6)")
     args = ap.parse_args(argv)
+    if args.all_cases:
+        all_cases_main(args)
+        return
     if args.cases is not None:
         attempts_main(args)
         return
