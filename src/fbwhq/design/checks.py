@@ -254,11 +254,14 @@ def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, b
     except Exception:  # noqa: BLE001 -- every point on the exact path
         return [exact(k) for k in range(len(xs))]
     todo, items = [], []
+    # cond(V) of every point's eigenvectors (one batched SVD: numpy.linalg.cond runs the same LAPACK call per matrix)
+    vs = [k for k, e in enumerate(eigs) if e is not None and not isinstance(e, Exception)]
+    conds = dict(zip(vs, np.linalg.cond(np.array([eigs[k][2] for k in vs])))) if vs else {}
     for k in range(len(xs)):
         # participation from the eigenvectors where they are well conditioned (mathematically the spectral
         # projectors of closed_loop_assessment's Schur namer), the Schur namer itself elsewhere
         e = eigs[k]
-        if isinstance(e, Exception) or (e is not None and np.linalg.cond(e[2]) > GRID_EIG_COND):
+        if isinstance(e, Exception) or (e is not None and conds[k] > GRID_EIG_COND):
             e = None
         if fast and e is not None:
             items.append((k, A_cls[k], list(names), a, A_xs[k], e))
@@ -417,13 +420,32 @@ def gate_of(model: LinearModel, loop, cl: ClosedLoop, level: int, limits: dict, 
 def expected_levels(levels: dict, expected=EXPECTED_MODES) -> dict:
     """``levels`` of the ``expected`` modes (default :data:`EXPECTED_MODES`; :func:`expected_modes` for a
     4-state model), each present (a missing one: None = not graded); other modes left out."""
-    keep = {a for g in expected for a in ((g,) if isinstance(g, str) else g)}
+    keep, groups = _expected_sets(expected)
     out = {k: v for k, v in levels.items() if k in keep}
-    for group in expected:
-        alts = (group,) if isinstance(group, str) else group
+    for alts in groups:
         if not any(a in out for a in alts):
             out[alts[0]] = None
     return out
+
+
+_EXPECTED_SETS: dict = {}
+
+
+def _expected_sets(expected) -> tuple:
+    """``(set of every mode name in expected, each group as a tuple of alternatives)`` for :func:`expected_levels`
+    (kept per ``expected`` tuple: the robustness check asks for the same groups for every sample)."""
+    try:
+        got = _EXPECTED_SETS.get(expected)
+    except TypeError:   # not hashable (a list): computed each time
+        got, expected_key = None, None
+    else:
+        expected_key = expected
+    if got is None:
+        groups = tuple((g,) if isinstance(g, str) else tuple(g) for g in expected)
+        got = (frozenset(a for alts in groups for a in alts), groups)
+        if expected_key is not None:
+            _EXPECTED_SETS[expected_key] = got
+    return got
 
 
 def levels_met(levels: dict, level: int, expected=EXPECTED_MODES) -> bool:
