@@ -109,3 +109,65 @@ def test_a_grid_point_the_fast_path_leaves_goes_to_the_per_point_rows(designs, m
 
     monkeypatch.setattr(checks, "_fast_levels", leave_odd)
     assert checks._target_on_grid(a, x1, dA, xs, close, names, spec, cls, cat, 1) == ref
+
+
+@pytest.mark.parametrize("name", ["2e-lqr", "1d-structured", "1a-place"])
+def test_closed_loop_fn_equals_aircraft_loop_bit_for_bit_on_the_cg_grid(designs, name):
+    """checks.closed_loop_fn (the nominal loop as a template once it reproduced a loop off the nominal A) against
+    aircraft_loop(...).closed_loop() rebuilt at every c.g. of a grid reaching 0.6 m.a.c. beyond the pair, and the
+    manoeuvre record with it against the record with the loop rebuilt each time."""
+    m, spec, cls, cat, lim, ctl = designs[name]
+    a, x1, dA, xs, close_ref, names = _grid(designs[name])
+    close = checks.closed_loop_fn(m, ctl, lim)
+    assert np.array_equal(close(m.A), close_ref(m.A))   # the nominal A first: not the template's trial
+    for x in xs:
+        A_x = a.A + (x - x1) * dA
+        assert np.array_equal(close(A_x), close_ref(A_x)), (name, x)
+    p = cg_partner(m)
+    p = load_model(p) if isinstance(p, str) else p
+    level = 1
+    new = checks.manoeuvre(m, p, checks.closed_loop_fn(m, ctl, lim), names, spec, cls, cat, level)
+    ref = checks.manoeuvre(m, p, checks.closed_loop_fn(m, ctl, lim, template=False), names, spec, cls, cat, level)
+    assert new == ref
+
+
+def test_closed_loop_fn_tries_the_template_off_the_nominal_a_only(designs, monkeypatch):
+    m, spec, cls, cat, lim, ctl = designs["2e-lqr"]
+    tried = []
+    orig = checks._LoopTemplate.of
+
+    def of(*args):
+        t = orig(*args)
+        tried.append(t)
+        return t
+
+    monkeypatch.setattr(checks._LoopTemplate, "of", staticmethod(of))
+    close = checks.closed_loop_fn(m, ctl, lim)
+    close(m.A)
+    close(m.A.copy())
+    assert tried == []   # the nominal A cannot show whether the controller reads the plant
+    A2 = m.A * 1.01
+    assert np.array_equal(close(A2), checks.aircraft_loop(m.replace(A=A2), ctl, lim)[0].closed_loop())
+    assert len(tried) == 1 and tried[0] is not None   # a state feedback: the template applies
+    close(m.A * 0.99)
+    assert len(tried) == 1
+
+
+def test_closed_loop_fn_without_template_for_a_controller_that_reads_the_plant(designs, monkeypatch):
+    """A loop gain that depends on the plant (as the structured SAS's n_z signal does): the template's trial fails,
+    every later call rebuilds the loop (the same closed loops as aircraft_loop)."""
+    m, spec, cls, cat, lim, ctl = designs["2e-lqr"]
+    orig = checks.aircraft_loop
+
+    def reading(model, controller, limits, **kw):
+        loop, notes = orig(model, controller, limits, **kw)
+        C = np.array(loop.C)
+        C[0, 0] += 1e-3 * float(model.A[0, 0])   # a gain that reads the plant's A
+        import dataclasses
+        return dataclasses.replace(loop, C=C), notes
+
+    monkeypatch.setattr(checks, "aircraft_loop", reading)
+    close = checks.closed_loop_fn(m, ctl, lim)
+    for f in (1.0, 1.02, 0.97, 1.05):
+        A = m.A * f
+        assert np.array_equal(close(A), reading(m.replace(A=A), ctl, lim)[0].closed_loop())

@@ -815,6 +815,33 @@ class _LoopTemplate:
             return None
 
 
+def closed_loop_fn(model: LinearModel, controller, limits, loop_options=None, *, template: bool = True):
+    """``close(A) -> aircraft_loop(model.replace(A=A), controller, limits, **loop_options)[0].closed_loop()`` (the
+    closed loop of the same controller on the airframe ``A``, for :func:`manoeuvre`'s c.g. grid and points). With
+    ``template`` (default): the nominal loop as a :class:`_LoopTemplate` with ``A`` assigned (the same operations on
+    the same numbers), tried on the first call with an ``A`` other than ``model.A`` (a controller rebuilt for the plant
+    that reads it then has another loop gain, and no template is used) and used after it reproduced that call's loop
+    bit for bit, only for a finite ``A`` of the plant's shape; otherwise, and with ``template=False``, the loop
+    rebuilt each time (tests/test_checks_speed.py)."""
+    opts = dict(loop_options or {})
+    state = {"tried": not template, "template": None}
+    A0 = np.asarray(model.A, float)
+
+    def close(Ap):
+        A = np.asarray(Ap, float)
+        t = state["template"]
+        if t is not None and A.shape == (t.n, t.n) and np.isfinite(A).all():
+            return t.closed_loop_of(A, model.B)
+        pm = model.replace(A=A)
+        lp = aircraft_loop(pm, controller, limits, **opts)[0]
+        if not state["tried"] and not (A.shape == A0.shape and np.array_equal(A, A0)):
+            state["tried"] = True
+            state["template"] = _LoopTemplate.of(model, controller, limits, opts, pm, lp)
+        return lp.closed_loop()
+
+    return close
+
+
 def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
                     loop_options=None, *, fast: bool = True) -> list:
     """:func:`robust_verdict` on every sample, with the grading batched. Each sample's loop (the nominal loop as a

@@ -326,8 +326,7 @@ def design(model: LinearModel, target: str = "level1", method: str = "auto", *, 
     by_name = None if ctl.gains is None else dict(ctl.gains)
     target_met = bool(met and g.passed and gate)
 
-    def close(Ap):
-        return _checks.aircraft_loop(model.replace(A=Ap), ctl, limits, **loop_options)[0].closed_loop()
+    close = _checks.closed_loop_fn(model, ctl, limits, loop_options)   # aircraft_loop(...).closed_loop() of A
 
     reasons = []
     every = ("every mode and the CAP" if tuple(model.states) == CANONICAL_STATES else
