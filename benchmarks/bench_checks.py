@@ -7,9 +7,10 @@ Run by hand (not a test)::
 
 ``--all-cases PICKLE`` (session 6): records the three checks' calls of all 18 robust designs once into ``PICKLE`` (the
 manoeuvre's closed-loop function left out: rebuilt from the last robustness call's model, controller, limits and loop
-options, with each module's own ``aircraft_loop``), or loads them when the file exists, and replays them on the before
-and after modules alternately (CPU seconds, ``time.process_time``, medians), with the largest relative differences and
-whether the gate verdicts and the robustness and manoeuvre records are identical.
+options as each version's design builds it, ``checks.closed_loop_fn`` where it exists, else ``aircraft_loop`` per
+call), or loads them when the file exists, and replays them on the before and after modules alternately (CPU seconds,
+``time.process_time``, medians), with the largest relative differences and whether the gate verdicts and the
+robustness and manoeuvre records are identical.
 
 ``--attempts CASE ...`` (session 5): records every ``orchestrate._evaluate`` call of the robust designs and their final
 checks (step responses, limit checks), and replays them on the before and after modules alternately (per attempt,
@@ -262,8 +263,10 @@ def all_cases_main(args):
         out = []
         for a, kw in r0[name]:
             if name == "manoeuvre":
-                a = a[:2] + ((lambda Ap: mod.aircraft_loop(model.replace(A=Ap), ctl, limits, **lo)[0].closed_loop()),
-                             ) + a[3:]
+                # the closed-loop function each version's design hands to manoeuvre (session 6: closed_loop_fn)
+                close = (mod.closed_loop_fn(model, ctl, limits, lo) if hasattr(mod, "closed_loop_fn") else
+                         (lambda Ap: mod.aircraft_loop(model.replace(A=Ap), ctl, limits, **lo)[0].closed_loop()))
+                a = a[:2] + (close,) + a[3:]
             r = getattr(mod, name)(*a, **kw)
             out.append(r.to_dict() if name == "gate_of" else r)
         return out
