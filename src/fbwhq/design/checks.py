@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..analysis import MODE_ORDER
+from ..core.constants import LN2
 from ..grading import grade_modes
 from ..model import CANONICAL_STATES, LinearModel
 
@@ -220,13 +221,20 @@ def manoeuvre(model, partner, closed_fn, names, spec, cls, cat, level) -> dict:
 GRID_EIG_COND = 1e6
 
 
-def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True) -> list:
+def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, batched: bool = True,
+                    fast: bool = True) -> list:
     """Per c.g. ``x`` of ``xs``: every graded mode of the closed loop ``closed_fn(A(x))``, ``A(x) = a.A + (x - x1)
     dA``, at ``level`` or better. The modes are named point by point (:func:`closed_loop_modes`; participation
     from the eigenvectors of one batched ``eig`` where they are well conditioned, :data:`GRID_EIG_COND`, else the
     Schur projectors of :func:`closed_loop_assessment`), the grading batched over the grid
     (:func:`_batched_levels`); ``batched``
-    False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference)."""
+    False, or a point whose batched path raises: :func:`closed_loop_assessment` per point (the reference).
+
+    ``fast`` (with ``batched``): the points with well-conditioned eigenvectors named and graded together by
+    :func:`_fast_levels` (the levels :func:`_mode_rows` + :func:`_batched_levels` give, as for the robustness
+    samples; the model of each point is ``a`` with the plant ``A(x)``, what ``_airframe_n_alpha(a.replace(A=A(x)))``
+    reads); the points it leaves, and the Schur-named ones, by :func:`_mode_rows` as before. ``fast=False``: every
+    point by :func:`_mode_rows` (the path of session 5; tests/test_checks_speed.py compares them)."""
     from ..grading import _load_spec
 
     spec_obj = _load_spec(spec)
@@ -245,12 +253,27 @@ def _target_on_grid(a, x1, dA, xs, closed_fn, names, spec, cls, cat, level, *, b
         eigs = _eig_stack(np.array(A_cls))
     except Exception:  # noqa: BLE001 -- every point on the exact path
         return [exact(k) for k in range(len(xs))]
+    todo, items = [], []
+    # cond(V) of every point's eigenvectors (one batched SVD: numpy.linalg.cond runs the same LAPACK call per matrix)
+    vs = [k for k, e in enumerate(eigs) if e is not None and not isinstance(e, Exception)]
+    conds = dict(zip(vs, np.linalg.cond(np.array([eigs[k][2] for k in vs])))) if vs else {}
     for k in range(len(xs)):
         # participation from the eigenvectors where they are well conditioned (mathematically the spectral
         # projectors of closed_loop_assessment's Schur namer), the Schur namer itself elsewhere
         e = eigs[k]
-        if isinstance(e, Exception) or (e is not None and np.linalg.cond(e[2]) > GRID_EIG_COND):
+        if isinstance(e, Exception) or (e is not None and conds[k] > GRID_EIG_COND):
             e = None
+        if fast and e is not None:
+            items.append((k, A_cls[k], list(names), a, A_xs[k], e))
+        else:
+            todo.append((k, e))
+    if items:  # named and graded together; the points _fast_levels leaves go to _mode_rows below
+        lv_fast, _, left = _fast_levels(spec_obj, cls, cat, items)
+        for k, lv in lv_fast.items():
+            ok[k] = all(v is not None and v <= level for v in lv.values())
+        eig_of = {it[0]: it[5] for it in items}
+        todo = sorted(todo + [(k, eig_of[k]) for k in left], key=lambda t: t[0])
+    for k, e in todo:
         try:
             _, vals, arr = _mode_rows(A_cls[k], list(names), a.replace(A=A_xs[k]), spec_obj, eig=e)
             rows.append((k, vals, arr))
@@ -397,13 +420,32 @@ def gate_of(model: LinearModel, loop, cl: ClosedLoop, level: int, limits: dict, 
 def expected_levels(levels: dict, expected=EXPECTED_MODES) -> dict:
     """``levels`` of the ``expected`` modes (default :data:`EXPECTED_MODES`; :func:`expected_modes` for a
     4-state model), each present (a missing one: None = not graded); other modes left out."""
-    keep = {a for g in expected for a in ((g,) if isinstance(g, str) else g)}
+    keep, groups = _expected_sets(expected)
     out = {k: v for k, v in levels.items() if k in keep}
-    for group in expected:
-        alts = (group,) if isinstance(group, str) else group
+    for alts in groups:
         if not any(a in out for a in alts):
             out[alts[0]] = None
     return out
+
+
+_EXPECTED_SETS: dict = {}
+
+
+def _expected_sets(expected) -> tuple:
+    """``(set of every mode name in expected, each group as a tuple of alternatives)`` for :func:`expected_levels`
+    (kept per ``expected`` tuple: the robustness check asks for the same groups for every sample)."""
+    try:
+        got = _EXPECTED_SETS.get(expected)
+    except TypeError:   # not hashable (a list): computed each time
+        got, expected_key = None, None
+    else:
+        expected_key = expected
+    if got is None:
+        groups = tuple((g,) if isinstance(g, str) else tuple(g) for g in expected)
+        got = (frozenset(a for alts in groups for a in alts), groups)
+        if expected_key is not None:
+            _EXPECTED_SETS[expected_key] = got
+    return got
 
 
 def levels_met(levels: dict, level: int, expected=EXPECTED_MODES) -> bool:
@@ -528,6 +570,70 @@ def _eig_stack(A_stack):
     return out
 
 
+#: :func:`_fast_levels` orders each mode's one or two roots by :func:`_root_order_small` and computes the parameters
+#: of every loop's mode at once by :func:`_mode_parameter_rows` (the numbers of :func:`fbwhq.core.modes._root_order` and
+#: :func:`fbwhq.core.modes.mode_parameters`, operation by operation); False: those two per mode (the reference,
+#: tests/test_robust_params.py).
+BATCHED_PARAMETERS = True
+
+
+def _root_order_small(w, idx) -> list:
+    """:func:`fbwhq.core.modes._root_order` for one or two roots without ``numpy.lexsort``: real part ascending, then
+    the larger imaginary part first, ties kept in order (lexsort is stable); more roots: ``_root_order``."""
+    from ..core.modes import _root_order
+
+    idx = list(idx)
+    if len(idx) == 1:
+        return idx
+    if len(idx) != 2:
+        return _root_order(w, idx)
+    a, b = w[idx[0]], w[idx[1]]
+    ra, rb = float(a.real), float(b.real)
+    if rb < ra or (rb == ra and -float(b.imag) < -float(a.imag)):
+        return [idx[1], idx[0]]
+    return idx
+
+
+def _mode_parameter_rows(lam: np.ndarray) -> dict:
+    """``oscillatory``, ``omega_n``, ``zeta``, ``time_constant``, ``time_to_double`` of many modes of one size, rows
+    of ``lam`` (n, k), k = 1 or 2 finite roots in ``Mode.eigenvalues`` order: the numbers
+    :func:`fbwhq.core.modes.mode_parameters` gives row by row (NaN for its None), the same operations on the same
+    numbers (elementwise ufuncs; ``math.hypot`` for an oscillatory pair's omega_n, as the scalar form)."""
+    lam = np.asarray(lam, complex)
+    n, k = lam.shape
+    tol = 1e-7 * np.maximum(np.max(np.abs(lam), axis=1), 1e-12)   # _cluster_tol of each row
+    osc = (np.abs(lam[:, 0].imag) > tol) if k == 2 else np.zeros(n, bool)
+    wn = np.full(n, np.nan)
+    zeta = np.full(n, np.nan)
+    gov = np.empty(n)
+    decaying = np.empty(n, bool)
+    if osc.any():
+        sigma = lam[osc, 0].real
+        om = np.abs(lam[osc, 0].imag)
+        w_o = np.array([math.hypot(float(s), float(o)) for s, o in zip(sigma, om)])
+        wn[osc] = w_o
+        zeta[osc] = -sigma / w_o
+        gov[osc] = sigma
+        decaying[osc] = sigma < 0
+    no = ~osc
+    if no.any():
+        re = np.sort(lam[no].real, axis=1)
+        if k == 2:
+            prod = re[:, 0] * re[:, 1]
+            pos = prod > 0
+            w_r = np.sqrt(np.where(pos, prod, 1.0))
+            z_r = -(re[:, 0] + re[:, 1]) / (2 * w_r)
+            wn[np.flatnonzero(no)[pos]] = w_r[pos]
+            zeta[np.flatnonzero(no)[pos]] = z_r[pos]
+        gov[no] = re[:, -1]
+        decaying[no] = np.all(re < 0, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # (the scalar form's inf where it overflows)
+        tc = np.where(gov != 0.0, -1.0 / gov, np.nan)
+        t2 = np.where(gov > 0, LN2 / gov, np.nan)
+    return {"oscillatory": osc, "omega_n": wn, "zeta": zeta, "time_constant": tc, "time_to_double": t2,
+            "decaying": decaying}
+
+
 def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
     """The levels :func:`_mode_rows` + :func:`_batched_levels` give, for many closed loops at once without building
     :class:`Mode` objects or per-sample value dicts: each loop's mode groups named as :func:`closed_loop_modes` names
@@ -565,13 +671,16 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
             if isinstance(g, Exception):
                 raise g
             w = g["eigenvalues"]
+            if BATCHED_PARAMETERS and not np.isfinite(w).all():
+                raise ValueError("non-finite root")   # (eig gives finite roots; the per-loop path if not)
             roots = {}
             for name, idx in g["airframe"].items():
                 if name in MODE_ORDER:
-                    e = w[_root_order(w, idx)]
+                    e = w[_root_order_small(w, idx) if BATCHED_PARAMETERS else _root_order(w, idx)]
                     if len(e) != MODE_SIZES[name]:
                         raise ValueError("mode size")
-                    roots[name] = (np.asarray(e, dtype=complex), mode_parameters(e))
+                    # the parameters of all loops' modes at once below (BATCHED_PARAMETERS), else one by one
+                    roots[name] = (np.asarray(e, dtype=complex), None if BATCHED_PARAMETERS else mode_parameters(e))
             pb = np.nan
             speed = model.condition.speed
             if "dutch_roll" in roots and speed is not None and "phi" in names and "v" in names:
@@ -606,11 +715,19 @@ def _fast_levels(spec_obj, cls, cat, items) -> tuple[dict, dict, list]:
                 continue
             present[j] = True
             eigv[j] = m[0]
+            if BATCHED_PARAMETERS:
+                continue
             osc[j] = bool(m[1]["oscillatory"])
             for p in par:
                 v = m[1][p]
                 if v is not None:
                     par[p][j] = float(v)
+        if BATCHED_PARAMETERS and present.any():
+            sel = np.flatnonzero(present)
+            pr = _mode_parameter_rows(eigv[sel])
+            osc[sel] = pr["oscillatory"]
+            for p in par:
+                par[p][sel] = pr[p]
         arrays[name] = {"present": present, "oscillatory": osc, "eigenvalues": eigv, **par}
     vals = mode_values_arrays(arrays, np.array([r[3] for r in rows]), np.array([r[4] for r in rows]),
                               spec_obj.cap_convention)
@@ -696,6 +813,33 @@ class _LoopTemplate:
             return t if same else None
         except Exception:  # noqa: BLE001 -- no template: every sample on the general path
             return None
+
+
+def closed_loop_fn(model: LinearModel, controller, limits, loop_options=None, *, template: bool = True):
+    """``close(A) -> aircraft_loop(model.replace(A=A), controller, limits, **loop_options)[0].closed_loop()`` (the
+    closed loop of the same controller on the airframe ``A``, for :func:`manoeuvre`'s c.g. grid and points). With
+    ``template`` (default): the nominal loop as a :class:`_LoopTemplate` with ``A`` assigned (the same operations on
+    the same numbers), tried on the first call with an ``A`` other than ``model.A`` (a controller rebuilt for the plant
+    that reads it then has another loop gain, and no template is used) and used after it reproduced that call's loop
+    bit for bit, only for a finite ``A`` of the plant's shape; otherwise, and with ``template=False``, the loop
+    rebuilt each time (tests/test_checks_speed.py)."""
+    opts = dict(loop_options or {})
+    state = {"tried": not template, "template": None}
+    A0 = np.asarray(model.A, float)
+
+    def close(Ap):
+        A = np.asarray(Ap, float)
+        t = state["template"]
+        if t is not None and A.shape == (t.n, t.n) and np.isfinite(A).all():
+            return t.closed_loop_of(A, model.B)
+        pm = model.replace(A=A)
+        lp = aircraft_loop(pm, controller, limits, **opts)[0]
+        if not state["tried"] and not (A.shape == A0.shape and np.array_equal(A, A0)):
+            state["tried"] = True
+            state["template"] = _LoopTemplate.of(model, controller, limits, opts, pm, lp)
+        return lp.closed_loop()
+
+    return close
 
 
 def robust_verdicts(model: LinearModel, controller, limits, spec, cls, cat, level, A_stack, B_stack,
