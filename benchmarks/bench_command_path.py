@@ -7,7 +7,7 @@ robust=True, cg_partner=...)``, checks on), keeps the arguments of its ``command
 that step alternately with the base commit's ``fbwhq.loes``, ``fbwhq.equivalent`` and
 ``fbwhq.synthesis.command`` (``git show REF:path``, loaded under private names beside this tree's modules; the
 modules they import are this tree's, which this work does not change) and with this tree's, ``--repeats`` times
-each (medians). Counts the least-squares starts and residual / Jacobian evaluations of both, prints the largest
+each (CPU seconds, time.process_time; medians). Counts the least-squares starts and residual / Jacobian evaluations of both, prints the largest
 differences between the two results (strings and booleans must be identical; target_met, reasons and notes are
 asserted identical) and writes benchmarks/results/command-path.md.
 """
@@ -156,6 +156,7 @@ def main(argv=None):
     ap.add_argument("cases", nargs="*", default=list(ALL))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--base", default="main")
+    ap.add_argument("--helper", default="loes, session 6", help="who ran it (named in the header)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "command-path.md"))
     a = ap.parse_args(argv)
     base = load_base(a.base)
@@ -170,9 +171,9 @@ def main(argv=None):
         for _ in range(a.repeats):
             for which, step in runs.items():
                 clear(base)
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 outs[which] = step(result, model, **kw)
-                t[which].append(time.perf_counter() - t0)
+                t[which].append(time.process_time() - t0)
         clear(base)
         cnt = {"base": counted(runs["base"], base["loes"], result, model, kw)}
         clear(base)
@@ -197,12 +198,12 @@ def main(argv=None):
     tb, tn = sum(r[1]["base"] for r in rows), sum(r[1]["new"] for r in rows)
     lines = ["# The command-path step: this tree against its base (issue 16)", "",
              f"`python benchmarks/bench_command_path.py --repeats {a.repeats} --base {a.base}` ({a.base} = {base_rev}; "
-             f"helper \"cmdpath\", session 5): one process; each case designed as the campaign does (robust, c.g. "
+             f"helper \"{a.helper}\"): one process; each case designed as the campaign does (robust, c.g. "
              "partner, checks on), then its `command_path_step` run alternately with the base commit's loes / "
-             f"equivalent / synthesis.command and with this tree's; medians of {a.repeats}. Load average "
+             f"equivalent / synthesis.command and with this tree's; CPU seconds (time.process_time), medians of {a.repeats}. Load average "
              f"(1/5/15 min) before {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, after "
              f"{load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f} (2 shared cores: compare ratios, not seconds).", "",
-             "| case | base [s] | this tree [s] | ratio | starts | stopped (joined) | residuals base / now | Jacobians base / now |",
+             "| case | base [CPU s] | this tree [CPU s] | ratio | starts | stopped (joined) | residuals base / now | Jacobians base / now |",
              "|---|---|---|---|---|---|---|---|"]
     for case, med, cnt, _, _ in rows:
         b, n = cnt["base"], cnt["new"]

@@ -765,8 +765,91 @@ def _problem(models, data, fixed, phase_weight):
             parts.append(kphase * (d - 2.0 * math.pi * np.round((np.add.reduce(d) / n) / (2.0 * math.pi))))
         return np.concatenate(parts)
 
-    return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
-                log_h=log_h, channel_params=channel_params, resid_fast=resid_fast)
+    if not _PLANNED:
+        return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
+                    log_h=log_h, channel_params=channel_params, resid_fast=resid_fast)
+
+    # session 6 (helper "loes"): the same residual and Jacobian, bit for bit (tests compare them with resid_fast /
+    # jac above, the reference), from a plan made once per problem: each channel's factors with their parameter
+    # keys and Jacobian columns, s^2 and -s formed once (the same products), the response called with the values
+    # themselves where the channel's keys are the form's own names, and the phase unwrapped without its
+    # correction pass where no step reaches pi (the correction is then +0.0 everywhere)
+    own = [all(pn == key for pn, key in keys) for _, keys, *_ in sdat]
+    plan = []
+    for (ch, form, _, pmap), (sc, n) in zip(models, jscale):
+        s = 1j * data[ch][0]
+        facs = []
+        for fac in _FACTORS[form]:
+            if fac[0] == "lin":
+                key = pmap.get(fac[1], fac[1])
+                if key in col:
+                    facs.append((0, key, fac[2], col[key]))
+            elif fac[0] == "quad":
+                (k1, k0), e = fac[1], fac[2]
+                key1, key0 = pmap.get(k1, k1), pmap.get(k0, k0)
+                if key1 in col or key0 in col:
+                    facs.append((1, (key1, key0), e, (col.get(key1), col.get(key0))))
+            else:
+                key = pmap.get(fac[1], fac[1])
+                if key in col:
+                    facs.append((2, key, None, col[key]))
+        plan.append((s, s * s, -s, facs, -sc * kg, -sc * kp, n))
+    m_free = len(names)
+
+    def resid_planned(x, signs):
+        vals = dict(fixed)
+        vals.update(zip(names, x))
+        parts = []
+        for (response, keys, s, h, lh, kgain, kphase), sg, mine in zip(sdat, signs, own):
+            S = response(vals if mine else {pn: vals[key] for pn, key in keys}, s)
+            n = lh.size
+            g = sg * 10 ** (np.add.reduce(lh - np.log10(np.abs(S))) / n)
+            ratio = h / (g * S)
+            d = _unwrap_planned(np.angle(ratio))
+            parts.append(kgain * np.log10(np.abs(ratio)))
+            parts.append(kphase * (d - 2.0 * math.pi * np.round((np.add.reduce(d) / n) / (2.0 * math.pi))))
+        return np.concatenate(parts)
+
+    def jac_planned(x, signs):
+        vals = dict(fixed)
+        vals.update(zip(names, x))
+        blocks = []
+        for s, s2, ms, facs, cg, cp, n in plan:
+            D = np.zeros((n, m_free), dtype=complex)
+            for kind, key, e, c in facs:
+                if kind == 0:
+                    D[:, c] += e / (s + vals[key])
+                elif kind == 1:
+                    inv = e / (s2 + vals[key[0]] * s + vals[key[1]])
+                    if c[0] is not None:
+                        D[:, c[0]] += s * inv
+                    if c[1] is not None:
+                        D[:, c[1]] += inv
+                else:
+                    D[:, c] += ms
+            Dr = D.real
+            blocks.append(np.concatenate([cg * (Dr - np.add.reduce(Dr, axis=0) / n), cp * D.imag]))
+        return np.concatenate(blocks)
+
+    return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac_planned,
+                log_h=log_h, channel_params=channel_params, resid_fast=resid_planned, resid_fast_ref=resid_fast,
+                jac_ref=jac)
+
+
+#: The residual and Jacobian of the fits from a plan made once per problem (``_problem``: the same arrays bit
+#: for bit as its ``resid_fast`` / ``jac``, kept as ``resid_fast_ref`` / ``jac_ref``); False = those.
+_PLANNED = True
+
+
+def _unwrap_planned(p):
+    """:func:`_unwrap` bit for bit: where no step between neighbours reaches pi its correction is +0.0 everywhere
+    (``up[1:] = p[1:] + 0.0``), without forming it."""
+    dd = p[1:] - p[:-1]
+    if (np.abs(dd) < math.pi).all():
+        up = p + 0.0
+        up[0] = p[0]
+        return up
+    return _unwrap(p)
 
 
 def _unwrap(p):
@@ -796,11 +879,22 @@ _ANALYTIC = True
 #: another start: its parameters agree to the optimiser's tolerance on a flat optimum, up to 1.5e-7).
 _JOIN = True
 #: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-]
-#: (the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have ended
-#: 75 % lower than the start it came near).
-JOIN_RTOL = 1.0e-2
+#: (session 5, the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have
+#: ended 75 % lower than the start it came near). Session 6 (helper "loes"): 0.02, with :data:`_JOIN_SEGMENTS`.
+JOIN_RTOL = 2.0e-2
 #: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
 JOIN_FLOOR = 1.0e-2
+#: A start is also stopped where its iterate comes within :data:`JOIN_RTOL` (every parameter, relative to the
+#: smaller end, floor :data:`JOIN_FLOOR`) of the straight segment between two consecutive iterates of an earlier
+#: start, at no lower cost than the segment's later (lower) end: an earlier start's iterates lie apart by its steps,
+#: and a start crossing its path between two of them had to walk on to the next. Measured (helper "loes", session 6)
+#: on the 18 bundled robust designs' command paths (97 fits, 796 starts, every one also run to its end): with
+#: JOIN_RTOL = 0.02 and segments the winning start of every fit is the same start as with the session-5 rule (points
+#: only, 0.01), so every fit is the same to the bit; residual evaluations 11432 -> 10171, iterations 9408 -> 8233;
+#: every stopped start ended, run on, at most 1.2e-14 relative below the best cost of its fit (as with the session-5
+#: rule); with 0.05 (-> 9582 evaluations) and with points alone at 0.1 (-> 9371) the winners were the same too. False with
+#: JOIN_RTOL = 0.01 = the session-5 rule (the reference; tests compare).
+_JOIN_SEGMENTS = True
 
 
 class _Path:
@@ -811,11 +905,21 @@ class _Path:
     def __init__(self, n):
         self.P = np.zeros((0, n))
         self.C = np.zeros(0)
+        self.SA = np.zeros((0, n))      # segments between consecutive iterates of a start: first end,
+        self.SB = np.zeros((0, n))      # second (later) end,
+        self.SC = np.zeros(0)           # cost f.f at the second end (the lower: trf only accepts descent)
 
     def callback(self, join: bool):
         xs, cs = [], []
         P, C = self.P, self.C * (1.0 - 1e-12)
         thr = JOIN_RTOL * np.maximum(np.abs(P), JOIN_FLOOR)
+        seg = _JOIN_SEGMENTS and self.SC.size
+        if seg:
+            SA, SC = self.SA, self.SC * (1.0 - 1e-12)
+            SD = self.SB - SA
+            flat = SD == 0.0
+            SD1 = np.where(flat, 1.0, SD)
+            ST = JOIN_RTOL * np.maximum(np.minimum(np.abs(SA), np.abs(self.SB)), JOIN_FLOOR)
 
         def cb(intermediate_result):
             x, c = intermediate_result.x, 2.0 * intermediate_result.cost
@@ -823,13 +927,28 @@ class _Path:
             cs.append(c)
             if join and C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
                 raise StopIteration
+            if join and seg:
+                m = c >= SC
+                if m.any():
+                    E, T, D1, F = x[None, :] - SA[m], ST[m], SD1[m], flat[m]
+                    t1, t2 = (E - T) / D1, (E + T) / D1
+                    inside = np.abs(E) <= T
+                    tl = np.where(F, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+                    th = np.where(F, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+                    if (np.maximum(tl.max(axis=1), 0.0) <= np.minimum(th.min(axis=1), 1.0)).any():
+                        raise StopIteration
         cb.points = (xs, cs)
         return cb
 
     def add(self, cb, x_end, cost_end):
         xs, cs = cb.points
-        self.P = np.vstack([self.P] + [np.asarray(xs).reshape(-1, self.P.shape[1])] + [x_end[None, :]])
-        self.C = np.concatenate([self.C, np.asarray(cs, dtype=float), [cost_end]])
+        X = np.vstack([np.asarray(xs).reshape(-1, self.P.shape[1]), x_end[None, :]])
+        Cx = np.concatenate([np.asarray(cs, dtype=float), [cost_end]])
+        self.P = np.vstack([self.P, X])
+        self.C = np.concatenate([self.C, Cx])
+        self.SA = np.vstack([self.SA, X[:-1]])
+        self.SB = np.vstack([self.SB, X[1:]])
+        self.SC = np.concatenate([self.SC, Cx[1:]])
 
 
 def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None, join=None):
@@ -853,7 +972,15 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
     # rank starts by their initial cost, optimise the most promising ones
     if analytic and starts and names:
         costs = _start_costs(models, data, log_h, fixed, names, np.array(starts), sign_sets, phase_weight)
-        ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts) for j, signs in enumerate(sign_sets)]
+        flat, n_sg = costs.ravel(), len(sign_sets)
+        if _PLANNED and not np.isnan(flat).any():
+            # the first n_opt of the list below after its stable sort (np.argsort's stable sort orders non-NaN
+            # floats as Python's sort does, ties in list order), without forming the rest
+            order = np.argsort(flat, kind="stable")[:max_starts or min(flat.size, 24)]
+            ranked = [(flat[k], tuple(starts[k // n_sg]), sign_sets[k % n_sg]) for k in order.tolist()]
+        else:
+            ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts)
+                      for j, signs in enumerate(sign_sets)]
     else:
         ranked = []
         for x0 in starts:

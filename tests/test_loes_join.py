@@ -1,0 +1,130 @@
+"""Session-6 join rule of the LOES starts (issue 16, helper "loes") against the session-5 rule.
+
+``loes._JOIN_SEGMENTS`` with ``JOIN_RTOL = 0.02``: a start is also stopped where it comes near the straight segment
+between two consecutive iterates of an earlier start (at no lower cost than the segment's later end). The
+session-5 rule (points only, ``JOIN_RTOL = 0.01``) is the reference: on the pilot loops of bundled cases the fits
+are the same to the bit (the same start wins), with no more residual evaluations. The segment test itself is
+checked on constructed paths and by hypothesis (every point of a segment is joined; a point outside the
+segment's box widened by the tolerance is not). No timings here: benchmarks/results/command-path.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import linalg
+
+from fbwhq import equivalent, loes
+from fbwhq.model import load_model
+from fbwhq.synthesis.command import design_command_path
+from fbwhq.synthesis.contract import state_feedback
+
+CASES = ("2e", "1b")
+
+
+def _lqr_controller(m):
+    n = m.A.shape[0]
+    Q = np.diag([0.01, 0.01, 10.0, 10.0, 0.01, 10.0, 10.0, 10.0][:n])
+    P = linalg.solve_continuous_are(m.A, m.B, Q, np.eye(m.B.shape[1]))
+    return state_feedback(m.B.T @ P, m.states, m.inputs)
+
+
+def _fits(pm, monkeypatch, session5):
+    from scipy import optimize
+
+    if session5:
+        monkeypatch.setattr(loes, "_JOIN_SEGMENTS", False)
+        monkeypatch.setattr(loes, "JOIN_RTOL", 1.0e-2)
+    real, n = optimize.least_squares, [0]
+
+    def spy(fun, *a, **k):
+        def f(*x):
+            n[0] += 1
+            return fun(*x)
+        return real(f, *a, **k)
+    monkeypatch.setattr(optimize, "least_squares", spy)
+    equivalent.clear_caches()
+    try:
+        return equivalent.equivalent_fits(pm), n[0]
+    finally:
+        equivalent.clear_caches()
+        monkeypatch.undo()
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_segment_join_gives_the_session5_fits_to_the_bit(case, monkeypatch):
+    m = load_model(case)
+    pm = design_command_path(m, _lqr_controller(m)).pilot_model(m)
+    ref, n_ref = _fits(pm, monkeypatch, True)
+    new, n_new = _fits(pm, monkeypatch, False)
+    assert n_new < n_ref, (n_new, n_ref)              # the segments stop starts the points did not
+    print(case, 'residual evaluations, session-5 rule / now:', n_ref, n_new)
+    seen = 0
+    for k in ("pitch", "roll", "dutch_roll"):
+        a, b = ref[k], new[k]
+        assert type(a) is type(b)
+        if not isinstance(a, loes.LoesFit):
+            assert a == b
+            continue
+        seen += 1
+        assert (a.form, a.starts, a.mismatch) == (b.form, b.starts, b.mismatch), k
+        assert a.params.keys() == b.params.keys()
+        for p, v in a.params.items():
+            assert np.array_equal(v, b.params[p], equal_nan=True), (k, p, v, b.params[p])
+        for ch in a.loes:
+            assert np.array_equal(a.loes[ch], b.loes[ch]), (k, ch)
+    assert seen >= 2
+
+
+class _R(dict):
+    __getattr__ = dict.__getitem__
+
+
+def _path_with_segment(a, b, cost_a, cost_b):
+    path = loes._Path(len(a))
+
+    def cb0():
+        cb = path.callback(join=False)
+        cb(_R(x=np.asarray(a, float), cost=cost_a / 2))
+        return cb
+    cb = cb0()
+    path.add(cb, np.asarray(b, float), cost_b)
+    return path
+
+
+def test_a_start_crossing_an_earlier_path_between_two_iterates_is_stopped():
+    path = _path_with_segment([1.0, 1.0], [3.0, 5.0], 10.0, 4.0)
+    mid = np.array([2.0, 3.0])         # on the segment, 50 % and more away from both ends
+    for P in path.P:
+        assert (np.abs(mid - P) > loes.JOIN_RTOL * np.maximum(np.abs(P), loes.JOIN_FLOOR)).any()
+    cb = path.callback(join=True)
+    cb(_R(x=mid, cost=1.0))                              # f.f = 2 < 4, the segment's lower end: not stopped
+    cb(_R(x=mid + [0.0, 0.5], cost=3.0))                 # beside the segment: not stopped
+    with pytest.raises(StopIteration):
+        cb(_R(x=mid * (1 + 0.5 * loes.JOIN_RTOL), cost=2.5))
+
+
+def test_without_segments_the_same_crossing_is_not_stopped(monkeypatch):
+    monkeypatch.setattr(loes, "_JOIN_SEGMENTS", False)
+    path = _path_with_segment([1.0, 1.0], [3.0, 5.0], 10.0, 4.0)
+    path.callback(join=True)(_R(x=np.array([2.0, 3.0]), cost=2.5))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-50, 50), min_size=3, max_size=3), st.lists(st.floats(-50, 50), min_size=3, max_size=3),
+       st.floats(0.0, 1.0), st.integers(0, 2), st.floats(1.001, 3.0))
+def test_segment_join_invariants(a, b, t, k, far):
+    a, b = np.array(a), np.array(b)
+    path = _path_with_segment(a, b, 10.0, 4.0)
+    cb = path.callback(join=True)
+    x = a + t * (b - a)
+    with pytest.raises(StopIteration):                   # every point of the segment, at no lower cost
+        cb(_R(x=x, cost=2.0))
+    # one parameter outside the segment's box widened by the tolerance (of the smaller end): never joined
+    T = loes.JOIN_RTOL * max(min(abs(a[k]), abs(b[k])), loes.JOIN_FLOOR)
+    Tp = loes.JOIN_RTOL * np.maximum(np.abs(path.P[:, k]), loes.JOIN_FLOOR).max()
+    y = x.copy()
+    y[k] = max(a[k], b[k]) + far * max(T, Tp) + 1e-9
+    cb(_R(x=y, cost=2.0))
