@@ -128,3 +128,74 @@ def test_segment_join_invariants(a, b, t, k, far):
     y = x.copy()
     y[k] = max(a[k], b[k]) + far * max(T, Tp) + 1e-9
     cb(_R(x=y, cost=2.0))
+
+
+def _decision(path, x, c):
+    try:
+        path.callback(join=True)(_R(x=x, cost=c / 2))
+    except StopIteration:
+        return True
+    return False
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.integers(1, 4), st.booleans())
+def test_screened_join_test_decides_as_the_full_test(seed, n_par, segments):
+    # _JOIN_SCREEN (rows screened by the first parameter) against every row tested in every parameter: the same
+    # decision for iterates on, near and away from the earlier starts' points and segments
+    ref = {}
+    old_seg = loes._JOIN_SEGMENTS
+    for screen in (False, True):
+        loes._JOIN_SCREEN = screen
+        try:
+            loes._JOIN_SEGMENTS = segments
+            r = np.random.default_rng(seed)
+            path = loes._Path(n_par)
+            for _ in range(3):                                   # three earlier starts of 2-6 iterates
+                k = int(r.integers(2, 7))
+                X = np.cumsum(r.normal(0, 1, (k, n_par)), axis=0) * r.choice([0.01, 1.0, 30.0])
+                cost = np.sort(r.random(k))[::-1] * 10
+                cb = path.callback(join=False)
+                for xi, ci in zip(X[:-1], cost[:-1]):
+                    cb(_R(x=xi, cost=ci / 2))
+                path.add(cb, X[-1], cost[-1])
+            out = []
+            for _ in range(40):
+                i = int(r.integers(0, len(path.P)))
+                j = min(i + 1, len(path.P) - 1)
+                t = r.random()
+                x = path.P[i] + t * (path.P[j] - path.P[i]) + r.normal(0, 1, n_par) * r.choice([0, 1e-3, 0.02, 1])
+                out.append(_decision(path, x, float(r.random() * 12)))
+            ref[screen] = out
+        finally:
+            loes._JOIN_SCREEN = True
+            loes._JOIN_SEGMENTS = old_seg
+    assert ref[True] == ref[False]
+    _SEEN.update(ref[True])
+
+
+_SEEN: set = set()
+
+
+def test_the_screen_comparison_saw_both_decisions():
+    # runs after the hypothesis test above (file order): its iterates were joined and not joined
+    assert _SEEN == {True, False}
+
+
+@pytest.mark.parametrize("case", ("1d",))
+def test_screened_join_gives_the_same_fits_to_the_bit(case, monkeypatch):
+    m = load_model(case)
+    pm = design_command_path(m, _lqr_controller(m)).pilot_model(m)
+    out = {}
+    for screen in (False, True):
+        monkeypatch.setattr(loes, "_JOIN_SCREEN", screen)
+        equivalent.clear_caches()
+        out[screen] = equivalent.equivalent_fits(pm)
+    equivalent.clear_caches()
+    for k in ("pitch", "roll", "dutch_roll"):
+        a, b = out[False][k], out[True][k]
+        assert type(a) is type(b)
+        if isinstance(a, loes.LoesFit):
+            assert (a.form, a.starts, a.mismatch) == (b.form, b.starts, b.mismatch), k
+            for p, v in a.params.items():
+                assert np.array_equal(v, b.params[p], equal_nan=True), (k, p)

@@ -106,3 +106,24 @@ def test_planned_fits_are_the_reference_fits_bit_for_bit(case, monkeypatch):
             for p, v in a.params.items():
                 assert np.array_equal(v, b.params[p], equal_nan=True), (k, p)
     assert n >= 2
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from(sorted(loes.FORMS)), st.integers(0, 2 ** 32 - 1))
+def test_start_costs_stacked_are_the_row_loop_bit_for_bit(form, seed):
+    rng = np.random.default_rng(seed)
+    w = loes.default_frequencies(60, 0.1, 10.0)
+    models = [("y", form, "K", {})]
+    data = {"y": (w, _data(form, rng, w))}
+    prob = loes._problem(models, data, {}, loes.PHASE_WEIGHT)
+    X0 = np.array([_point(form, rng.random(len(prob["names"]))) for _ in range(int(rng.integers(1, 300)))])
+    signs = [(1.0,), (-1.0,)]
+    out = {}
+    for planned in (False, True):
+        loes._PLANNED = planned
+        try:
+            out[planned] = loes._start_costs(models, data, prob["log_h"], {}, prob["names"], X0, signs,
+                                             loes.PHASE_WEIGHT)
+        finally:
+            loes._PLANNED = True
+    assert out[True].tobytes() == out[False].tobytes()

@@ -45,8 +45,9 @@ The fit minimises that cost with scipy's bounded least squares from several star
 initial cost), with the gain eliminated in closed form (mean dB difference) and the analytic Jacobian
 of the residual (d ln H / d p is one term per pole, zero or delay factor, ``_FACTORS``); ``_ANALYTIC =
 False`` is the reference path (2-point finite differences), kept for tests and benchmarks. A start that
-comes to a point an earlier start passed through, at no lower cost, is stopped there (``_JOIN``: it would
-go where that start went; ``_JOIN = False`` runs every start to its end).
+comes to a point an earlier start passed through, at no lower cost, or near the segment between two of its
+consecutive iterates, is stopped there (``_JOIN``, ``_JOIN_SEGMENTS``: it would go where that start went;
+``_JOIN = False`` runs every start to its end).
 
 The standard's number of points was not found in any source available to this work: ``n`` is a
 parameter (default 60). A published *bound* on the mismatch was not found either: the value 10
@@ -895,6 +896,9 @@ JOIN_FLOOR = 1.0e-2
 #: rule); with 0.05 (-> 9582 evaluations) and with points alone at 0.1 (-> 9371) the winners were the same too. False with
 #: JOIN_RTOL = 0.01 = the session-5 rule (the reference; tests compare).
 _JOIN_SEGMENTS = True
+#: The join test screens the earlier points and segments by the first parameter before testing all (the same
+#: decisions; False = every row tested in every parameter, the reference).
+_JOIN_SCREEN = True
 
 
 class _Path:
@@ -908,35 +912,69 @@ class _Path:
         self.SA = np.zeros((0, n))      # segments between consecutive iterates of a start: first end,
         self.SB = np.zeros((0, n))      # second (later) end,
         self.SC = np.zeros(0)           # cost f.f at the second end (the lower: trf only accepts descent)
+        self._screen = _JOIN_SCREEN
 
     def callback(self, join: bool):
         xs, cs = [], []
         P, C = self.P, self.C * (1.0 - 1e-12)
         thr = JOIN_RTOL * np.maximum(np.abs(P), JOIN_FLOOR)
         seg = _JOIN_SEGMENTS and self.SC.size
+        # the first parameter screens the rows (points, then segments): a row whose interval of the first parameter
+        # (widened by 1e-12 relative against round-off) does not hold the iterate's first parameter, or whose cost is
+        # lower, cannot pass the full test; the rows left are tested in every parameter as without the screen (the
+        # same decisions; False = every row tested in full, the reference; tests compare)
         if seg:
             SA, SC = self.SA, self.SC * (1.0 - 1e-12)
             SD = self.SB - SA
             flat = SD == 0.0
             SD1 = np.where(flat, 1.0, SD)
             ST = JOIN_RTOL * np.maximum(np.minimum(np.abs(SA), np.abs(self.SB)), JOIN_FLOOR)
+        screen = self._screen
+        if screen:
+            P0, t0 = P[:, 0], thr[:, 0]
+            m0 = 1e-12 * (np.abs(P0) + t0) + 1e-300
+            L, H, CC = [P0 - t0 - m0], [P0 + t0 + m0], [C]
+            if seg:
+                a0, b0, s0 = SA[:, 0], self.SB[:, 0], ST[:, 0]
+                ms = 1e-12 * (np.abs(a0) + np.abs(b0) + s0) + 1e-300
+                L.append(np.minimum(a0, b0) - s0 - ms)
+                H.append(np.maximum(a0, b0) + s0 + ms)
+                CC.append(SC)
+            L, H, CC = np.concatenate(L), np.concatenate(H), np.concatenate(CC)
+            c_min = CC.min() if CC.size else math.inf
+            n_p = P.shape[0]
+
+        def segments(x, rows):
+            E, T, D1, F = x[None, :] - SA[rows], ST[rows], SD1[rows], flat[rows]
+            t1, t2 = (E - T) / D1, (E + T) / D1
+            inside = np.abs(E) <= T
+            tl = np.where(F, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+            th = np.where(F, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+            return (np.maximum(tl.max(axis=1), 0.0) <= np.minimum(th.min(axis=1), 1.0)).any()
 
         def cb(intermediate_result):
             x, c = intermediate_result.x, 2.0 * intermediate_result.cost
             xs.append(x.copy())
             cs.append(c)
-            if join and C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
+            if not join:
+                return
+            if screen:
+                if c >= c_min:
+                    x0 = x[0]
+                    rows = np.flatnonzero((L <= x0) & (x0 <= H) & (c >= CC))
+                    if rows.size:
+                        pr, sr = rows[rows < n_p], rows[rows >= n_p] - n_p
+                        if pr.size and (np.abs(x[None, :] - P[pr]) <= thr[pr]).all(axis=1).any():
+                            raise StopIteration
+                        if sr.size and segments(x, sr):
+                            raise StopIteration
+                return
+            if C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
                 raise StopIteration
-            if join and seg:
-                m = c >= SC
-                if m.any():
-                    E, T, D1, F = x[None, :] - SA[m], ST[m], SD1[m], flat[m]
-                    t1, t2 = (E - T) / D1, (E + T) / D1
-                    inside = np.abs(E) <= T
-                    tl = np.where(F, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
-                    th = np.where(F, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
-                    if (np.maximum(tl.max(axis=1), 0.0) <= np.minimum(th.min(axis=1), 1.0)).any():
-                        raise StopIteration
+            if seg:
+                rows = c >= SC
+                if rows.any() and segments(x, rows):
+                    raise StopIteration
         cb.points = (xs, cs)
         return cb
 
@@ -1102,7 +1140,10 @@ def _start_costs(models, data, log_h, fixed, names, X0, sign_sets, phase_weight)
             parts.append(_residual_rows(h, (sg * mag[ch])[:, None] * shp[ch], w.size, phase_weight)
                          / math.sqrt(len(models)))
         R = np.concatenate(parts, axis=1)
-        out[:, j] = [float(r @ r) for r in R]
+        if _PLANNED:     # every row's r @ r as one stacked matmul (numpy's dot kernel per row, as r @ r; tests compare)
+            out[:, j] = (R[:, None, :] @ R[:, :, None])[:, 0, 0]
+        else:
+            out[:, j] = [float(r @ r) for r in R]
     return out
 
 
