@@ -83,6 +83,8 @@ def capture(case):
 
 def clear(base):
     equivalent.clear_caches()
+    if hasattr(base["equivalent"], "clear_caches"):      # the channel memo (session 5) beside the model cache
+        base["equivalent"].clear_caches()
     base["equivalent"]._CACHE.clear()
 
 

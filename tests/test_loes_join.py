@@ -199,3 +199,15 @@ def test_screened_join_gives_the_same_fits_to_the_bit(case, monkeypatch):
             assert (a.form, a.starts, a.mismatch) == (b.form, b.starts, b.mismatch), k
             for p, v in a.params.items():
                 assert np.array_equal(v, b.params[p], equal_nan=True), (k, p)
+
+
+def test_a_segment_nearly_flat_in_a_parameter_joins_without_a_warning():
+    import warnings
+
+    # the second parameter moves by a subnormal step along the segment: t = (E +- T) / D overflows to +-inf
+    path = _path_with_segment([1.0, 0.0], [5.0, 1e-310], 10.0, 4.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(StopIteration):
+            path.callback(join=True)(_R(x=np.array([3.0, 0.0]), cost=2.5))
+        path.callback(join=True)(_R(x=np.array([3.0, 0.5]), cost=2.5))      # 0.5 off in the flat parameter

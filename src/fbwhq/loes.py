@@ -946,7 +946,8 @@ class _Path:
 
         def segments(x, rows):
             E, T, D1, F = x[None, :] - SA[rows], ST[rows], SD1[rows], flat[rows]
-            t1, t2 = (E - T) / D1, (E + T) / D1
+            with np.errstate(over="ignore"):     # a segment nearly flat in a parameter: t = +-inf, as meant
+                t1, t2 = (E - T) / D1, (E + T) / D1
             inside = np.abs(E) <= T
             tl = np.where(F, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
             th = np.where(F, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
