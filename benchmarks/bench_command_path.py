@@ -219,7 +219,8 @@ def main(argv=None):
               "identical.", ""]
     for case, _, _, other, worst in rows:
         lines.append(f"- **{case}**: strings/booleans differing: {len(other)}{(' ' + str(other[:3])) if other else ''}; "
-                     + "; ".join(f"{k}: {d:.2e} (`{p}`)" for k, (d, p) in sorted(worst.items())))
+                     + ("; ".join(f"{k}: {d:.2e} (`{p}`)" for k, (d, p) in sorted(worst.items()))
+                        or "every number identical (largest difference 0)"))
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(a.out).with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")
