@@ -45,8 +45,9 @@ The fit minimises that cost with scipy's bounded least squares from several star
 initial cost), with the gain eliminated in closed form (mean dB difference) and the analytic Jacobian
 of the residual (d ln H / d p is one term per pole, zero or delay factor, ``_FACTORS``); ``_ANALYTIC =
 False`` is the reference path (2-point finite differences), kept for tests and benchmarks. A start that
-comes to a point an earlier start passed through, at no lower cost, is stopped there (``_JOIN``: it would
-go where that start went; ``_JOIN = False`` runs every start to its end).
+comes to a point an earlier start passed through, at no lower cost, or near the segment between two of its
+consecutive iterates, is stopped there (``_JOIN``, ``_JOIN_SEGMENTS``: it would go where that start went;
+``_JOIN = False`` runs every start to its end).
 
 The standard's number of points was not found in any source available to this work: ``n`` is a
 parameter (default 60). A published *bound* on the mismatch was not found either: the value 10
@@ -765,8 +766,91 @@ def _problem(models, data, fixed, phase_weight):
             parts.append(kphase * (d - 2.0 * math.pi * np.round((np.add.reduce(d) / n) / (2.0 * math.pi))))
         return np.concatenate(parts)
 
-    return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
-                log_h=log_h, channel_params=channel_params, resid_fast=resid_fast)
+    if not _PLANNED:
+        return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac,
+                    log_h=log_h, channel_params=channel_params, resid_fast=resid_fast)
+
+    # session 6 (helper "loes"): the same residual and Jacobian, bit for bit (tests compare them with resid_fast /
+    # jac above, the reference), from a plan made once per problem: each channel's factors with their parameter
+    # keys and Jacobian columns, s^2 and -s formed once (the same products), the response called with the values
+    # themselves where the channel's keys are the form's own names, and the phase unwrapped without its
+    # correction pass where no step reaches pi (the correction is then +0.0 everywhere)
+    own = [all(pn == key for pn, key in keys) for _, keys, *_ in sdat]
+    plan = []
+    for (ch, form, _, pmap), (sc, n) in zip(models, jscale):
+        s = 1j * data[ch][0]
+        facs = []
+        for fac in _FACTORS[form]:
+            if fac[0] == "lin":
+                key = pmap.get(fac[1], fac[1])
+                if key in col:
+                    facs.append((0, key, fac[2], col[key]))
+            elif fac[0] == "quad":
+                (k1, k0), e = fac[1], fac[2]
+                key1, key0 = pmap.get(k1, k1), pmap.get(k0, k0)
+                if key1 in col or key0 in col:
+                    facs.append((1, (key1, key0), e, (col.get(key1), col.get(key0))))
+            else:
+                key = pmap.get(fac[1], fac[1])
+                if key in col:
+                    facs.append((2, key, None, col[key]))
+        plan.append((s, s * s, -s, facs, -sc * kg, -sc * kp, n))
+    m_free = len(names)
+
+    def resid_planned(x, signs):
+        vals = dict(fixed)
+        vals.update(zip(names, x))
+        parts = []
+        for (response, keys, s, h, lh, kgain, kphase), sg, mine in zip(sdat, signs, own):
+            S = response(vals if mine else {pn: vals[key] for pn, key in keys}, s)
+            n = lh.size
+            g = sg * 10 ** (np.add.reduce(lh - np.log10(np.abs(S))) / n)
+            ratio = h / (g * S)
+            d = _unwrap_planned(np.angle(ratio))
+            parts.append(kgain * np.log10(np.abs(ratio)))
+            parts.append(kphase * (d - 2.0 * math.pi * np.round((np.add.reduce(d) / n) / (2.0 * math.pi))))
+        return np.concatenate(parts)
+
+    def jac_planned(x, signs):
+        vals = dict(fixed)
+        vals.update(zip(names, x))
+        blocks = []
+        for s, s2, ms, facs, cg, cp, n in plan:
+            D = np.zeros((n, m_free), dtype=complex)
+            for kind, key, e, c in facs:
+                if kind == 0:
+                    D[:, c] += e / (s + vals[key])
+                elif kind == 1:
+                    inv = e / (s2 + vals[key[0]] * s + vals[key[1]])
+                    if c[0] is not None:
+                        D[:, c[0]] += s * inv
+                    if c[1] is not None:
+                        D[:, c[1]] += inv
+                else:
+                    D[:, c] += ms
+            Dr = D.real
+            blocks.append(np.concatenate([cg * (Dr - np.add.reduce(Dr, axis=0) / n), cp * D.imag]))
+        return np.concatenate(blocks)
+
+    return dict(names=names, lo=lo, hi=hi, unpack=unpack, shapes=shapes, gains=gains, resid=resid, jac=jac_planned,
+                log_h=log_h, channel_params=channel_params, resid_fast=resid_planned, resid_fast_ref=resid_fast,
+                jac_ref=jac)
+
+
+#: The residual and Jacobian of the fits from a plan made once per problem (``_problem``: the same arrays bit
+#: for bit as its ``resid_fast`` / ``jac``, kept as ``resid_fast_ref`` / ``jac_ref``); False = those.
+_PLANNED = True
+
+
+def _unwrap_planned(p):
+    """:func:`_unwrap` bit for bit: where no step between neighbours reaches pi its correction is +0.0 everywhere
+    (``up[1:] = p[1:] + 0.0``), without forming it."""
+    dd = p[1:] - p[:-1]
+    if (np.abs(dd) < math.pi).all():
+        up = p + 0.0
+        up[0] = p[0]
+        return up
+    return _unwrap(p)
 
 
 def _unwrap(p):
@@ -796,11 +880,25 @@ _ANALYTIC = True
 #: another start: its parameters agree to the optimiser's tolerance on a flat optimum, up to 1.5e-7).
 _JOIN = True
 #: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-]
-#: (the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have ended
-#: 75 % lower than the start it came near).
-JOIN_RTOL = 1.0e-2
+#: (session 5, the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have
+#: ended 75 % lower than the start it came near). Session 6 (helper "loes"): 0.02, with :data:`_JOIN_SEGMENTS`.
+JOIN_RTOL = 2.0e-2
 #: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
 JOIN_FLOOR = 1.0e-2
+#: A start is also stopped where its iterate comes within :data:`JOIN_RTOL` (every parameter, relative to the
+#: smaller end, floor :data:`JOIN_FLOOR`) of the straight segment between two consecutive iterates of an earlier
+#: start, at no lower cost than the segment's later (lower) end: an earlier start's iterates lie apart by its steps,
+#: and a start crossing its path between two of them had to walk on to the next. Measured (helper "loes", session 6)
+#: on the 18 bundled robust designs' command paths (97 fits, 796 starts, every one also run to its end): with
+#: JOIN_RTOL = 0.02 and segments the winning start of every fit is the same start as with the session-5 rule (points
+#: only, 0.01), so every fit is the same to the bit; residual evaluations 11432 -> 10171, iterations 9408 -> 8233;
+#: every stopped start ended, run on, at most 1.2e-14 relative below the best cost of its fit (as with the session-5
+#: rule); with 0.05 (-> 9582 evaluations) and with points alone at 0.1 (-> 9371) the winners were the same too. False with
+#: JOIN_RTOL = 0.01 = the session-5 rule (the reference; tests compare).
+_JOIN_SEGMENTS = True
+#: The join test screens the earlier points and segments by the first parameter before testing all (the same
+#: decisions; False = every row tested in every parameter, the reference).
+_JOIN_SCREEN = True
 
 
 class _Path:
@@ -811,25 +909,85 @@ class _Path:
     def __init__(self, n):
         self.P = np.zeros((0, n))
         self.C = np.zeros(0)
+        self.SA = np.zeros((0, n))      # segments between consecutive iterates of a start: first end,
+        self.SB = np.zeros((0, n))      # second (later) end,
+        self.SC = np.zeros(0)           # cost f.f at the second end (the lower: trf only accepts descent)
+        self._screen = _JOIN_SCREEN
 
     def callback(self, join: bool):
         xs, cs = [], []
         P, C = self.P, self.C * (1.0 - 1e-12)
         thr = JOIN_RTOL * np.maximum(np.abs(P), JOIN_FLOOR)
+        seg = _JOIN_SEGMENTS and self.SC.size
+        # the first parameter screens the rows (points, then segments): a row whose interval of the first parameter
+        # (widened by 1e-12 relative against round-off) does not hold the iterate's first parameter, or whose cost is
+        # lower, cannot pass the full test; the rows left are tested in every parameter as without the screen (the
+        # same decisions; False = every row tested in full, the reference; tests compare)
+        if seg:
+            SA, SC = self.SA, self.SC * (1.0 - 1e-12)
+            SD = self.SB - SA
+            flat = SD == 0.0
+            SD1 = np.where(flat, 1.0, SD)
+            ST = JOIN_RTOL * np.maximum(np.minimum(np.abs(SA), np.abs(self.SB)), JOIN_FLOOR)
+        screen = self._screen
+        if screen:
+            P0, t0 = P[:, 0], thr[:, 0]
+            m0 = 1e-12 * (np.abs(P0) + t0) + 1e-300
+            L, H, CC = [P0 - t0 - m0], [P0 + t0 + m0], [C]
+            if seg:
+                a0, b0, s0 = SA[:, 0], self.SB[:, 0], ST[:, 0]
+                ms = 1e-12 * (np.abs(a0) + np.abs(b0) + s0) + 1e-300
+                L.append(np.minimum(a0, b0) - s0 - ms)
+                H.append(np.maximum(a0, b0) + s0 + ms)
+                CC.append(SC)
+            L, H, CC = np.concatenate(L), np.concatenate(H), np.concatenate(CC)
+            c_min = CC.min() if CC.size else math.inf
+            n_p = P.shape[0]
+
+        def segments(x, rows):
+            E, T, D1, F = x[None, :] - SA[rows], ST[rows], SD1[rows], flat[rows]
+            with np.errstate(over="ignore"):     # a segment nearly flat in a parameter: t = +-inf, as meant
+                t1, t2 = (E - T) / D1, (E + T) / D1
+            inside = np.abs(E) <= T
+            tl = np.where(F, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+            th = np.where(F, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+            return (np.maximum(tl.max(axis=1), 0.0) <= np.minimum(th.min(axis=1), 1.0)).any()
 
         def cb(intermediate_result):
             x, c = intermediate_result.x, 2.0 * intermediate_result.cost
             xs.append(x.copy())
             cs.append(c)
-            if join and C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
+            if not join:
+                return
+            if screen:
+                if c >= c_min:
+                    x0 = x[0]
+                    rows = np.flatnonzero((L <= x0) & (x0 <= H) & (c >= CC))
+                    if rows.size:
+                        pr, sr = rows[rows < n_p], rows[rows >= n_p] - n_p
+                        if pr.size and (np.abs(x[None, :] - P[pr]) <= thr[pr]).all(axis=1).any():
+                            raise StopIteration
+                        if sr.size and segments(x, sr):
+                            raise StopIteration
+                return
+            if C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
                 raise StopIteration
+            if seg:
+                rows = c >= SC
+                if rows.any() and segments(x, rows):
+                    raise StopIteration
         cb.points = (xs, cs)
         return cb
 
     def add(self, cb, x_end, cost_end):
         xs, cs = cb.points
-        self.P = np.vstack([self.P] + [np.asarray(xs).reshape(-1, self.P.shape[1])] + [x_end[None, :]])
-        self.C = np.concatenate([self.C, np.asarray(cs, dtype=float), [cost_end]])
+        X = np.vstack([np.asarray(xs).reshape(-1, self.P.shape[1]), x_end[None, :]])
+        Cx = np.concatenate([np.asarray(cs, dtype=float), [cost_end]])
+        self.P = np.vstack([self.P, X])
+        self.C = np.concatenate([self.C, Cx])
+        self.SA = np.vstack([self.SA, X[:-1]])
+        self.SB = np.vstack([self.SB, X[1:]])
+        self.SC = np.concatenate([self.SC, Cx[1:]])
 
 
 def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None, join=None):
@@ -853,7 +1011,15 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
     # rank starts by their initial cost, optimise the most promising ones
     if analytic and starts and names:
         costs = _start_costs(models, data, log_h, fixed, names, np.array(starts), sign_sets, phase_weight)
-        ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts) for j, signs in enumerate(sign_sets)]
+        flat, n_sg = costs.ravel(), len(sign_sets)
+        if _PLANNED and not np.isnan(flat).any():
+            # the first n_opt of the list below after its stable sort (np.argsort's stable sort orders non-NaN
+            # floats as Python's sort does, ties in list order), without forming the rest
+            order = np.argsort(flat, kind="stable")[:max_starts or min(flat.size, 24)]
+            ranked = [(flat[k], tuple(starts[k // n_sg]), sign_sets[k % n_sg]) for k in order.tolist()]
+        else:
+            ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts)
+                      for j, signs in enumerate(sign_sets)]
     else:
         ranked = []
         for x0 in starts:
@@ -975,7 +1141,10 @@ def _start_costs(models, data, log_h, fixed, names, X0, sign_sets, phase_weight)
             parts.append(_residual_rows(h, (sg * mag[ch])[:, None] * shp[ch], w.size, phase_weight)
                          / math.sqrt(len(models)))
         R = np.concatenate(parts, axis=1)
-        out[:, j] = [float(r @ r) for r in R]
+        if _PLANNED:     # every row's r @ r as one stacked matmul (numpy's dot kernel per row, as r @ r; tests compare)
+            out[:, j] = (R[:, None, :] @ R[:, :, None])[:, 0, 0]
+        else:
+            out[:, j] = [float(r @ r) for r in R]
     return out
 
 
