@@ -1,6 +1,6 @@
 """Session-6 join rule of the LOES starts (issue 16, helper "loes") against the session-5 rule.
 
-``loes._JOIN_SEGMENTS`` with ``JOIN_RTOL = 0.02``: a start is also stopped where it comes near the straight segment
+``loes._JOIN_SEGMENTS`` with ``JOIN_RTOL = loes.JOIN_RTOL_SEGMENTS`` (0.02; an option, off by default): a start is also stopped where it comes near the straight segment
 between two consecutive iterates of an earlier start (at no lower cost than the segment's later end). The
 session-5 rule (points only, ``JOIN_RTOL = 0.01``) is the reference: on the pilot loops of bundled cases the fits
 are the same to the bit (the same start wins), with no more residual evaluations. The segment test itself is
@@ -31,12 +31,29 @@ def _lqr_controller(m):
     return state_feedback(m.B.T @ P, m.states, m.inputs)
 
 
+@pytest.fixture(autouse=True)
+def _segments(monkeypatch):
+    """The session-6 option on (the default is the session-5 rule)."""
+    monkeypatch.setattr(loes, "_JOIN_SEGMENTS", True)
+    monkeypatch.setattr(loes, "JOIN_RTOL", loes.JOIN_RTOL_SEGMENTS)
+
+
+_DEFAULTS = (loes._JOIN_SEGMENTS, loes.JOIN_RTOL)   # as imported, before any test sets them
+
+
+def test_the_default_is_the_session5_rule():
+    assert _DEFAULTS == (False, 1.0e-2)
+
+
 def _fits(pm, monkeypatch, session5):
     from scipy import optimize
 
     if session5:
         monkeypatch.setattr(loes, "_JOIN_SEGMENTS", False)
         monkeypatch.setattr(loes, "JOIN_RTOL", 1.0e-2)
+    else:
+        monkeypatch.setattr(loes, "_JOIN_SEGMENTS", True)
+        monkeypatch.setattr(loes, "JOIN_RTOL", loes.JOIN_RTOL_SEGMENTS)
     real, n = optimize.least_squares, [0]
 
     def spy(fun, *a, **k):

@@ -881,8 +881,10 @@ _ANALYTIC = True
 _JOIN = True
 #: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-]
 #: (session 5, the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have
-#: ended 75 % lower than the start it came near). Session 6 (helper "loes"): 0.02, with :data:`_JOIN_SEGMENTS`.
-JOIN_RTOL = 2.0e-2
+#: ended 75 % lower than the start it came near). Session 6 measured 0.02 with :data:`_JOIN_SEGMENTS` safe on the
+#: bundled cases too, but kept 0.01 and points only: the ~11 % fewer residual evaluations (~0.4 CPU-s over a
+#: campaign) do not pay for a looser stop on aircraft nobody has run every start of.
+JOIN_RTOL = 1.0e-2
 #: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
 JOIN_FLOOR = 1.0e-2
 #: A start is also stopped where its iterate comes within :data:`JOIN_RTOL` (every parameter, relative to the
@@ -893,9 +895,11 @@ JOIN_FLOOR = 1.0e-2
 #: JOIN_RTOL = 0.02 and segments the winning start of every fit is the same start as with the session-5 rule (points
 #: only, 0.01), so every fit is the same to the bit; residual evaluations 11432 -> 10171, iterations 9408 -> 8233;
 #: every stopped start ended, run on, at most 1.2e-14 relative below the best cost of its fit (as with the session-5
-#: rule); with 0.05 (-> 9582 evaluations) and with points alone at 0.1 (-> 9371) the winners were the same too. False with
-#: JOIN_RTOL = 0.01 = the session-5 rule (the reference; tests compare).
-_JOIN_SEGMENTS = True
+#: rule); with 0.05 (-> 9582 evaluations) and with points alone at 0.1 (-> 9371) the winners were the same too. Off by
+#: default (see :data:`JOIN_RTOL`): False with JOIN_RTOL = 0.01 is the session-5 rule; tests compare the two.
+_JOIN_SEGMENTS = False
+#: The session-6 option: :data:`_JOIN_SEGMENTS` on with this :data:`JOIN_RTOL` (tests/test_loes_join.py).
+JOIN_RTOL_SEGMENTS = 2.0e-2
 #: The join test screens the earlier points and segments by the first parameter before testing all (the same
 #: decisions; False = every row tested in every parameter, the reference).
 _JOIN_SCREEN = True
