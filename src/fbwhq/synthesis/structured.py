@@ -75,6 +75,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.modes import spectral_projector
+from ..core.naming import _closed_loop_groups
 from .targets import DesignTargets, closed_loop_groups, closed_loop_modes, satisfied
 
 __all__ = ["Architecture", "StructuredResult", "structured_design", "default_architecture", "project_gains",
@@ -389,9 +390,16 @@ def project_gains(loop: _Loop, K_full: np.ndarray, inputs) -> np.ndarray:
 
 # --------------------------------------------------------------------------- constraints
 
-def _restriction(A, w, group):
-    """Real bases R, L (L^T R = I) of the invariant subspace of ``w[group]`` and M = L^T A R."""
-    Pc = spectral_projector(A, w, group)
+def _restriction(A, w, group, proj=None):
+    """Real bases R, L (L^T R = I) of the invariant subspace of ``w[group]`` and M = L^T A R. ``proj``: a dict
+    ``{tuple(group): spectral projector}`` of this ``A`` and ``w`` shared with the namer of the same evaluation
+    (:data:`SHARE_PROJECTORS`), read and filled here."""
+    key = tuple(group)
+    Pc = None if proj is None else proj.get(key)
+    if Pc is None:
+        Pc = spectral_projector(A, w, group)
+        if proj is not None:
+            proj[key] = Pc
     P = Pc.real
     kdim = len(group)
     U, s, Vt = np.linalg.svd(P)
@@ -543,13 +551,13 @@ class _Groups:
         return ([("a", k, tuple(v)) for k, v in g["airframe"].items()]
                 + [("u", k, tuple(v)) for k, v in g["augmented"].items()])
 
-    def __call__(self, A, k, eig, dw, kappa, fresh=False):
+    def __call__(self, A, k, eig, dw, kappa, fresh=False, proj=None):
         w = eig[0]
         g = None
         if not fresh and self.ref is not None and self.since < RENAME_EVERY:
             g = self._carry(k, w)
         if g is None:
-            g = self._scratch(A, eig)
+            g = self._scratch(A, eig) if proj is None else self._scratch(A, eig, proj)
             self.since = 0
             self.counts["scratch"] += 1
         else:
@@ -558,8 +566,13 @@ class _Groups:
         self.ref = (np.array(k, float), w, dw, kappa, g)
         return g
 
-    def _scratch(self, A, eig):
-        grp = closed_loop_groups(A, self.names, eig=eig, clusters=False)  # (its rule: the condition number alone)
+    def _scratch(self, A, eig, proj=None):
+        """Names from scratch (:func:`closed_loop_groups` with ``clusters=False``: its rule, the condition number
+        alone); ``proj``: the evaluation's projector memo, shared with the restrictions (:data:`SHARE_PROJECTORS`)."""
+        if proj is None:
+            grp = closed_loop_groups(A, self.names, eig=eig, clusters=False)
+        else:
+            grp = _closed_loop_groups(A, self.names, eig=eig, schur=False, cluster_rule=False, _projectors=proj)
         return {"airframe": {nm: sorted(v) for nm, v in grp["airframe"].items()},
                 "augmented": {nm: sorted(v) for nm, v in grp["augmented"].items()},
                 "ambiguous": [sorted(a) for a in grp.get("ambiguous", [])]}
@@ -638,7 +651,7 @@ def _assignment(cost):
     return linear_sum_assignment(cost)
 
 
-def _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx):
+def _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx, proj=None):
     """Coefficients (:func:`_coeffs_of_restriction` form) of the group ``idx`` of ``A = A_cl(k)``: from the
     eigenvalues and their eigenvector gradients ``dw`` where every root of the group has a condition number
     up to :data:`KAPPA_EIG`, else from the invariant-subspace restriction (:func:`_restriction`)."""
@@ -649,7 +662,7 @@ def _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx):
         l1, l2 = w[idx]
         d1, d2 = dw[:, idx[0]], dw[:, idx[1]]
         return ("pair", float(-(l1 + l2).real), float((l1 * l2).real), -(d1 + d2).real, (d1 * l2 + l1 * d2).real)
-    R, LT, M = _restriction(A, w, idx)
+    R, LT, M = _restriction(A, w, idx) if proj is None else _restriction(A, w, idx, proj)
     return _coeffs_of_restriction(M, np.einsum("ij,kjl,lm->kim", LT, loop.E, R))
 
 
@@ -808,6 +821,12 @@ def _eig_gradients(loop: _Loop, vl, vr, den):
         return np.einsum("ji,kjl,li->ki", vl.conj(), loop.E, vr) / den
 
 
+#: One evaluation's spectral projectors shared between the namer from scratch (its Schur participations) and the
+#: invariant-subspace restrictions: near a coalescence both take the projector of the same group of the same
+#: ``A_cl(k)`` and eigenvalues (the same ``spectral_projector(A, w, group)`` call, so the same matrix); False: each
+#: computes its own (the reference path, tests/test_structured_shared.py).
+SHARE_PROJECTORS = True
+
 #: Group structures memoised per constraint cache (then cleared): :func:`_structure`.
 STRUCTURES_MAX = 256
 
@@ -849,7 +868,10 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
     A = loop.A_cl(k)
     w, vl, vr, den, kappa = _eig_lr(A)
     dw = _eig_gradients(loop, vl, vr, den)
-    grp = (groups or _Groups(loop.names))(A, k, (w, vl, vr), dw, kappa, fresh=fresh)
+    # near a coalescence the namer's Schur participations and the restrictions below take the projectors of the
+    # same groups of this A and w: computed once (SHARE_PROJECTORS)
+    proj = {} if SHARE_PROJECTORS and not kappa.max() <= KAPPA_EIG else None
+    grp = (groups or _Groups(loop.names))(A, k, (w, vl, vr), dw, kappa, fresh=fresh, proj=proj)
     cache = {} if cache is None else cache
     plan, notes, idx, i1, i2, i0 = _structure(grp, targets, cache)
     nk, ng = len(k), len(idx)
@@ -870,7 +892,7 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
     kl = None if kappa.max() <= KAPPA_EIG else kappa.tolist()
     for j in range(ng if kl is not None else 0):
         if _above(kl, idx[j], KAPPA_EIG):
-            c = _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx[j])
+            c = _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx[j], proj)
             if c[0] == "root":
                 x1[j], dx1[j] = c[1], c[2]
             else:
