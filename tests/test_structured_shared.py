@@ -172,3 +172,32 @@ def test_structured_multi_with_shared_projectors_equals_the_reference(monkeypatc
         ref = structured_multi_design(models, tg, **kw)
     assert (fast.gains, fast.start, fast.iterations, fast.status, fast.starts, fast.ok_per_model, fast.violations) \
         == (ref.gains, ref.start, ref.iterations, ref.status, ref.starts, ref.ok_per_model, ref.violations)
+
+
+def test_namer_without_notes_gives_the_same_groups(monkeypatch):
+    """``_notes=False`` (the SQP's namer): every entry as with the notes but ``notes`` empty, on walks over the seed
+    cases' loops where the namer writes notes (re-assignments, ambiguous structures, unidentified modes)."""
+    noted = 0
+    for case in ("1d", "1e", "1h", "2e", "2h"):
+        _, _, loop = _problem(case)
+        for k in _walk(loop, 11, count=25):
+            A = loop.A_cl(k)
+            w, vl, vr, _, _ = st._eig_lr(A)
+            for kw in ({"schur": True}, {"schur": False, "eig": (w, vl, vr), "cluster_rule": False}):
+                a = _closed_loop_groups(A, loop.names, **kw, _notes=False)
+                b = _closed_loop_groups(A, loop.names, **kw)
+                assert a["notes"] == []
+                noted += bool(b["notes"])
+                b["notes"] = []
+                _groups_equal(a, b)
+    assert noted > 0
+
+
+def test_structured_design_with_the_namer_notes_equals_without(monkeypatch):
+    m, tg, _ = _problem("1e")
+    fast = st.structured_design(m.A, m.B, m.states, tg, inputs=m.inputs, speed=m.condition.speed)
+    with monkeypatch.context() as mp:
+        mp.setattr(st, "NAMER_NOTES", True)
+        mp.setattr(st, "SHARE_PROJECTORS", False)
+        ref = st.structured_design(m.A, m.B, m.states, tg, inputs=m.inputs, speed=m.condition.speed)
+    assert _summary(fast) == _summary(ref)

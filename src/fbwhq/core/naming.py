@@ -259,9 +259,12 @@ class _SharedParticipation(Participation):
 
 
 def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True,
-                        batched: bool = True, _pre=None, _projectors: dict | None = None) -> dict:
+                        batched: bool = True, _pre=None, _projectors: dict | None = None, _notes: bool = True) -> dict:
     """``_projectors``: a dict ``{group tuple: spectral projector of A_cl}`` shared with the caller (the same
-    matrix and ``eig``), read and filled by the Schur participations (:class:`_SharedParticipation`); None: none."""
+    matrix and ``eig``), read and filled by the Schur participations (:class:`_SharedParticipation`); None: none.
+    ``_notes`` False: the notes are not written (``"notes"`` is an empty list; a caller that reads only the groups,
+    the structured SQP: formatting the roots into the notes is most of the cost of a naming that re-assigns); every
+    other entry the same."""
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
@@ -335,7 +338,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
         if best is not None:
             new_air = core + best
             moved = [a for a in atoms if (a in new_air) != (a in air_atoms)]
-            notes.append(f"the 0.5 augmented-participation rule left {count} airframe roots for {n_air} canonical "
+            _notes and notes.append(f"the 0.5 augmented-participation rule left {count} airframe roots for {n_air} canonical "
                          "states; re-assigned " + ", ".join(
                              f"{np.round(w[a[0]], 4)} (augmented share {aug_share[tuple(a)]:.2f})" for a in moved))
             air_atoms = sorted(new_air, key=lambda a: min(a))
@@ -344,7 +347,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
             # the coupled atoms are reported with the augmented modes, "(coupled)"; the airframe
             # modes are named from the clean atoms only
             air_atoms = [a for a in air_atoms if sorted(a) not in ambiguous]
-            notes.append(f"ambiguous mode structure: {count} roots are mostly airframe for {n_air} canonical states, "
+            _notes and notes.append(f"ambiguous mode structure: {count} roots are mostly airframe for {n_air} canonical states, "
                          "and no re-assignment within the ambiguous band fixes the count; airframe modes coupled with "
                          "augmented states: " + ", ".join(
                              f"{np.round(w[a[0]], 4)} (augmented share {aug_share[tuple(a)]:.2f})" for a in ambiguous))
@@ -369,13 +372,13 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
     unidentified = undetermined_modes(w, airframe, clusters, amplification, {})
     for k, why in unidentified.items():
         if k in airframe:
-            notes.append(f"{k}: {why}")
+            _notes and notes.append(f"{k}: {why}")
             del airframe[k]
     named = {i for idx in list(airframe.values()) + list(augmented.values()) for i in idx}
     for a in atoms:  # never drop a root: whatever the namer could not place is reported
         if not set(a) <= named:
             add_aug([i for i in a if i not in named], " (unassigned)")
-            notes.append(f"root(s) {np.round(w[a], 4)} could not be named; reported as unassigned")
+            _notes and notes.append(f"root(s) {np.round(w[a], 4)} could not be named; reported as unassigned")
     return {"eigenvalues": w, "airframe": airframe, "augmented": augmented, "notes": notes, "part": part,
             "ambiguous": ambiguous, "unidentified": unidentified}
 

@@ -76,7 +76,7 @@ import numpy as np
 
 from ..core.modes import spectral_projector
 from ..core.naming import _closed_loop_groups
-from .targets import DesignTargets, closed_loop_groups, closed_loop_modes, satisfied
+from .targets import DesignTargets, closed_loop_modes, satisfied
 
 __all__ = ["Architecture", "StructuredResult", "structured_design", "default_architecture", "project_gains",
            "architecture_from", "output_feedback_controller", "gain_sign_check", "EXPECTED_SIGN", "run"]
@@ -568,11 +568,10 @@ class _Groups:
 
     def _scratch(self, A, eig, proj=None):
         """Names from scratch (:func:`closed_loop_groups` with ``clusters=False``: its rule, the condition number
-        alone); ``proj``: the evaluation's projector memo, shared with the restrictions (:data:`SHARE_PROJECTORS`)."""
-        if proj is None:
-            grp = closed_loop_groups(A, self.names, eig=eig, clusters=False)
-        else:
-            grp = _closed_loop_groups(A, self.names, eig=eig, schur=False, cluster_rule=False, _projectors=proj)
+        alone); ``proj``: the evaluation's projector memo, shared with the restrictions (:data:`SHARE_PROJECTORS`);
+        the namer's notes are not read here, so not written (:data:`NAMER_NOTES`)."""
+        grp = _closed_loop_groups(A, self.names, eig=eig, schur=False, cluster_rule=False, _projectors=proj,
+                                  _notes=NAMER_NOTES)  # (= closed_loop_groups(A, names, eig=eig, clusters=False))
         return {"airframe": {nm: sorted(v) for nm, v in grp["airframe"].items()},
                 "augmented": {nm: sorted(v) for nm, v in grp["augmented"].items()},
                 "ambiguous": [sorted(a) for a in grp.get("ambiguous", [])]}
@@ -826,6 +825,8 @@ def _eig_gradients(loop: _Loop, vl, vr, den):
 #: ``A_cl(k)`` and eigenvalues (the same ``spectral_projector(A, w, group)`` call, so the same matrix); False: each
 #: computes its own (the reference path, tests/test_structured_shared.py).
 SHARE_PROJECTORS = True
+#: The SQP's namer from scratch writes its notes (True: the reference path); the SQP reads only the groups.
+NAMER_NOTES = False
 
 #: Group structures memoised per constraint cache (then cleared): :func:`_structure`.
 STRUCTURES_MAX = 256
