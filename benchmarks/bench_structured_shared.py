@@ -8,6 +8,13 @@ as it is; alternating, medians of REPEATS (default 5) of CPU seconds (``time.pro
 ``structured_multi_design`` on 1d's robust-design models (as ``design`` builds them: the call that is 5.4 s of the
 campaign profile) and the registry's ``structured`` on 1d, 1e, 2e (Level 1, margin 0.2; start-gain memos warm).
 Every answer is compared (gains, kept start, per-start records, status, violations): the script exits when any differ.
+
+    PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_structured_shared.py e2e DIR CASE,CASE,...
+
+the robust ``design(model, target="level1", method="auto", cg_partner=..., robust=True)`` of each case (as the report
+campaign runs it) against the design JSONs ``{"case", "result"}`` in DIR (a design cache written by another code
+state): for each case, whether one of its JSONs equals the new ``to_dict()`` apart from timings, and the largest
+relative difference of any number otherwise.
 """
 import os
 import statistics
@@ -22,7 +29,7 @@ import bench_design_sqp as B  # noqa: E402
 from fbwhq.synthesis import structured as st  # noqa: E402
 from fbwhq.synthesis.structured_multi import structured_multi_design  # noqa: E402
 
-REP = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+REP = int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 5
 FLAGS = (("SHARE_PROJECTORS", False), ("NAMER_NOTES", True))
 
 
@@ -68,5 +75,51 @@ def main():
     print(f"load average {os.getloadavg()}")
 
 
+def _diff(a, b, path=""):
+    """Largest relative difference of numbers between two JSON-like values; inf where the structure differs."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if set(a) != set(b):
+            return float("inf"), path + " keys"
+        out = (0.0, "")
+        for k in a:
+            if k in ("timings", "seconds"):
+                continue
+            out = max(out, _diff(a[k], b[k], f"{path}/{k}"))
+        return out
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return float("inf"), path + " length"
+        return max([_diff(x, y, f"{path}[{i}]") for i, (x, y) in enumerate(zip(a, b))], default=(0.0, ""))
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        if a == b:
+            return 0.0, ""
+        return abs(a - b) / max(abs(a), abs(b), 1e-300), path
+    return (0.0, "") if a == b else (float("inf"), path)
+
+
+def e2e():
+    import glob
+    import json
+
+    from fbwhq import load_model
+    from fbwhq.design import design
+    from fbwhq.seed.cases import cg_partner
+
+    folder, cases = sys.argv[2], sys.argv[3].split(",")
+    known = {}
+    for f in sorted(glob.glob(os.path.join(folder, "*.json"))):
+        d = json.load(open(f))
+        known.setdefault(d["case"], []).append(d["result"])
+    for case in cases:
+        mdl = load_model(case)
+        r = json.loads(json.dumps(design(mdl, target="level1", method="auto", cg_partner=cg_partner(mdl),
+                                         robust=True).to_dict()))
+        best = min(_diff(r, old) for old in known.get(case, [])) if known.get(case) else (float("nan"), "no JSON")
+        print(f"{case}: largest relative difference against the cached designs {best[0]:.3g} {best[1]}", flush=True)
+
+
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "e2e":
+        e2e()
+    else:
+        main()
