@@ -201,3 +201,37 @@ def test_structured_design_with_the_namer_notes_equals_without(monkeypatch):
         mp.setattr(st, "SHARE_PROJECTORS", False)
         ref = st.structured_design(m.A, m.B, m.states, tg, inputs=m.inputs, speed=m.condition.speed)
     assert _summary(fast) == _summary(ref)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(seed=hs.integers(0, 2 ** 32 - 1), case=hs.sampled_from(["1d", "1e", "2e"]), schur=hs.booleans())
+def test_namer_with_a_memo_on_reordered_states(seed, case, schur):
+    """The states of a loop in another order (``P A P^T``): the memo namer equals the plain namer bit for bit on the
+    reordered matrix, and it names the same modes as on the original order (each mode's roots to 1e-9 and the
+    participation of each state, looked up by name, to 1e-7: the two orders go through LAPACK differently)."""
+    _, _, loop = _problem(case)
+    rng = np.random.default_rng(seed)
+    A = loop.A_cl(rng.normal(0.0, 0.3, loop.E.shape[0]))
+    perm = rng.permutation(len(loop.names))
+    Ap, names_p = A[np.ix_(perm, perm)], [loop.names[i] for i in perm]
+    if schur:
+        kw = {"schur": True}
+    else:
+        w, vl, vr, _, _ = st._eig_lr(Ap)
+        kw = {"schur": False, "eig": (w, vl, vr), "cluster_rule": False}
+    a = _closed_loop_groups(Ap, names_p, **kw, _projectors={})
+    _groups_equal(a, _closed_loop_groups(Ap, names_p, **kw))
+    if kw["schur"]:
+        o = _closed_loop_groups(A, loop.names, schur=True)
+        if o["notes"] or a["notes"]:
+            return  # (a re-assignment or an ambiguous structure: decided by margins the two orders may cross)
+        assert set(o["airframe"]) == set(a["airframe"]) and set(o["augmented"]) == set(a["augmented"])
+        for kind in ("airframe", "augmented"):
+            for nm, idx in o[kind].items():
+                r0 = np.sort_complex(o["eigenvalues"][idx].astype(complex))
+                r1 = np.sort_complex(a["eigenvalues"][a[kind][nm]].astype(complex))
+                np.testing.assert_allclose(r1, r0, rtol=1e-9, atol=1e-9)
+                p0 = dict(zip(loop.names, o["part"](idx)))
+                p1 = dict(zip(names_p, a["part"](a[kind][nm])))
+                for s in loop.names:
+                    assert abs(p0[s] - p1[s]) <= 1e-7
