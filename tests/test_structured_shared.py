@@ -235,3 +235,27 @@ def test_namer_with_a_memo_on_reordered_states(seed, case, schur):
                 p1 = dict(zip(names_p, a["part"](a[kind][nm])))
                 for s in loop.names:
                     assert abs(p0[s] - p1[s]) <= 1e-7
+
+
+def _mode_tuple(m):
+    return (m.name, m.eigenvalues.tobytes(), m.participation, m.longitudinal_share, m.omega_n, m.zeta,
+            m.time_constant)
+
+
+def test_closed_loop_modes_without_notes_equal_the_modes_with_notes():
+    """``closed_loop_modes(..., return_notes=False)`` no longer writes the notes it drops: the same modes (roots as
+    bytes, participations, parameters) and unidentified reasons as with ``return_notes=True``, on walks where the
+    namer writes notes."""
+    from fbwhq.core.naming import closed_loop_modes, unidentified_of
+
+    noted = 0
+    for case in ("1d", "1e", "1h"):
+        _, _, loop = _problem(case)
+        for k in _walk(loop, 11, count=25):
+            A = loop.A_cl(k)
+            a = closed_loop_modes(A, loop.names)
+            b, notes = closed_loop_modes(A, loop.names, return_notes=True)
+            noted += bool(notes)
+            assert list(a) == list(b) and [_mode_tuple(x) for x in a.values()] == [_mode_tuple(x) for x in b.values()]
+            assert unidentified_of(a) == unidentified_of(b)
+    assert noted > 0

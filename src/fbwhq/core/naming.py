@@ -480,7 +480,8 @@ def _closed_loop_modes(A_cl, state_names, *, return_notes=False, eig=None, schur
     if all(_is_canonical(s) for s in names) and tuple(names) == tuple(s for s in CANONICAL_STATES if s in names):
         out = _modes_of(A_cl, names, schur=schur)
         return (out, []) if return_notes else out
-    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur, cluster_rule=clusters)
+    # (notes only written when returned: the modes do not depend on them)
+    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur, cluster_rule=clusters, _notes=bool(return_notes))
     w, part = g["eigenvalues"], g["part"]
     out = ModeSet({k: _make_mode(k, w, idx, part, names) for k, idx in g["airframe"].items()},
                   unidentified=g["unidentified"])
