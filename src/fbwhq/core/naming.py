@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import FbwhqError
+from . import modes as _modes
 from .constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, MODE_ORDER, is_augmented
 from .modes import (
     _atoms,
@@ -237,8 +238,33 @@ def _closed_loop_groups_many(items, *, cluster_rule: bool = True) -> list:
     return out
 
 
+class _SharedParticipation(Participation):
+    """:class:`fbwhq.core.modes.Participation` whose Schur/Sylvester projectors go through ``proj``, a dict
+    ``{group tuple: P}`` of the same matrix and eigenvalues that the caller keeps and fills with its own
+    ``spectral_projector(A, w, group)`` calls (the structured SQP's invariant-subspace restrictions of one
+    evaluation): a projector computed by one is not computed again by the other. ``raw`` decides as
+    ``Participation.raw`` (the eigenvector form where every root of the group is within the condition-number limit)
+    and takes ``|Re diag P|`` of the same ``spectral_projector(self.A, self.w, key)`` call, so the same numbers."""
+
+    __slots__ = ("proj",)
+
+    def raw(self, group) -> np.ndarray:
+        key = tuple(sorted(group))
+        if key not in self._cache and not (self._diag is not None and self._ok[list(key)].all()):
+            P = self.proj.get(key)
+            if P is None:
+                P = self.proj[key] = _modes.spectral_projector(self.A, self.w, key)
+            self._cache[key] = np.abs(np.diag(P).real)
+        return Participation.raw(self, group)
+
+
 def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True,
-                        batched: bool = True, _pre=None) -> dict:
+                        batched: bool = True, _pre=None, _projectors: dict | None = None, _notes: bool = True) -> dict:
+    """``_projectors``: a dict ``{group tuple: spectral projector of A_cl}`` shared with the caller (the same
+    matrix and ``eig``), read and filled by the Schur participations (:class:`_SharedParticipation`); None: none.
+    ``_notes`` False: the notes are not written (``"notes"`` is an empty list; a caller that reads only the groups,
+    the structured SQP: formatting the roots into the notes is most of the cost of a naming that re-assigns); every
+    other entry the same."""
     A = np.asarray(A_cl, dtype=float)
     names = list(state_names)
     if A.shape != (len(names), len(names)):
@@ -247,7 +273,11 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
         pp, tol, atoms = _pre
         w = pp.w
     else:
-        pp = Participation(A, eig=eig, schur=schur)
+        if _projectors is not None:
+            pp = _SharedParticipation(A, eig=eig, schur=schur)
+            pp.proj = _projectors
+        else:
+            pp = Participation(A, eig=eig, schur=schur)
         w = pp.w
         # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
         tol = _cluster_tol(w)
@@ -308,7 +338,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
         if best is not None:
             new_air = core + best
             moved = [a for a in atoms if (a in new_air) != (a in air_atoms)]
-            notes.append(f"the 0.5 augmented-participation rule left {count} airframe roots for {n_air} canonical "
+            _notes and notes.append(f"the 0.5 augmented-participation rule left {count} airframe roots for {n_air} canonical "
                          "states; re-assigned " + ", ".join(
                              f"{np.round(w[a[0]], 4)} (augmented share {aug_share[tuple(a)]:.2f})" for a in moved))
             air_atoms = sorted(new_air, key=lambda a: min(a))
@@ -317,7 +347,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
             # the coupled atoms are reported with the augmented modes, "(coupled)"; the airframe
             # modes are named from the clean atoms only
             air_atoms = [a for a in air_atoms if sorted(a) not in ambiguous]
-            notes.append(f"ambiguous mode structure: {count} roots are mostly airframe for {n_air} canonical states, "
+            _notes and notes.append(f"ambiguous mode structure: {count} roots are mostly airframe for {n_air} canonical states, "
                          "and no re-assignment within the ambiguous band fixes the count; airframe modes coupled with "
                          "augmented states: " + ", ".join(
                              f"{np.round(w[a[0]], 4)} (augmented share {aug_share[tuple(a)]:.2f})" for a in ambiguous))
@@ -342,13 +372,13 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
     unidentified = undetermined_modes(w, airframe, clusters, amplification, {})
     for k, why in unidentified.items():
         if k in airframe:
-            notes.append(f"{k}: {why}")
+            _notes and notes.append(f"{k}: {why}")
             del airframe[k]
     named = {i for idx in list(airframe.values()) + list(augmented.values()) for i in idx}
     for a in atoms:  # never drop a root: whatever the namer could not place is reported
         if not set(a) <= named:
             add_aug([i for i in a if i not in named], " (unassigned)")
-            notes.append(f"root(s) {np.round(w[a], 4)} could not be named; reported as unassigned")
+            _notes and notes.append(f"root(s) {np.round(w[a], 4)} could not be named; reported as unassigned")
     return {"eigenvalues": w, "airframe": airframe, "augmented": augmented, "notes": notes, "part": part,
             "ambiguous": ambiguous, "unidentified": unidentified}
 
@@ -450,7 +480,8 @@ def _closed_loop_modes(A_cl, state_names, *, return_notes=False, eig=None, schur
     if all(_is_canonical(s) for s in names) and tuple(names) == tuple(s for s in CANONICAL_STATES if s in names):
         out = _modes_of(A_cl, names, schur=schur)
         return (out, []) if return_notes else out
-    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur, cluster_rule=clusters)
+    # (notes only written when returned: the modes do not depend on them)
+    g = _closed_loop_groups(A_cl, names, eig=eig, schur=schur, cluster_rule=clusters, _notes=bool(return_notes))
     w, part = g["eigenvalues"], g["part"]
     out = ModeSet({k: _make_mode(k, w, idx, part, names) for k, idx in g["airframe"].items()},
                   unidentified=g["unidentified"])
