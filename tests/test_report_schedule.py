@@ -95,6 +95,8 @@ def test_one_pool_gives_the_bytes_of_the_two_phases_and_of_one_process(tmp_path)
     phased = _build(targets, tmp_path / "phased", tmp_path / "c2", one_pool=False, workers=2, **kw)
     ref = _files(serial)
     assert any(n.endswith("-design-splane.png") for n in ref) and "cg-2e-2f.png" in ref
+    # the loop figure of every designed case, whether the design ran here, on a worker or came from the cache
+    assert {"2e-design-loops.png", "2f-design-loops.png"} <= set(ref)
     assert _files(one) == ref
     assert _files(phased) == ref
     d0, d1 = _designs(tmp_path / "c0"), _designs(tmp_path / "c1")

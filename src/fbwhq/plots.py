@@ -1452,14 +1452,24 @@ def gain_schedule_plot(x, gains, xlabel: str, ax=None, *, ylabel: str = "gain [S
 
 def broken_loop_of(obj, controller=None):
     """The loop broken at the actuator inputs (:class:`fbwhq.loops.broken.LoopAtInputs`) of a
-    :class:`fbwhq.design.result.DesignResult`, of ``(plant, controller)``, or a loop itself (either
-    the synthesis contract's or the loops package's). Built by
-    :func:`fbwhq.synthesis.contract.loop_at_inputs`, the one place loops are broken from gains."""
+    :class:`fbwhq.design.result.DesignResult` or its JSON (``to_dict()``), of ``(plant, controller)``, or a loop
+    itself (either the synthesis contract's or the loops package's). A design's loop is the one it was gated on
+    and whose margins it reports (``DesignResult.loop``: actuators, washouts, sensors, delays included); a
+    ``(plant, controller)`` loop is built by :func:`fbwhq.synthesis.contract.loop_at_inputs`, the one place
+    loops are broken from gains."""
     from .loops.broken import LoopAtInputs
     from .synthesis.contract import loop_at_inputs
 
     if isinstance(obj, LoopAtInputs):
         return obj
+    if isinstance(obj, dict) and controller is None:   # a design's JSON: the loop it was gated and margined on
+        if not isinstance(obj.get("loop_at_inputs"), dict):
+            from .errors import FbwhqError
+
+            raise FbwhqError(f"design of {obj.get('case', '?')}: no loop_at_inputs, so no loop to break")
+        return LoopAtInputs.from_dict(obj["loop_at_inputs"])
+    if controller is None and getattr(obj, "loop", None) is not None and hasattr(obj, "synthesis"):
+        return LoopAtInputs.from_dict(obj.loop.to_dict())   # the design's own loop (actuators, washouts, delays)
     if controller is None and hasattr(obj, "synthesis") and hasattr(obj, "model"):
         if obj.synthesis is None or obj.synthesis.controller is None:
             from .errors import FbwhqError
@@ -1581,7 +1591,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
 
     Parameters
     ----------
-    obj : DesignResult, plant (with ``controller``) or LoopAtInputs
+    obj : DesignResult (or its JSON), plant (with ``controller``) or LoopAtInputs
         See :func:`broken_loop_of`.
     n : int
         Frequency points per loop.

@@ -1098,9 +1098,9 @@ def _run_design(c: _Case, design_fn, reason: str, folder: Path, plots) -> None:
         fig = plots.splane_plot(c.analysis, closed, title=f"Case {c.model.id}: open-loop (×) and closed-loop (○) poles")
         plots.save_figure(fig, folder / f"{c.slug}-design-splane.png")
         c.design_lines.append(("splane", f"{c.slug}-design-splane.png"))
-    if getattr(res, "synthesis", None) is not None and res.synthesis.controller is not None:
+    if isinstance(d.get("loop_at_inputs"), dict):   # a design run here and one from the cache or a worker alike
         try:  # Bode and Nichols of each loop broken at an actuator input, margins marked (issue 17)
-            plots.save_figure(plots.loop_plots(res, title=f"Case {c.model.id}: loops broken at the actuator inputs"),
+            plots.save_figure(plots.loop_plots(d, title=f"Case {c.model.id}: loops broken at the actuator inputs"),
                               folder / f"{c.slug}-design-loops.png")
             c.design_lines.append(("loops", f"{c.slug}-design-loops.png"))
         except Exception as err:  # noqa: BLE001  (a plot that fails is reported, not fatal)
