@@ -32,7 +32,6 @@ For every named open-loop mode that has a target:
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import threading
 from dataclasses import dataclass, field
@@ -42,7 +41,7 @@ import scipy.linalg
 import scipy.optimize
 
 from ..analysis import modes_of
-from .targets import DesignTargets, EffectiveBounds, mode_violations, satisfied
+from .targets import content_key as _targets_key, DesignTargets, EffectiveBounds, mode_violations, satisfied
 
 __all__ = ["PlaceResult", "place_modes", "mode_controllability", "nearest_pair", "pbh", "run"]
 
@@ -386,13 +385,6 @@ def _match_error(poles, eigs):
 _PLACE_CACHE: dict = {}
 _PLACE_LOCK = threading.Lock()
 PLACE_CACHE_SIZE = 32
-
-
-def _targets_key(targets) -> tuple:
-    """Every field of a DesignTargets (and of each ModeTarget), as a hashable tuple."""
-    modes = tuple((k, tuple(getattr(v, f.name) for f in dataclasses.fields(v))) for k, v in targets.modes.items())
-    return (type(targets).__name__, modes) + tuple(getattr(targets, f.name) for f in dataclasses.fields(targets)
-                                                   if f.name != "modes")
 
 
 def place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8,

@@ -76,7 +76,7 @@ import numpy as np
 
 from ..core.modes import spectral_projector
 from ..core.naming import _closed_loop_groups
-from .targets import DesignTargets, closed_loop_modes, satisfied
+from .targets import content_key as _targets_key, DesignTargets, closed_loop_modes, satisfied
 
 __all__ = ["Architecture", "StructuredResult", "structured_design", "default_architecture", "project_gains",
            "architecture_from", "output_feedback_controller", "gain_sign_check", "EXPECTED_SIGN", "run"]
@@ -93,12 +93,6 @@ SIGNALS = ("q", "alpha", "nz", "theta", "beta", "r", "r_washout", "p", "phi", "u
 _START_CACHE: dict = {}
 _START_LOCK = threading.Lock()  # the memo's bookkeeping (not the computation) under one lock
 START_CACHE_SIZE = 32
-
-
-def _targets_key(targets) -> tuple:
-    """Every field of a DesignTargets (and of each ModeTarget), as a hashable tuple."""
-    modes = tuple((k, tuple(getattr(v, f.name) for f in dataclasses.fields(v))) for k, v in targets.modes.items())
-    return (modes,) + tuple(getattr(targets, f.name) for f in dataclasses.fields(targets) if f.name != "modes")
 
 
 def _start_gain(method: str, A, B, states, targets, inputs, speed) -> np.ndarray:

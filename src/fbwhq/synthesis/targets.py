@@ -281,3 +281,11 @@ def _check(roots: dict, notes, targets, use_margin, tol, allow_roll_spiral):
             out.append(f"{name}: augmented mode Re(lambda) = {g:.4g} 1/s does not decay"
                        + (f" at {d:.4g} 1/s" if d > 0 else ""))
     return (not out, out)
+
+
+def content_key(targets) -> tuple:
+    """Every field of a :class:`DesignTargets` (and of each of its ModeTargets) as a hashable tuple, with the
+    type's name: the content key of the syntheses' memos (``place_modes``, the structured start gain)."""
+    modes = tuple((k, tuple(getattr(v, f.name) for f in dataclasses.fields(v))) for k, v in targets.modes.items())
+    return (type(targets).__name__, modes) + tuple(getattr(targets, f.name) for f in dataclasses.fields(targets)
+                                                   if f.name != "modes")
