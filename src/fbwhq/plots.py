@@ -169,6 +169,210 @@ def _layout_kept(fig: Figure):
 _MEMO_LOCK = threading.RLock()
 _MEMO_STATE = {"depth": 0, "saved": None}
 _MEMO_LOCAL = threading.local()
+#: Text measured and drawn, kept across the saves of this process (:func:`_text_memos`): numbers and
+#: glyph bitmaps only, each keyed on the FT2Font object matplotlib hands out for the font (held in the
+#: entry, so its id is not reused) and every argument of the call. Which memos are on (tests switch
+#: them one by one); ``_TEXT_MEMO_MAX`` entries per memo at most (then it starts again).
+_TEXT_MEMOS: dict = {"metrics": {}, "layout": {}, "glyph": {}}
+_TEXT_MEMO_KINDS = frozenset(_TEXT_MEMOS)
+_TEXT_MEMO_MAX = 50_000
+_TEXT_MEMO_CHECK: dict = {}
+
+
+def _memo_put(memo: dict, key, value):
+    if len(memo) >= _TEXT_MEMO_MAX:
+        memo.clear()
+    memo[key] = value
+    return value
+
+
+class _Bitmap:
+    """A glyph bitmap as ``FT2Font._render_glyph`` returns it (``buffer``, ``left``, ``top``)."""
+    __slots__ = ("buffer", "left", "top")
+
+    def __init__(self, buffer, left, top):
+        self.buffer, self.left, self.top = buffer, left, top
+
+
+class _GlyphFont:
+    """Stands for an FT2Font in ``RendererAgg._draw_text_glyphs_and_boxes``: ``set_size`` and
+    ``_set_transform`` go to the font (its state is as without the memo), ``_render_glyph`` is answered
+    from the glyph memo where the same glyph of the same font was rendered at the same size, transform
+    matrix and sub-pixel offset (the offset's 1/64 pixel fraction; FreeType's bitmap of a whole-pixel
+    shift is the same bitmap at ``left``/``top`` shifted by the whole pixels: tests/test_plots_save.py)."""
+    __slots__ = ("font", "size", "matrix", "delta")
+
+    def __init__(self, font):
+        self.font, self.size, self.matrix, self.delta = font, None, None, None
+
+    def __getattr__(self, name):           # (anything else: the font's own)
+        return getattr(self.font, name)
+
+    def set_size(self, size, dpi):
+        self.font.set_size(size, dpi)
+        self.size = (size, dpi)
+
+    def _set_transform(self, matrix, delta):
+        self.font._set_transform(matrix, delta)
+        self.matrix, self.delta = matrix, delta
+
+    def _render_glyph(self, glyph_index, flags, mode):
+        try:
+            dx, dy = (int(v) for v in self.delta)
+            key = (id(self.font), self.size, tuple(np.asarray(self.matrix).ravel().tolist()), dx & 63, dy & 63,
+                   int(glyph_index), flags, mode)
+        except (TypeError, ValueError):
+            return self.font._render_glyph(glyph_index, flags, mode)
+        memo = _TEXT_MEMOS["glyph"]
+        hit = memo.get(key)
+        if hit is not None and hit[0] is self.font:
+            return _Bitmap(hit[1].copy(), hit[2] + (dx >> 6), hit[3] + (dy >> 6))
+        bm = self.font._render_glyph(glyph_index, flags, mode)
+        buf = bm.buffer
+        if buf.size:                       # (an empty bitmap's left/top are 0 wherever it is: not kept)
+            _memo_put(memo, key, (self.font, np.array(buf, copy=True), bm.left - (dx >> 6), bm.top - (dy >> 6)))
+        return bm
+
+
+def _serving() -> bool:
+    return getattr(_MEMO_LOCAL, "fig", None) is not None
+
+
+def _text_memo_methods(orig):
+    """The memo versions of the methods in ``orig`` (the originals, by name)."""
+    from matplotlib.backends.backend_agg import get_hinting_flag
+    from matplotlib.font_manager import fontManager, get_font
+
+    agg_metrics, t2p_metrics, draw_text, glyphs = (orig[k] for k in ("agg_metrics", "t2p_metrics", "draw_text",
+                                                                     "glyphs"))
+
+    def agg_get_text_width_height_descent(self, s, prop, ismath):
+        if ismath is not False or not _serving() or "metrics" not in _TEXT_MEMO_KINDS:
+            return agg_metrics(self, s, prop, ismath)
+        font = get_font(fontManager._find_fonts_by_props(prop))     # the font RendererAgg._prepare_font takes
+        key = ("agg", id(font), prop.get_size_in_points(), self.dpi, s, get_hinting_flag())
+        memo = _TEXT_MEMOS["metrics"]
+        hit = memo.get(key)
+        if hit is None or hit[0] is not font:
+            hit = _memo_put(memo, key, (font, agg_metrics(self, s, prop, ismath)))
+        return hit[1]
+
+    def t2p_get_text_width_height_descent(self, s, prop, ismath):
+        if ismath is not False or not _serving() or "metrics" not in _TEXT_MEMO_KINDS:
+            return t2p_metrics(self, s, prop, ismath)
+        font = get_font(fontManager._find_fonts_by_props(prop))     # the font TextToPath._get_font takes
+        key = ("t2p", id(font), prop.get_size_in_points(), self.FONT_SCALE, self.DPI, s)
+        memo = _TEXT_MEMOS["metrics"]
+        hit = memo.get(key)
+        if hit is None or hit[0] is not font:
+            hit = _memo_put(memo, key, (font, t2p_metrics(self, s, prop, ismath)))
+        return hit[1]
+
+    def agg_draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        # RendererAgg.draw_text with the font's layout of ``s`` (glyphs and their offsets) from the memo
+        if ismath or not _serving() or "layout" not in _TEXT_MEMO_KINDS:
+            return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
+        font = self._prepare_font(prop)
+        flags = get_hinting_flag()
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        size = prop.get_size_in_points()
+        key = (id(font), size, self.dpi, s, flags, features, language)
+        memo = _TEXT_MEMOS["layout"]
+        try:
+            hit = memo.get(key)
+        except TypeError:                  # (features or language not hashable)
+            return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
+        if hit is None or hit[0] is not font:
+            items = font._layout(s, flags=flags, features=features, language=language)
+            hit = _memo_put(memo, key, (font, tuple((it.ft_object, it.glyph_index, it.x, it.y) for it in items)))
+        self._draw_text_glyphs_and_boxes(gc, x, y, angle,
+                                         ((f, size, g, 0, 1, gx, gy) for f, g, gx, gy in hit[1]), [])
+
+    def agg_draw_text_glyphs_and_boxes(self, gc, x, y, angle, glyph_items, boxes):
+        if not _serving() or "glyph" not in _TEXT_MEMO_KINDS:
+            return glyphs(self, gc, x, y, angle, glyph_items, boxes)
+        stand_in = {}
+
+        def _of(font):
+            g = stand_in.get(id(font))
+            if g is None or g.font is not font:
+                g = stand_in[id(font)] = _GlyphFont(font)
+            return g
+
+        return glyphs(self, gc, x, y, angle, ((_of(item[0]),) + tuple(item[1:]) for item in glyph_items), boxes)
+
+    return {"agg_metrics": agg_get_text_width_height_descent, "t2p_metrics": t2p_get_text_width_height_descent,
+            "draw_text": agg_draw_text, "glyphs": agg_draw_text_glyphs_and_boxes}
+
+
+def _text_memo_targets():
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.textpath import TextToPath
+
+    return {"agg_metrics": (RendererAgg, "get_text_width_height_descent"),
+            "t2p_metrics": (TextToPath, "get_text_width_height_descent"),
+            "draw_text": (RendererAgg, "draw_text"), "glyphs": (RendererAgg, "_draw_text_glyphs_and_boxes")}
+
+
+def _text_memo_sample(draw_text, metrics):
+    """Pixels and extents of sample texts (plain, rotated, not antialiased, mathtext, a glyph drawn at
+    sub-pixel and whole-pixel shifts), drawn with ``draw_text`` and measured with ``metrics``
+    (RendererAgg's methods or their memo versions)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+
+    r = RendererAgg(120, 90, 100)
+    gc = r.new_gc()
+    out = []
+    for k, (s, size, angle, aa, math_) in enumerate((
+            ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("ωn [rad/s]", 8.0, 90.0, True, False),
+            ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("Level 3", 6.5, 30.0, False, False),
+            ("$10^{-1}$", 8.0, 0.0, True, True), ("a", 9.0, 0.0, True, False))):
+        prop = FontProperties(size=size)
+        gc.set_antialiased(aa)
+        for dx in (0.0, 0.37, 1.0, 5.37):
+            draw_text(r, gc, 10.0 + 3 * k + dx, 20.0 + 11 * k + dx / 2, s, prop, angle, math_)
+        out.append(metrics(r, s, prop, math_))
+    gc.restore()
+    return bytes(r.buffer_rgba()), out
+
+
+def _is_matplotlibs(fn) -> bool:
+    return getattr(fn, "__module__", "").startswith("matplotlib.")
+
+
+def _text_memos_ok(orig, memo) -> bool:
+    """Whether the memo versions of RendererAgg's text methods draw and measure the sample texts as
+    ``orig`` (matplotlib's own) do: once per process and set of methods; where not, the memos are not
+    used (the public path)."""
+    check = tuple(orig.values())
+    if _TEXT_MEMO_CHECK.get("of") != check:
+        from matplotlib.backends.backend_agg import RendererAgg
+
+        _TEXT_MEMO_CHECK.clear()
+        _TEXT_MEMO_CHECK["of"] = check
+        targets = _text_memo_targets()
+        try:
+            ref = _text_memo_sample(orig["draw_text"], orig["agg_metrics"])
+            for name, (cls, attr) in targets.items():
+                setattr(cls, attr, memo[name])
+            saved = getattr(_MEMO_LOCAL, "fig", None)
+            _MEMO_LOCAL.fig = saved if saved is not None else True     # (the memo versions serve this thread)
+            try:
+                first = _text_memo_sample(RendererAgg.draw_text, RendererAgg.get_text_width_height_descent)
+                again = _text_memo_sample(RendererAgg.draw_text, RendererAgg.get_text_width_height_descent)
+            finally:
+                _MEMO_LOCAL.fig = saved
+                for name, (cls, attr) in targets.items():
+                    setattr(cls, attr, orig[name])
+            _TEXT_MEMO_CHECK["ok"] = ref == first == again
+        except Exception:                  # (another matplotlib: its own methods)
+            _TEXT_MEMO_CHECK["ok"] = False
+        finally:
+            for m in _TEXT_MEMOS.values():
+                m.clear()
+    return _TEXT_MEMO_CHECK["ok"]
 
 
 def _axis_key(axis):
@@ -250,6 +454,14 @@ def _save_memos(fig):
                 return hit[2]
 
             Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
+            targets = _text_memo_targets()
+            orig = {name: getattr(cls, attr) for name, (cls, attr) in targets.items()}
+            _MEMO_STATE["text"] = (targets, orig)
+            memo = _text_memo_methods(orig)
+            if _text_memos_ok(orig, memo):
+                for name, (cls, attr) in targets.items():
+                    if _is_matplotlibs(orig[name]):      # (a method someone else replaced stays theirs)
+                        setattr(cls, attr, memo[name])
         _MEMO_STATE["depth"] += 1
     _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
     try:
@@ -260,6 +472,9 @@ def _save_memos(fig):
             _MEMO_STATE["depth"] -= 1
             if _MEMO_STATE["depth"] == 0:
                 Axis._update_ticks, Text._get_layout = _MEMO_STATE["saved"]
+                targets, orig = _MEMO_STATE["text"]
+                for name, (cls, attr) in targets.items():
+                    setattr(cls, attr, orig[name])
 
 
 def _execute_layout(fig: Figure) -> None:
@@ -316,7 +531,8 @@ def _save_png(fig: Figure, path, dpi: int, for_svg: bool = False) -> Path:
     path = Path(path)
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
-    lay = _layout_renderer(fig, dpi) if for_svg and fig.get_layout_engine() is not None else None
+    lay = (_layout_renderer(fig, dpi) if for_svg and fig.get_layout_engine() is not None
+           and not _is_placeholder(fig) else None)     # (a settled figure is not laid out again)
     with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
         _savefig(fig, path, lay, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
                  pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
