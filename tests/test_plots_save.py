@@ -420,3 +420,172 @@ def test_svg_text_of_a_constrained_figure_overlaps_and_clips_nothing_new(tmp_pat
     assert len(new) == len(ref) > 3
     assert _overlapping(new) <= _overlapping(ref)
     assert _outside(new, W, H) <= _outside(ref, W, H)
+
+
+# ---------------------------------------------------------------- text memos kept across saves (session 6)
+
+TEXT_MEMO_KINDS = ("splane", "ladder-cap", "cg", "loes", "bandwidth", "steps")
+
+
+@contextlib.contextmanager
+def _text_memos(kinds):
+    """Only the text memos ``kinds`` on, empty at the start (a process's first figure)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_TEXT_MEMO_KINDS", frozenset(kinds))
+        for m in plots._TEXT_MEMOS.values():
+            m.clear()
+        yield
+
+
+def _cold_and_warm(makers, kind, tmp_path, kinds, tag):
+    """Bytes of ``kind`` saved with the text memos ``kinds``: first with them empty, then again with
+    them filled by the first save and by the other kinds' figures (every memo answered from entries
+    another save made)."""
+    with _text_memos(kinds):
+        cold = _save(plots.save_figure, makers[kind](), tmp_path / f"{tag}-cold.png")
+        for other in ("ladder", "dutch-roll"):
+            plots.save_figure(makers[other](), tmp_path / f"{tag}-{other}.png")
+        warm = _save(plots.save_figure, makers[kind](), tmp_path / f"{tag}-warm.png")
+        hits = {k: len(v) for k, v in plots._TEXT_MEMOS.items()}
+    return cold, warm, hits
+
+
+@pytest.mark.parametrize("memo", ("metrics", "layout", "glyph"))
+@pytest.mark.parametrize("kind", TEXT_MEMO_KINDS)
+def test_each_text_memo_alone_changes_no_byte_cold_or_warm(tmp_path, makers, kind, memo):
+    """Each text memo on its own against matplotlib's path (all three off), on a figure saved with
+    the memo empty and again with it filled (log-axis mathtext tick labels, rotated axis labels,
+    legends, the SVG's extents)."""
+    with _text_memos(()):
+        plain = _save(plots.save_figure, makers[kind](), tmp_path / "plain.png")
+    cold, warm, sizes = _cold_and_warm(makers, kind, tmp_path, (memo,), memo)
+    assert sizes[memo] > 0 and all(n == 0 for k, n in sizes.items() if k != memo)
+    assert cold == plain
+    assert warm == plain
+
+
+def test_the_text_memos_are_used_and_put_back(tmp_path, makers):
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.textpath import TextToPath
+
+    before = (RendererAgg.draw_text, RendererAgg._draw_text_glyphs_and_boxes,
+              RendererAgg.get_text_width_height_descent, TextToPath.get_text_width_height_descent)
+    seen = {}
+
+    def spy(self, *a, **k):
+        seen[RendererAgg.draw_text.__qualname__] = True
+        return real(self, *a, **k)
+
+    real = RendererAgg.draw_text
+    with _text_memos(plots._TEXT_MEMOS):
+        fig = makers["ladder"]()
+        names = {}
+        real_save = plots._save_png
+
+        def watch(fig, path, dpi, for_svg=False):
+            names.update((k, getattr(c, a).__qualname__) for k, (c, a) in plots._text_memo_targets().items())
+            return real_save(fig, path, dpi, for_svg)
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(plots, "_save_png", watch)
+            plots.save_figure(fig, tmp_path / "a.png")
+        assert all(n.startswith("_text_memo_methods.") for n in names.values()), names
+        assert plots._TEXT_MEMO_CHECK["ok"] is True
+    after = (RendererAgg.draw_text, RendererAgg._draw_text_glyphs_and_boxes,
+             RendererAgg.get_text_width_height_descent, TextToPath.get_text_width_height_descent)
+    assert after == before
+
+
+@pytest.mark.parametrize("memo,corrupt", (
+    ("glyph", lambda font, size, matrix, dx, dy, *rest: (id(font), size, rest)),           # offset dropped
+    ("layout", lambda font, size, dpi, s, *rest: (id(font), size, dpi, s[:1])),            # string cut
+    ("metrics", lambda kind, font, size, dpi, s, flags: (kind, id(font), dpi, s[:1])),     # string cut
+))
+def test_a_wrong_text_memo_key_changes_bytes_and_fails_the_check(tmp_path, makers, memo, corrupt):
+    """The tests above can fail: with a memo key that leaves out what the value depends on, the
+    figure's bytes change, and the check run before the memos are used (sample texts drawn and
+    measured both ways) rejects the wrong memo, so that a save uses matplotlib's path."""
+    name = {"glyph": "_glyph_key", "layout": "_layout_key", "metrics": "_metrics_key"}[memo]
+    kind = "loes"
+    with _text_memos(()):
+        plain = _save(plots.save_figure, makers[kind](), tmp_path / "plain.png")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, name, corrupt)
+        mp.setattr(plots, "_TEXT_MEMO_CHECK", {"of": tuple(
+            getattr(c, a) for c, a in plots._text_memo_targets().values()), "ok": True})   # check skipped
+        _, warm, _ = _cold_and_warm(makers, kind, tmp_path, (memo,), "bad")
+        assert warm != plain
+        mp.setattr(plots, "_TEXT_MEMO_CHECK", {})                                         # check run
+        _, warm, _ = _cold_and_warm(makers, kind, tmp_path, (memo,), "checked")
+        assert plots._TEXT_MEMO_CHECK["ok"] is False
+        assert warm == plain
+
+
+_FONT_TEXT = "ζωΩτ[-]() /0123456789.,:+−=abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.text(_FONT_TEXT, min_size=1, max_size=6), st.floats(5.0, 14.0), st.sampled_from([0.0, 90.0, 30.0, -45.0]),
+       st.integers(-300, 3000), st.integers(-300, 3000), st.integers(1, 40), st.integers(-40, 40), st.booleans())
+def test_glyph_bitmap_of_a_whole_pixel_shift_is_the_shifted_bitmap(s, size, angle, dx, dy, kx, ky, aa):
+    """The glyph memo's ground (FreeType): the bitmap of a glyph rendered at a 26.6 offset shifted by
+    whole pixels is the same bitmap at ``left``/``top`` shifted by those pixels; the memo answers
+    what a fresh render gives, for random glyphs, sizes, rotations, offsets and render modes."""
+    import math
+
+    from matplotlib.font_manager import FontProperties, fontManager, get_font
+    from matplotlib.ft2font import LoadFlags, RenderMode
+
+    font = get_font(fontManager._find_fonts_by_props(FontProperties(size=size)))
+    c, sn = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+    matrix = (0x10000 * np.array([[c, -sn], [sn, c]])).round().astype(int)
+    mode = RenderMode.NORMAL if aa else RenderMode.MONO
+    flags = LoadFlags.FORCE_AUTOHINT
+    with _text_memos(("glyph",)), pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots._MEMO_LOCAL, "fig", True, raising=False)
+        for ch in s:
+            g = font.get_char_index(ord(ch))
+            stand_in = plots._GlyphFont(font)
+            stand_in.set_size(size, 100)
+            stand_in._set_transform(matrix, [dx, dy])
+            first = stand_in._render_glyph(g, flags, mode)          # fills the memo
+            first = (np.array(first.buffer), first.left, first.top)
+            stand_in._set_transform(matrix, [dx + 64 * kx, dy + 64 * ky])
+            memo = stand_in._render_glyph(g, flags, mode)           # from the memo (if not empty)
+            font.set_size(size, 100)
+            font._set_transform(matrix, [dx + 64 * kx, dy + 64 * ky])
+            fresh = font._render_glyph(g, flags, mode)
+            assert np.array_equal(memo.buffer, fresh.buffer) and (memo.left, memo.top) == (fresh.left, fresh.top)
+            assert np.array_equal(first[0], fresh.buffer)
+            if fresh.buffer.size:
+                assert (first[1] + kx, first[2] + ky) == (fresh.left, fresh.top)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.tuples(st.text(_FONT_TEXT, min_size=1, max_size=10), st.floats(5.0, 12.0),
+                          st.sampled_from([0.0, 90.0, 17.0]), st.floats(0.02, 0.9), st.floats(0.02, 0.9),
+                          st.booleans(), st.booleans()), min_size=1, max_size=8))
+def test_text_memos_change_no_byte_on_random_texts(tmp_path_factory, texts):
+    """Random strings (Greek, digits, signs), sizes, rotations, places, antialiasing and mathtext,
+    saved with the text memos empty, then again warm: the bytes of matplotlib's path."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    tmp = tmp_path_factory.mktemp("textmemo")
+
+    def make():
+        fig = Figure(figsize=(4.0, 3.0), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        for s, size, rot, x, y, aa, math_ in texts:
+            ax.text(x, y, f"${s[:3]}^{{{len(s)}}}$" if math_ else s, fontsize=size, rotation=rot,
+                    antialiased=aa, transform=ax.transAxes)
+        ax.set_title(texts[0][0])
+        return fig
+
+    with _text_memos(()):
+        plain = _save(plots.save_figure, make(), tmp / "p.png")
+    with _text_memos(plots._TEXT_MEMOS):
+        cold = _save(plots.save_figure, make(), tmp / "c.png")
+        warm = _save(plots.save_figure, make(), tmp / "w.png")
+    assert cold == plain and warm == plain

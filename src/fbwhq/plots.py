@@ -169,7 +169,7 @@ def _layout_kept(fig: Figure):
 _MEMO_LOCK = threading.RLock()
 _MEMO_STATE = {"depth": 0, "saved": None}
 _MEMO_LOCAL = threading.local()
-#: Text measured and drawn, kept across the saves of this process (:func:`_text_memos`): numbers and
+#: Text measured and drawn, kept across the saves of this process (:func:`_save_memos`): numbers and
 #: glyph bitmaps only, each keyed on the FT2Font object matplotlib hands out for the font (held in the
 #: entry, so its id is not reused) and every argument of the call. Which memos are on (tests switch
 #: them one by one); ``_TEXT_MEMO_MAX`` entries per memo at most (then it starts again).
@@ -219,8 +219,7 @@ class _GlyphFont:
     def _render_glyph(self, glyph_index, flags, mode):
         try:
             dx, dy = (int(v) for v in self.delta)
-            key = (id(self.font), self.size, tuple(np.asarray(self.matrix).ravel().tolist()), dx & 63, dy & 63,
-                   int(glyph_index), flags, mode)
+            key = _glyph_key(self.font, self.size, self.matrix, dx, dy, glyph_index, flags, mode)
         except (TypeError, ValueError):
             return self.font._render_glyph(glyph_index, flags, mode)
         memo = _TEXT_MEMOS["glyph"]
@@ -232,6 +231,23 @@ class _GlyphFont:
         if buf.size:                       # (an empty bitmap's left/top are 0 wherever it is: not kept)
             _memo_put(memo, key, (self.font, np.array(buf, copy=True), bm.left - (dx >> 6), bm.top - (dy >> 6)))
         return bm
+
+
+def _glyph_key(font, size, matrix, dx, dy, glyph_index, flags, mode):
+    """The glyph memo's key: the font, (size, dpi), transform matrix, the offset's 1/64-pixel fraction
+    (``dx``, ``dy`` in 26.6 fixed point), the glyph, load flags and render mode."""
+    return (id(font), size, tuple(np.asarray(matrix).ravel().tolist()), dx & 63, dy & 63, int(glyph_index),
+            flags, mode)
+
+
+def _layout_key(font, size, dpi, s, flags, features, language):
+    """The layout memo's key (``FT2Font._layout`` of ``s`` after ``RendererAgg._prepare_font``)."""
+    return (id(font), size, dpi, s, flags, features, language)
+
+
+def _metrics_key(kind, font, size, dpi, s, flags):
+    """The extent memo's key (``kind``: "agg" or "t2p", the renderer whose metrics)."""
+    return (kind, id(font), size, dpi, s, flags)
 
 
 def _serving() -> bool:
@@ -250,7 +266,7 @@ def _text_memo_methods(orig):
         if ismath is not False or not _serving() or "metrics" not in _TEXT_MEMO_KINDS:
             return agg_metrics(self, s, prop, ismath)
         font = get_font(fontManager._find_fonts_by_props(prop))     # the font RendererAgg._prepare_font takes
-        key = ("agg", id(font), prop.get_size_in_points(), self.dpi, s, get_hinting_flag())
+        key = _metrics_key("agg", font, prop.get_size_in_points(), self.dpi, s, get_hinting_flag())
         memo = _TEXT_MEMOS["metrics"]
         hit = memo.get(key)
         if hit is None or hit[0] is not font:
@@ -261,7 +277,7 @@ def _text_memo_methods(orig):
         if ismath is not False or not _serving() or "metrics" not in _TEXT_MEMO_KINDS:
             return t2p_metrics(self, s, prop, ismath)
         font = get_font(fontManager._find_fonts_by_props(prop))     # the font TextToPath._get_font takes
-        key = ("t2p", id(font), prop.get_size_in_points(), self.FONT_SCALE, self.DPI, s)
+        key = _metrics_key("t2p", font, prop.get_size_in_points(), (self.FONT_SCALE, self.DPI), s, None)
         memo = _TEXT_MEMOS["metrics"]
         hit = memo.get(key)
         if hit is None or hit[0] is not font:
@@ -277,9 +293,9 @@ def _text_memo_methods(orig):
         features = mtext.get_fontfeatures() if mtext is not None else None
         language = mtext.get_language() if mtext is not None else None
         size = prop.get_size_in_points()
-        key = (id(font), size, self.dpi, s, flags, features, language)
         memo = _TEXT_MEMOS["layout"]
         try:
+            key = _layout_key(font, size, self.dpi, s, flags, features, language)
             hit = memo.get(key)
         except TypeError:                  # (features or language not hashable)
             return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
@@ -316,19 +332,20 @@ def _text_memo_targets():
 
 
 def _text_memo_sample(draw_text, metrics):
-    """Pixels and extents of sample texts (plain, rotated, not antialiased, mathtext, a glyph drawn at
-    sub-pixel and whole-pixel shifts), drawn with ``draw_text`` and measured with ``metrics``
+    """Pixels and extents of sample texts (plain, rotated, not antialiased, mathtext, the same string at
+    two sizes, strings sharing a start, each drawn at sub-pixel and whole-pixel shifts), drawn with ``draw_text`` and measured with ``metrics``
     (RendererAgg's methods or their memo versions)."""
     from matplotlib.backends.backend_agg import RendererAgg
     from matplotlib.font_manager import FontProperties
 
-    r = RendererAgg(120, 90, 100)
+    r = RendererAgg(140, 130, 100)
     gc = r.new_gc()
     out = []
     for k, (s, size, angle, aa, math_) in enumerate((
             ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("ωn [rad/s]", 8.0, 90.0, True, False),
             ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("Level 3", 6.5, 30.0, False, False),
-            ("$10^{-1}$", 8.0, 0.0, True, True), ("a", 9.0, 0.0, True, False))):
+            ("$10^{-1}$", 8.0, 0.0, True, True), ("a", 9.0, 0.0, True, False), ("10", 8.0, 0.0, True, False),
+            ("100", 8.0, 0.0, True, False), ("10", 9.5, 0.0, True, False))):
         prop = FontProperties(size=size)
         gc.set_antialiased(aa)
         for dx in (0.0, 0.37, 1.0, 5.37):
@@ -414,7 +431,15 @@ def _save_memos(fig):
     :func:`_axis_key`, ``Text._get_layout`` per text and :func:`_text_key`. matplotlib redoes both
     many times per drawing (each layout iteration, each sibling's tick boxes, the title's place).
     The two methods are replaced on their classes only while a save runs (a lock and a depth count;
-    other threads' and figures' calls pass through) and put back after. (Parsed mathtext is not kept
+    other threads' and figures' calls pass through) and put back after.
+    Also while a save runs, text measured and drawn is kept across the saves of the process
+    (:data:`_TEXT_MEMOS`, in this thread, for any figure: values that depend only on the font and the
+    call's arguments): the Agg and ``TextToPath`` (SVG) extents of a string, Agg's glyph layout of a
+    string (``FT2Font._layout``) and each glyph's bitmap per sub-pixel offset (:class:`_GlyphFont`);
+    matplotlib keeps none of these beyond one renderer (one figure and format), and the report's
+    figures share most of their strings (tick labels, legends, axis labels). They replace matplotlib's
+    methods only where these are matplotlib's own and only after a check that they draw and measure
+    sample texts to the byte as those do (:func:`_text_memos_ok`; otherwise matplotlib's path). (Parsed mathtext is not kept
     across saves: a parsed expression holds glyph indices into matplotlib's shared FT2Font objects,
     which other texts clear and a forked worker inherits; a cache of them failed in FreeType,
     "too many hints", on the report's worker processes.)
