@@ -1,18 +1,21 @@
-"""Time of saving the report's figures (PNG + SVG): ``fbwhq.plots.save_figure`` against its reference.
+"""Time of drawing and saving the report's figures (PNG + SVG): this tree's ``fbwhq.plots`` against a revision's.
 
-    python benchmarks/bench_figures_save.py [--cache DIR] [--repeat N] [--out FILE] [CASE ...]
+    python benchmarks/bench_figures_save.py [--cache DIR] [--rev REV] [--repeat N] [--draw] [--out FILE] [CASE ...]
 
 The figures are the ones ``fbwhq report CASE ... --design`` draws (every kind of fbwhq.report.build:
 s-planes, c.g. loci, design s-plane, steps, LOES fit, bandwidth chart, and the index's ladders,
 Dutch-roll planes, CAP charts), built by ``build_report`` from the robust designs stored in a design
-cache (``{"case": id, "result": DesignResult.to_dict()}`` files; default /tmp/c5/cache, cases 1a 2e 1d)
-and captured (pickled) just before they are saved. Each figure is then unpickled afresh and saved
-alternately by ``plots._save_figure_reference`` (the save path before session 5) and by
-``plots.save_figure``, ``--repeat`` times; medians per figure, summed per kind. The new path starts
-each save with an empty mathtext memo (the cold case; a campaign worker keeps it across its figures:
-the warm total is printed too). Compared on every figure: the SVG's text strings (the same multiset),
-the PNG's pixels (fraction that differ, largest channel difference: the layout, now decided once with
-the text extents of both formats, moves axes by a pixel or two).
+cache (``{"case": id, "result": DesignResult.to_dict()}`` files; default /tmp/s6/designs, cases
+1a 1d 2e 2g). The revision's plots.py (``git show REV:src/fbwhq/plots.py``, default 9923d4a, the
+session-6 base) is loaded beside this tree's as ``fbwhq._plots_rev``.
+
+Default: the figures are captured (pickled) just before they are saved; each is then unpickled afresh
+and saved alternately by the revision's ``save_figure`` and by this tree's, ``--repeat`` times
+(medians per figure, summed per kind, CPU seconds). This tree's text memos, kept across the saves
+of a process, are emptied at the start of each pass over the figures (a worker's first figure).
+``--draw``: whole ``build_report`` runs of the cases (building every figure, its layouts and both
+saves), the revision's plots module and this tree's alternately, the text memos emptied before each
+run; CPU seconds, medians. Both compare every PNG and SVG byte for byte (the answer must be: all equal).
 Seconds on shared cores are inflated by the load beside them: compare ratios.
 """
 
@@ -88,78 +91,146 @@ def svg_texts(svg: bytes) -> list[str]:
     return sorted("".join(el.itertext()) for el in root.iter("{http://www.w3.org/2000/svg}text"))
 
 
-def main(argv=None) -> int:
-    import numpy as np
+ROOT = Path(__file__).resolve().parents[1]
 
+
+def load_rev(rev: str):
+    """``rev``'s src/fbwhq/plots.py as the module ``fbwhq._plots_rev``."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    import fbwhq  # noqa: F401
+
+    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fbwhq/plots.py"], check=True,
+                         capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / "plots_rev.py"
+    path.write_text(src, encoding="utf-8")
+    spec = importlib.util.spec_from_file_location("fbwhq._plots_rev", path, submodule_search_locations=None)
+    mod = importlib.util.module_from_spec(spec)
+    mod.__package__ = "fbwhq"
+    sys.modules["fbwhq._plots_rev"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _clear_text_memos(plots):
+    for m in getattr(plots, "_TEXT_MEMOS", {}).values():
+        m.clear()
+
+
+def draw(cases, cache: Path, old, repeat: int):
+    """CPU seconds of ``build_report(cases)`` with ``old`` and with this tree's plots alternately, and
+    whether every file was the same."""
+    import sys
+
+    import fbwhq
+    import fbwhq.report.campaign as camp
+    from fbwhq import plots
+    from fbwhq.report import build
+
+    stored = {}
+    for f in cache.glob("*.json"):
+        d = json.loads(f.read_text())
+        stored[d["case"]] = d["result"]
+    real_prefetch = camp.prefetch_designs
+    camp.prefetch_designs = lambda design_fn, models, **kw: (lambda model, **k: camp._Stored(stored[model.id]))
+    times = {"old": [], "new": []}
+    same = True
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            build.build_report(list(cases[:1]), Path(tmp) / "warm", design=True, robust=True, quiet=True)
+            for r in range(repeat):
+                files = {}
+                for which in (("old", "new") if r % 2 == 0 else ("new", "old")):
+                    mod = old if which == "old" else plots
+                    fbwhq.plots, sys.modules["fbwhq.plots"] = mod, mod
+                    _clear_text_memos(plots)
+                    out = Path(tmp) / which
+                    t0 = time.process_time()
+                    build.build_report(list(cases), out, design=True, robust=True, quiet=True, force=True)
+                    times[which].append(time.process_time() - t0)
+                    files[which] = {p.name: p.read_bytes() for p in out.iterdir() if p.suffix in (".png", ".svg")}
+                same &= files["old"] == files["new"] and len(files["new"]) > 0
+    finally:
+        fbwhq.plots, sys.modules["fbwhq.plots"] = plots, plots
+        camp.prefetch_designs = real_prefetch
+    return times, same, len(files["new"])
+
+
+def main(argv=None) -> int:
     from fbwhq import plots
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cases", nargs="*", default=["1a", "2e", "1d"])
-    ap.add_argument("--cache", default="/tmp/c5/cache", help="design cache folder (read only)")
+    ap.add_argument("cases", nargs="*", default=["1a", "1d", "2e", "2g"])
+    ap.add_argument("--cache", default="/tmp/s6/designs", help="design cache folder (read only)")
+    ap.add_argument("--rev", default="9923d4a", help="git revision of the plots.py to compare with")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--draw", action="store_true", help="whole build_report runs instead of the saves alone")
     ap.add_argument("--out", default=None, help="write the Markdown table here")
     args = ap.parse_args(argv)
+    old = load_rev(args.rev)
     load0 = os.getloadavg()
-    figs = capture(args.cases, Path(args.cache))
-    per = {name: {"old": [], "new": []} for name in figs}
-    sizes = {name: {} for name in figs}
-    warm = []
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        for r in range(args.repeat):
-            tw = 0.0
-            for name, blob in figs.items():
-                for which in (("old", "new") if r % 2 == 0 else ("new", "old")):
-                    fig = pickle.loads(blob)
-                    fn = plots._save_figure_reference if which == "old" else plots.save_figure
-                    if which == "new":
-                        plots._MATHTEXT.clear()
-                    t0 = time.perf_counter()
-                    fn(fig, tmp / f"{which}-{name}.png")
-                    per[name][which].append(time.perf_counter() - t0)
-                fig = pickle.loads(blob)          # warm: the mathtext memo kept from the figures before
-                t0 = time.perf_counter()
-                plots.save_figure(fig, tmp / f"warm-{name}.png")
-                tw += time.perf_counter() - t0
-            warm.append(tw)
-        for name in figs:
-            o, n = (tmp / f"old-{name}.png").read_bytes(), (tmp / f"new-{name}.png").read_bytes()
-            so, sn = (tmp / f"old-{name}.svg").read_bytes(), (tmp / f"new-{name}.svg").read_bytes()
-            assert svg_texts(so) == svg_texts(sn), f"{name}: SVG texts differ"
-            po, pn = pixels(o).astype(int), pixels(n).astype(int)
-            assert po.shape == pn.shape, name
-            d = np.abs(po - pn).max(axis=-1)
-            sizes[name] = {"old": len(o), "new": len(n), "diff": float((d > 0).mean()), "max": int(d.max()),
-                           "svg_same": so == sn}
-    load1 = os.getloadavg()
-    rows = []
-    for k in KINDS:
-        names = [n for n in figs if kind_of(n) == k]
-        if not names:
-            continue
-        o = sum(statistics.median(per[n]["old"]) for n in names)
-        n_ = sum(statistics.median(per[n]["new"]) for n in names)
-        rows.append((k, len(names), o, n_, sum(sizes[n]["old"] for n in names), sum(sizes[n]["new"] for n in names),
-                     max(sizes[n]["diff"] for n in names), max(sizes[n]["max"] for n in names),
-                     sum(sizes[n]["svg_same"] for n in names)))
-    to, tn = sum(r[2] for r in rows), sum(r[3] for r in rows)
-    so, sn = sum(r[4] for r in rows), sum(r[5] for r in rows)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    lines = [
-        f"### {len(figs)} figures of `fbwhq report {' '.join(args.cases)} --design` ({stamp}, load average "
-        f"{load0[0]:.1f} -> {load1[0]:.1f}, medians of {args.repeat}, old and new alternately)", "",
-        "| kind | figures | reference [s] | save_figure [s] | ratio | PNG bytes ref -> new | PNG pixels differing (max), "
-        "largest channel diff | SVG bytes identical |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for k, cnt, o, n_, bo, bn, dfrac, dmax, same in rows:
-        lines.append(f"| {k} | {cnt} | {o:.3f} | {n_:.3f} | {o / n_:.2f}x | {bo} -> {bn} ({bn / bo - 1:+.1%}) | "
-                     f"{dfrac:.2%}, {dmax} | {same} of {cnt} |")
-    lines.append(f"| **all** | {len(figs)} | {to:.3f} | {tn:.3f} | **{to / tn:.2f}x** | {so} -> {sn} ({sn / so - 1:+.1%}) "
-                 "| | |")
-    lines += ["", f"With the mathtext memo warm (kept across the figures, as in a campaign worker): "
-              f"{statistics.median(warm):.3f} s for all ({to / statistics.median(warm):.2f}x). "
-              "Every SVG carries the reference's text strings.", ""]
+    if args.draw:
+        times, same, n = draw(args.cases, Path(args.cache), old, args.repeat)
+        load1 = os.getloadavg()
+        o, n_ = statistics.median(times["old"]), statistics.median(times["new"])
+        lines = [f"### Drawing the pages of `fbwhq report {' '.join(args.cases)} --design` from stored designs "
+                 f"({stamp}, load average {load0[0]:.1f} -> {load1[0]:.1f}, {args.repeat} runs each, alternately)", "",
+                 f"- {args.rev} plots.py: {o:.2f} CPU-s (runs {', '.join(f'{x:.2f}' for x in times['old'])})",
+                 f"- this tree: {n_:.2f} CPU-s (runs {', '.join(f'{x:.2f}' for x in times['new'])})",
+                 f"- ratio of medians **{o / n_:.2f}x**; {n} PNG/SVG files, every byte the same in every run: "
+                 f"{same}", ""]
+    else:
+        figs = capture(args.cases, Path(args.cache))
+        per = {name: {"old": [], "new": []} for name in figs}
+        same = {name: True for name in figs}
+        differ: list[str] = []
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = Path(tmp)
+            for r in range(args.repeat):
+                _clear_text_memos(plots)
+                for name, blob in figs.items():
+                    got = {}
+                    for which in (("old", "new") if r % 2 == 0 else ("new", "old")):
+                        fig = pickle.loads(blob)
+                        fn = old.save_figure if which == "old" else plots.save_figure
+                        t0 = time.process_time()
+                        fn(fig, tmp / f"{which}-{name}.png")
+                        per[name][which].append(time.process_time() - t0)
+                        got[which] = ((tmp / f"{which}-{name}.png").read_bytes(),
+                                      (tmp / f"{which}-{name}.svg").read_bytes())
+                    same[name] &= got["old"] == got["new"]
+                    if got["old"] != got["new"]:
+                        differ.append(f"{name} (pass {r + 1}: PNG {'same' if got['old'][0] == got['new'][0] else 'differs'}, "
+                                      f"SVG {'same' if got['old'][1] == got['new'][1] else 'differs'})")
+                        keep = Path(tempfile.gettempdir()) / "bench-figures-save-differ"
+                        keep.mkdir(exist_ok=True)
+                        for w, (png, svg) in got.items():
+                            (keep / f"{name}-{r}-{w}.png").write_bytes(png)
+                            (keep / f"{name}-{r}-{w}.svg").write_bytes(svg)
+        load1 = os.getloadavg()
+        lines = [f"### Saving the {len(figs)} figures of `fbwhq report {' '.join(args.cases)} --design` ({stamp}, "
+                 f"load average {load0[0]:.1f} -> {load1[0]:.1f}, medians of {args.repeat}, alternately)", "",
+                 f"| kind | figures | {args.rev} save_figure [CPU-s] | save_figure [CPU-s] | ratio "
+                 "| PNG+SVG bytes identical |",
+                 "|---|---|---|---|---|---|"]
+        to = tn = 0.0
+        for k in KINDS:
+            names = [nm for nm in figs if kind_of(nm) == k]
+            if not names:
+                continue
+            o = sum(statistics.median(per[nm]["old"]) for nm in names)
+            n_ = sum(statistics.median(per[nm]["new"]) for nm in names)
+            to, tn = to + o, tn + n_
+            lines.append(f"| {k} | {len(names)} | {o:.3f} | {n_:.3f} | {o / n_:.2f}x | "
+                         f"{sum(same[nm] for nm in names)} of {len(names)} |")
+        lines.append(f"| **all** | {len(figs)} | {to:.3f} | {tn:.3f} | **{to / tn:.2f}x** | "
+                     f"{sum(same.values())} of {len(figs)} |")
+        lines.append("")
+        if differ:
+            lines += ["Differing: " + "; ".join(differ), ""]
     text = "\n".join(lines)
     print(text)
     if args.out:

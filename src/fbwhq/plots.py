@@ -333,8 +333,8 @@ def _text_memo_targets():
 
 def _text_memo_sample(draw_text, metrics):
     """Pixels and extents of sample texts (plain, rotated, not antialiased, mathtext, the same string at
-    two sizes, strings sharing a start, each drawn at sub-pixel and whole-pixel shifts), drawn with ``draw_text`` and measured with ``metrics``
-    (RendererAgg's methods or their memo versions)."""
+    two sizes, strings sharing a start, each drawn at sub-pixel and whole-pixel shifts), drawn with
+    ``draw_text`` and measured with ``metrics`` (RendererAgg's methods or their memo versions)."""
     from matplotlib.backends.backend_agg import RendererAgg
     from matplotlib.font_manager import FontProperties
 
@@ -439,10 +439,12 @@ def _save_memos(fig):
     matplotlib keeps none of these beyond one renderer (one figure and format), and the report's
     figures share most of their strings (tick labels, legends, axis labels). They replace matplotlib's
     methods only where these are matplotlib's own and only after a check that they draw and measure
-    sample texts to the byte as those do (:func:`_text_memos_ok`; otherwise matplotlib's path). (Parsed mathtext is not kept
-    across saves: a parsed expression holds glyph indices into matplotlib's shared FT2Font objects,
-    which other texts clear and a forked worker inherits; a cache of them failed in FreeType,
-    "too many hints", on the report's worker processes.)
+    sample texts to the byte as those do (:func:`_text_memos_ok`; otherwise matplotlib's path).
+    (Parsed mathtext is not kept across saves: a parsed expression holds glyph indices into
+    matplotlib's shared FT2Font objects, which other texts clear and a forked worker inherits; a cache
+    of them failed in FreeType, "too many hints", on the report's worker processes. The text memos
+    draw with a font they hold only where it is (or is a fallback of) the font matplotlib hands out
+    for the text now; a forked worker's fonts are new objects, so it starts its memos afresh.)
     The bytes written are the same as without (tests/test_plots_save.py)."""
     from matplotlib.axis import Axis
     from matplotlib.text import Text
