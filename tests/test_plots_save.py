@@ -524,8 +524,8 @@ def test_a_wrong_text_memo_key_changes_bytes_and_fails_the_check(tmp_path, maker
 _FONT_TEXT = "ζωΩτ[-]() /0123456789.,:+−=abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.text(_FONT_TEXT, min_size=1, max_size=6), st.floats(5.0, 14.0), st.sampled_from([0.0, 90.0, 30.0, -45.0]),
+@settings(max_examples=150, deadline=None)
+@given(st.text(_FONT_TEXT + " ", min_size=1, max_size=6), st.floats(5.0, 14.0), st.sampled_from([0.0, 90.0, 30.0, -45.0]),
        st.integers(-300, 3000), st.integers(-300, 3000), st.integers(1, 40), st.integers(-40, 40), st.booleans())
 def test_glyph_bitmap_of_a_whole_pixel_shift_is_the_shifted_bitmap(s, size, angle, dx, dy, kx, ky, aa):
     """The glyph memo's ground (FreeType): the bitmap of a glyph rendered at a 26.6 offset shifted by
@@ -557,8 +557,9 @@ def test_glyph_bitmap_of_a_whole_pixel_shift_is_the_shifted_bitmap(s, size, angl
             fresh = font._render_glyph(g, flags, mode)
             assert np.array_equal(memo.buffer, fresh.buffer) and (memo.left, memo.top) == (fresh.left, fresh.top)
             assert np.array_equal(first[0], fresh.buffer)
-            if fresh.buffer.size:
+            if fresh.buffer.any():
                 assert (first[1] + kx, first[2] + ky) == (fresh.left, fresh.top)
+                assert isinstance(memo, plots._Bitmap)                  # (answered by the memo)
 
 
 @settings(max_examples=8, deadline=None)

@@ -228,7 +228,8 @@ class _GlyphFont:
             return _Bitmap(hit[1].copy(), hit[2] + (dx >> 6), hit[3] + (dy >> 6))
         bm = self.font._render_glyph(glyph_index, flags, mode)
         buf = bm.buffer
-        if buf.size:                       # (an empty bitmap's left/top are 0 wherever it is: not kept)
+        if buf.any():                      # (a blank glyph's bitmap, e.g. a space, sits at 0, 0 or thereabouts
+            #                                  wherever it is drawn: not kept, rendered each time)
             _memo_put(memo, key, (self.font, np.array(buf, copy=True), bm.left - (dx >> 6), bm.top - (dy >> 6)))
         return bm
 
