@@ -203,8 +203,8 @@ def main(argv=None) -> int:
                                       (tmp / f"{which}-{name}.svg").read_bytes())
                     same[name] &= got["old"] == got["new"]
                     if got["old"] != got["new"]:
-                        differ.append(f"{name} (pass {r + 1}: PNG {'same' if got['old'][0] == got['new'][0] else 'differs'}, "
-                                      f"SVG {'same' if got['old'][1] == got['new'][1] else 'differs'})")
+                        png_, svg_ = (("same" if a == b else "differs") for a, b in zip(got["old"], got["new"]))
+                        differ.append(f"{name} (pass {r + 1}: PNG {png_}, SVG {svg_})")
                         keep = Path(tempfile.gettempdir()) / "bench-figures-save-differ"
                         keep.mkdir(exist_ok=True)
                         for w, (png, svg) in got.items():

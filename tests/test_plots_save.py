@@ -525,7 +525,8 @@ _FONT_TEXT = "ζωΩτ[-]() /0123456789.,:+−=abcdefghijklmnopqrstuvwxyzABCDEFG
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.text(_FONT_TEXT + " ", min_size=1, max_size=6), st.floats(5.0, 14.0), st.sampled_from([0.0, 90.0, 30.0, -45.0]),
+@given(st.text(_FONT_TEXT + " ", min_size=1, max_size=6), st.floats(5.0, 14.0),
+       st.sampled_from([0.0, 90.0, 30.0, -45.0]),
        st.integers(-300, 3000), st.integers(-300, 3000), st.integers(1, 40), st.integers(-40, 40), st.booleans())
 def test_glyph_bitmap_of_a_whole_pixel_shift_is_the_shifted_bitmap(s, size, angle, dx, dy, kx, ky, aa):
     """The glyph memo's ground (FreeType): the bitmap of a glyph rendered at a 26.6 offset shifted by
