@@ -166,8 +166,7 @@ _STARTS_DEFAULT = 8
 _CHANNEL_MEMO = True
 _MEMO: dict = {}
 #: The switches of fbwhq.loes's fast paths (part of every memo key).
-_LOES_PATHS = ("_ANALYTIC", "_JOIN", "_JOIN_SEGMENTS", "JOIN_RTOL", "_JOIN_SCREEN", "_PLANNED", "_EIG",
-               "_SCALAR_PULSE")
+_LOES_PATHS = ("_ANALYTIC", "_JOIN", "JOIN_RTOL", "_JOIN_SCREEN", "_PLANNED", "_EIG", "_SCALAR_PULSE")
 
 
 def clear_caches() -> None:

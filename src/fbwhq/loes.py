@@ -45,9 +45,8 @@ The fit minimises that cost with scipy's bounded least squares from several star
 initial cost), with the gain eliminated in closed form (mean dB difference) and the analytic Jacobian
 of the residual (d ln H / d p is one term per pole, zero or delay factor, ``_FACTORS``); ``_ANALYTIC =
 False`` is the reference path (2-point finite differences), kept for tests and benchmarks. A start that
-comes to a point an earlier start passed through, at no lower cost, or near the segment between two of its
-consecutive iterates, is stopped there (``_JOIN``, ``_JOIN_SEGMENTS``: it would go where that start went;
-``_JOIN = False`` runs every start to its end).
+comes to a point an earlier start passed through, at no lower cost, is stopped there (``_JOIN``: it would
+go where that start went; ``_JOIN = False`` runs every start to its end).
 
 The standard's number of points was not found in any source available to this work: ``n`` is a
 parameter (default 60). A published *bound* on the mismatch was not found either: the value 10
@@ -881,27 +880,15 @@ _ANALYTIC = True
 _JOIN = True
 #: Relative distance of every parameter from an earlier start's point at which a start is taken to have joined it [-]
 #: (session 5, the same 820 starts: with 0.05 no start would be stopped wrongly either; with 0.1, one that would have
-#: ended 75 % lower than the start it came near). Session 6 measured 0.02 with :data:`_JOIN_SEGMENTS` safe on the
-#: bundled cases too, but kept 0.01 and points only: the ~11 % fewer residual evaluations (~0.4 CPU-s over a
-#: campaign) do not pay for a looser stop on aircraft nobody has run every start of.
+#: ended 75 % lower than the start it came near). Session 6 measured a looser rule (0.02, and also near the segment
+#: between two consecutive iterates of an earlier start: the same winning start in all 97 fits of the 18 bundled
+#: designs, 11 % fewer residual evaluations, ~0.4 CPU-s per campaign; benchmarks/results/command-path.md) and did not
+#: take it: that saving does not pay for a looser stop on aircraft nobody has run every start of.
 JOIN_RTOL = 1.0e-2
 #: Floor of the parameter scale in :data:`JOIN_RTOL` (a parameter near 0, a delay at its bound) [its unit].
 JOIN_FLOOR = 1.0e-2
-#: A start is also stopped where its iterate comes within :data:`JOIN_RTOL` (every parameter, relative to the
-#: smaller end, floor :data:`JOIN_FLOOR`) of the straight segment between two consecutive iterates of an earlier
-#: start, at no lower cost than the segment's later (lower) end: an earlier start's iterates lie apart by its steps,
-#: and a start crossing its path between two of them had to walk on to the next. Measured (helper "loes", session 6)
-#: on the 18 bundled robust designs' command paths (97 fits, 796 starts, every one also run to its end): with
-#: JOIN_RTOL = 0.02 and segments the winning start of every fit is the same start as with the session-5 rule (points
-#: only, 0.01), so every fit is the same to the bit; residual evaluations 11432 -> 10171, iterations 9408 -> 8233;
-#: every stopped start ended, run on, at most 1.2e-14 relative below the best cost of its fit (as with the session-5
-#: rule); with 0.05 (-> 9582 evaluations) and with points alone at 0.1 (-> 9371) the winners were the same too. Off by
-#: default (see :data:`JOIN_RTOL`): False with JOIN_RTOL = 0.01 is the session-5 rule; tests compare the two.
-_JOIN_SEGMENTS = False
-#: The session-6 option: :data:`_JOIN_SEGMENTS` on with this :data:`JOIN_RTOL` (tests/test_loes_join.py).
-JOIN_RTOL_SEGMENTS = 2.0e-2
-#: The join test screens the earlier points and segments by the first parameter before testing all (the same
-#: decisions; False = every row tested in every parameter, the reference).
+#: The join test screens the earlier points by the first parameter before testing all (the same decisions;
+#: False = every point tested in every parameter, the reference).
 _JOIN_SCREEN = True
 
 
@@ -913,49 +900,22 @@ class _Path:
     def __init__(self, n):
         self.P = np.zeros((0, n))
         self.C = np.zeros(0)
-        self.SA = np.zeros((0, n))      # segments between consecutive iterates of a start: first end,
-        self.SB = np.zeros((0, n))      # second (later) end,
-        self.SC = np.zeros(0)           # cost f.f at the second end (the lower: trf only accepts descent)
         self._screen = _JOIN_SCREEN
 
     def callback(self, join: bool):
         xs, cs = [], []
         P, C = self.P, self.C * (1.0 - 1e-12)
         thr = JOIN_RTOL * np.maximum(np.abs(P), JOIN_FLOOR)
-        seg = _JOIN_SEGMENTS and self.SC.size
-        # the first parameter screens the rows (points, then segments): a row whose interval of the first parameter
-        # (widened by 1e-12 relative against round-off) does not hold the iterate's first parameter, or whose cost is
-        # lower, cannot pass the full test; the rows left are tested in every parameter as without the screen (the
-        # same decisions; False = every row tested in full, the reference; tests compare)
-        if seg:
-            SA, SC = self.SA, self.SC * (1.0 - 1e-12)
-            SD = self.SB - SA
-            flat = SD == 0.0
-            SD1 = np.where(flat, 1.0, SD)
-            ST = JOIN_RTOL * np.maximum(np.minimum(np.abs(SA), np.abs(self.SB)), JOIN_FLOOR)
+        # the first parameter screens the points: a point whose interval of the first parameter (widened by 1e-12
+        # relative against round-off) does not hold the iterate's first parameter, or whose cost is lower, cannot
+        # pass the full test; the points left are tested in every parameter as without the screen (the same
+        # decisions; False = every point tested in full, the reference; tests compare)
         screen = self._screen
         if screen:
             P0, t0 = P[:, 0], thr[:, 0]
             m0 = 1e-12 * (np.abs(P0) + t0) + 1e-300
-            L, H, CC = [P0 - t0 - m0], [P0 + t0 + m0], [C]
-            if seg:
-                a0, b0, s0 = SA[:, 0], self.SB[:, 0], ST[:, 0]
-                ms = 1e-12 * (np.abs(a0) + np.abs(b0) + s0) + 1e-300
-                L.append(np.minimum(a0, b0) - s0 - ms)
-                H.append(np.maximum(a0, b0) + s0 + ms)
-                CC.append(SC)
-            L, H, CC = np.concatenate(L), np.concatenate(H), np.concatenate(CC)
-            c_min = CC.min() if CC.size else math.inf
-            n_p = P.shape[0]
-
-        def segments(x, rows):
-            E, T, D1, F = x[None, :] - SA[rows], ST[rows], SD1[rows], flat[rows]
-            with np.errstate(over="ignore"):     # a segment nearly flat in a parameter: t = +-inf, as meant
-                t1, t2 = (E - T) / D1, (E + T) / D1
-            inside = np.abs(E) <= T
-            tl = np.where(F, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
-            th = np.where(F, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
-            return (np.maximum(tl.max(axis=1), 0.0) <= np.minimum(th.min(axis=1), 1.0)).any()
+            L, H = P0 - t0 - m0, P0 + t0 + m0
+            c_min = C.min() if C.size else math.inf
 
         def cb(intermediate_result):
             x, c = intermediate_result.x, 2.0 * intermediate_result.cost
@@ -966,32 +926,19 @@ class _Path:
             if screen:
                 if c >= c_min:
                     x0 = x[0]
-                    rows = np.flatnonzero((L <= x0) & (x0 <= H) & (c >= CC))
-                    if rows.size:
-                        pr, sr = rows[rows < n_p], rows[rows >= n_p] - n_p
-                        if pr.size and (np.abs(x[None, :] - P[pr]) <= thr[pr]).all(axis=1).any():
-                            raise StopIteration
-                        if sr.size and segments(x, sr):
-                            raise StopIteration
+                    rows = np.flatnonzero((L <= x0) & (x0 <= H) & (c >= C))
+                    if rows.size and (np.abs(x[None, :] - P[rows]) <= thr[rows]).all(axis=1).any():
+                        raise StopIteration
                 return
             if C.size and ((np.abs(x[None, :] - P) <= thr).all(axis=1) & (c >= C)).any():
                 raise StopIteration
-            if seg:
-                rows = c >= SC
-                if rows.any() and segments(x, rows):
-                    raise StopIteration
         cb.points = (xs, cs)
         return cb
 
     def add(self, cb, x_end, cost_end):
         xs, cs = cb.points
-        X = np.vstack([np.asarray(xs).reshape(-1, self.P.shape[1]), x_end[None, :]])
-        Cx = np.concatenate([np.asarray(cs, dtype=float), [cost_end]])
-        self.P = np.vstack([self.P, X])
-        self.C = np.concatenate([self.C, Cx])
-        self.SA = np.vstack([self.SA, X[:-1]])
-        self.SB = np.vstack([self.SB, X[1:]])
-        self.SC = np.concatenate([self.SC, Cx[1:]])
+        self.P = np.vstack([self.P] + [np.asarray(xs).reshape(-1, self.P.shape[1])] + [x_end[None, :]])
+        self.C = np.concatenate([self.C, np.asarray(cs, dtype=float), [cost_end]])
 
 
 def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analytic=None, join=None):
@@ -1013,13 +960,14 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
     starts = _start_points(models, names, lo, hi, seeds, batched=analytic)
     sign_sets = list(itertools.product((1.0, -1.0), repeat=len(models)))
     # rank starts by their initial cost, optimise the most promising ones
+    n_opt = max_starts or min(len(starts) * len(sign_sets), 24)   # starts optimised, the best-ranked first
     if analytic and starts and names:
         costs = _start_costs(models, data, log_h, fixed, names, np.array(starts), sign_sets, phase_weight)
         flat, n_sg = costs.ravel(), len(sign_sets)
         if _PLANNED and not np.isnan(flat).any():
             # the first n_opt of the list below after its stable sort (np.argsort's stable sort orders non-NaN
             # floats as Python's sort does, ties in list order), without forming the rest
-            order = np.argsort(flat, kind="stable")[:max_starts or min(flat.size, 24)]
+            order = np.argsort(flat, kind="stable")[:n_opt]
             ranked = [(flat[k], tuple(starts[k // n_sg]), sign_sets[k % n_sg]) for k in order.tolist()]
         else:
             ranked = [(costs[i, j], tuple(x0), signs) for i, x0 in enumerate(starts)
@@ -1032,7 +980,6 @@ def _solve(models, data, fixed, phase_weight, max_starts=None, seeds=(), analyti
                 ranked.append((float(r @ r), tuple(x0), signs))
     ranked.sort(key=lambda t: t[0])
 
-    n_opt = max_starts or min(len(ranked), 24)
     best = None
     n_run = 0
     for _, x0, signs in ranked[:n_opt]:
