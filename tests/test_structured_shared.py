@@ -5,7 +5,7 @@ constraints named from scratch computed the Schur/Sylvester projector of the sam
 twice: once in the namer's participation (``Participation.raw``), once in the invariant-subspace restriction
 (``_restriction``). With ``SHARE_PROJECTORS`` the second takes the first's matrix. These tests compare the shared
 path with the reference path (``SHARE_PROJECTORS = False``, the namer's plain ``Participation``) as bytes: the
-namer's groups and participations (``core.naming._SharedParticipation``), the constraint values and Jacobians along
+namer's groups and participations (``core.modes.Participation(projectors=...)``), the constraint values and Jacobians along
 SQP-like walks, and whole designs (one model and several); and they count the projectors saved.
 """
 

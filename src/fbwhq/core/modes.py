@@ -277,13 +277,18 @@ class Participation:
     roots (those of clusters of coincident roots) whose groups always take the Schur projector: there the
     split of a cluster's participation between tied states is decided by round-off, and the projector
     decides it as the reference does.
+
+    ``projectors``: a dict ``{group tuple: spectral_projector(A, w, group)}`` of this matrix and eigenvalues that the
+    caller keeps (the structured SQP's invariant-subspace restrictions of one evaluation), read and filled by the
+    Schur projectors here: a projector either computes is not computed again (the same call, so the same numbers).
     """
 
-    __slots__ = ("A", "w", "_diag", "_kap", "_ok", "_cache")
+    __slots__ = ("A", "w", "_diag", "_kap", "_ok", "_cache", "_proj")
 
-    def __init__(self, A: np.ndarray, *, eig=None, schur: bool = False):
+    def __init__(self, A: np.ndarray, *, eig=None, schur: bool = False, projectors: dict | None = None):
         self.A = A = np.asarray(A, dtype=float)
         self._cache: dict[tuple, np.ndarray] = {}
+        self._proj = projectors
         self._diag = None
         if schur and eig is None:
             self.w = np.linalg.eigvals(A)
@@ -328,6 +333,7 @@ class Participation:
             p = cls.__new__(cls)
             p.A = np.asarray(A, dtype=float)
             p._cache = {}
+            p._proj = None
             p.w = W[k]
             p._kap, p._diag, p._ok = kap[k], diag[k], ok[k]
             out.append(p)
@@ -350,9 +356,19 @@ class Participation:
             if self._diag is not None and self._ok[idx].all():
                 d = np.abs(self._diag[:, idx[0]].real) if len(idx) == 1 else np.abs(self._diag[:, idx].sum(axis=1).real)
             else:
-                d = np.abs(np.diag(spectral_projector(self.A, self.w, key)).real)
+                d = np.abs(np.diag(self._projector(key)).real)
             self._cache[key] = d
         return d
+
+    def _projector(self, key: tuple) -> np.ndarray:
+        """``spectral_projector(self.A, self.w, key)``, through the caller's ``projectors`` dict where there is one."""
+        memo = self._proj
+        if memo is None:
+            return spectral_projector(self.A, self.w, key)
+        P = memo.get(key)
+        if P is None:
+            P = memo[key] = spectral_projector(self.A, self.w, key)
+        return P
 
     def shares(self, groups) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`raw` of several groups at once, normalised: ``(S, t)`` with ``S[g] = raw / t[g]`` (``raw`` where

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import FbwhqError
-from . import modes as _modes
 from .constants import CANONICAL_STATES, LATERAL_STATES, LONGITUDINAL_STATES, MODE_ORDER, is_augmented
 from .modes import (
     _atoms,
@@ -238,30 +237,10 @@ def _closed_loop_groups_many(items, *, cluster_rule: bool = True) -> list:
     return out
 
 
-class _SharedParticipation(Participation):
-    """:class:`fbwhq.core.modes.Participation` whose Schur/Sylvester projectors go through ``proj``, a dict
-    ``{group tuple: P}`` of the same matrix and eigenvalues that the caller keeps and fills with its own
-    ``spectral_projector(A, w, group)`` calls (the structured SQP's invariant-subspace restrictions of one
-    evaluation): a projector computed by one is not computed again by the other. ``raw`` decides as
-    ``Participation.raw`` (the eigenvector form where every root of the group is within the condition-number limit)
-    and takes ``|Re diag P|`` of the same ``spectral_projector(self.A, self.w, key)`` call, so the same numbers."""
-
-    __slots__ = ("proj",)
-
-    def raw(self, group) -> np.ndarray:
-        key = tuple(sorted(group))
-        if key not in self._cache and not (self._diag is not None and self._ok[list(key)].all()):
-            P = self.proj.get(key)
-            if P is None:
-                P = self.proj[key] = _modes.spectral_projector(self.A, self.w, key)
-            self._cache[key] = np.abs(np.diag(P).real)
-        return Participation.raw(self, group)
-
-
 def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rule: bool = True,
                         batched: bool = True, _pre=None, _projectors: dict | None = None, _notes: bool = True) -> dict:
     """``_projectors``: a dict ``{group tuple: spectral projector of A_cl}`` shared with the caller (the same
-    matrix and ``eig``), read and filled by the Schur participations (:class:`_SharedParticipation`); None: none.
+    matrix and ``eig``), read and filled by the Schur participations (``Participation(projectors=...)``); None: none.
     ``_notes`` False: the notes are not written (``"notes"`` is an empty list; a caller that reads only the groups,
     the structured SQP: formatting the roots into the notes is most of the cost of a naming that re-assigns); every
     other entry the same."""
@@ -273,11 +252,7 @@ def _closed_loop_groups(A_cl, state_names, *, eig=None, schur: bool, cluster_rul
         pp, tol, atoms = _pre
         w = pp.w
     else:
-        if _projectors is not None:
-            pp = _SharedParticipation(A, eig=eig, schur=schur)
-            pp.proj = _projectors
-        else:
-            pp = Participation(A, eig=eig, schur=schur)
+        pp = Participation(A, eig=eig, schur=schur, projectors=_projectors)
         w = pp.w
         # the same rule as the open loop: airframe modes cut out of a defective / repeated cluster are not identified
         tol = _cluster_tol(w)
