@@ -551,7 +551,7 @@ class _Groups:
         if not fresh and self.ref is not None and self.since < RENAME_EVERY:
             g = self._carry(k, w)
         if g is None:
-            g = self._scratch(A, eig) if proj is None else self._scratch(A, eig, proj)
+            g = self._scratch(A, eig, proj)
             self.since = 0
             self.counts["scratch"] += 1
         else:
@@ -655,7 +655,7 @@ def _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx, proj=None):
         l1, l2 = w[idx]
         d1, d2 = dw[:, idx[0]], dw[:, idx[1]]
         return ("pair", float(-(l1 + l2).real), float((l1 * l2).real), -(d1 + d2).real, (d1 * l2 + l1 * d2).real)
-    R, LT, M = _restriction(A, w, idx) if proj is None else _restriction(A, w, idx, proj)
+    R, LT, M = _restriction(A, w, idx, proj)
     return _coeffs_of_restriction(M, np.einsum("ij,kjl,lm->kim", LT, loop.E, R))
 
 
@@ -865,7 +865,8 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
     dw = _eig_gradients(loop, vl, vr, den)
     # near a coalescence the namer's Schur participations and the restrictions below take the projectors of the
     # same groups of this A and w: computed once (SHARE_PROJECTORS)
-    proj = {} if SHARE_PROJECTORS and not kappa.max() <= KAPPA_EIG else None
+    coalescing = not kappa.max() <= KAPPA_EIG          # (True for NaN)
+    proj = {} if SHARE_PROJECTORS and coalescing else None
     grp = (groups or _Groups(loop.names))(A, k, (w, vl, vr), dw, kappa, fresh=fresh, proj=proj)
     cache = {} if cache is None else cache
     plan, notes, idx, i1, i2, i0 = _structure(grp, targets, cache)
@@ -884,7 +885,7 @@ def _constraints(loop: _Loop, k, targets: DesignTargets, groups: _Groups | None 
         dx1[p1] = dw[:, i0].T.real
     # near a coalescence (some root's kappa above KAPPA_EIG, or NaN): the invariant-subspace restriction (Schur
     # projector) for the groups concerned; with every kappa at most KAPPA_EIG no group is
-    kl = None if kappa.max() <= KAPPA_EIG else kappa.tolist()
+    kl = kappa.tolist() if coalescing else None
     for j in range(ng if kl is not None else 0):
         if _above(kl, idx[j], KAPPA_EIG):
             c = _coeffs_of_group(loop, A, w, vl, vr, den, kappa, dw, idx[j], proj)
