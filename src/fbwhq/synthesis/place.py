@@ -41,7 +41,8 @@ import scipy.linalg
 import scipy.optimize
 
 from ..analysis import modes_of
-from .targets import content_key as _targets_key, DesignTargets, EffectiveBounds, mode_violations, satisfied
+from .targets import (DesignTargets, EffectiveBounds, content_key as _targets_key, memo_lookup, mode_violations,
+                      satisfied)
 
 __all__ = ["PlaceResult", "place_modes", "mode_controllability", "nearest_pair", "pbh", "run"]
 
@@ -423,14 +424,8 @@ def place_modes(A, B, states, targets: DesignTargets, *, pbh_tol: float = 1e-8,
     states = list(states)
     key = (A.shape, A.tobytes(), B.shape, B.tobytes(), tuple(states), _targets_key(targets), float(pbh_tol),
            float(weak_tol))
-    with _PLACE_LOCK:
-        r = _PLACE_CACHE.pop(key, None)
-    if r is None:
-        r = _place_modes(A, B, states, targets, pbh_tol=pbh_tol, weak_tol=weak_tol)
-    with _PLACE_LOCK:
-        _PLACE_CACHE[key] = r  # (re)inserted last: the least recently used entry is the first key
-        while len(_PLACE_CACHE) > PLACE_CACHE_SIZE:
-            del _PLACE_CACHE[next(iter(_PLACE_CACHE))]
+    r = memo_lookup(_PLACE_CACHE, _PLACE_LOCK, key, PLACE_CACHE_SIZE,
+                    lambda: _place_modes(A, B, states, targets, pbh_tol=pbh_tol, weak_tol=weak_tol))
     return copy.deepcopy(r)
 
 

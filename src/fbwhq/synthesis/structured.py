@@ -76,7 +76,7 @@ import numpy as np
 
 from ..core.modes import spectral_projector
 from ..core.naming import _closed_loop_groups
-from .targets import content_key as _targets_key, DesignTargets, closed_loop_modes, satisfied
+from .targets import DesignTargets, closed_loop_modes, content_key as _targets_key, memo_lookup, satisfied
 
 __all__ = ["Architecture", "StructuredResult", "structured_design", "default_architecture", "project_gains",
            "architecture_from", "output_feedback_controller", "gain_sign_check", "EXPECTED_SIGN", "run"]
@@ -103,24 +103,20 @@ def _start_gain(method: str, A, B, states, targets, inputs, speed) -> np.ndarray
     B = np.asarray(B, float)
     key = (method, A.shape, A.tobytes(), B.shape, B.tobytes(), tuple(states), tuple(inputs),
            None if speed is None else float(speed), _targets_key(targets))
-    with _START_LOCK:
-        K = _START_CACHE.pop(key, None)
-    if K is None:
+
+    def compute():
         if method == "place":
             from .place import place_modes  # noqa: PLC0415
 
-            K = np.array(place_modes(A, B, list(states), targets).K, dtype=float)
-        elif method == "lqr":
+            return np.array(place_modes(A, B, list(states), targets).K, dtype=float)
+        if method == "lqr":
             from .lqr import lqr_design  # noqa: PLC0415
 
-            K = np.array(lqr_design(A, B, list(states), targets, inputs=list(inputs), speed=speed, demand=False).K,
-                         dtype=float)
-        else:
-            raise ValueError(f"_start_gain: method = {method!r}, expected 'place' or 'lqr'")
-    with _START_LOCK:
-        _START_CACHE[key] = K  # (re)inserted last: the least recently used entry is the first key
-        while len(_START_CACHE) > START_CACHE_SIZE:
-            del _START_CACHE[next(iter(_START_CACHE))]
+            return np.array(lqr_design(A, B, list(states), targets, inputs=list(inputs), speed=speed,
+                                       demand=False).K, dtype=float)
+        raise ValueError(f"_start_gain: method = {method!r}, expected 'place' or 'lqr'")
+
+    K = memo_lookup(_START_CACHE, _START_LOCK, key, START_CACHE_SIZE, compute)
     return K.copy()
 
 

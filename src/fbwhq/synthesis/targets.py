@@ -289,3 +289,18 @@ def content_key(targets) -> tuple:
     modes = tuple((k, tuple(getattr(v, f.name) for f in dataclasses.fields(v))) for k, v in targets.modes.items())
     return (type(targets).__name__, modes) + tuple(getattr(targets, f.name) for f in dataclasses.fields(targets)
                                                    if f.name != "modes")
+
+
+def memo_lookup(cache: dict, lock, key, size: int, compute):
+    """``cache[key]``, or ``compute()`` stored there: the syntheses' memos by exact content (``place_modes``, the
+    structured start gain). Least recently used dropped beyond ``size`` entries (a hit is re-inserted last); the
+    bookkeeping under ``lock``, the computation outside it; an exception of ``compute`` propagates, nothing stored."""
+    with lock:
+        value = cache.pop(key, None)
+    if value is None:
+        value = compute()
+    with lock:
+        cache[key] = value
+        while len(cache) > size:
+            del cache[next(iter(cache))]
+    return value
