@@ -365,8 +365,9 @@ def _reference_save(fig, path):
 
 def test_save_figure_draws_once_per_format_and_its_reference_writes_two_pass_savefigs_bytes(
         tmp_path, assessments, spec, monkeypatch):
-    """save_figure draws each axes once per format (one layout, for the PNG, kept for the SVG: what it
-    guarantees against its reference is tested in tests/test_plots_save.py); the reference path
+    """save_figure draws each axes once for both formats (session 7; the two-draw path of session 6 once
+    per format: one layout, for the PNG, kept for the SVG; what each guarantees against its reference is
+    tested in tests/test_plots_save.py); the reference path
     ``_save_figure_reference`` (matplotlib's disabled first pass skipped) writes the bytes of plain
     two-pass ``savefig``, and so does ``save_png``'s picture: the same pixels (zlib level 2)."""
     import io
@@ -424,10 +425,15 @@ def test_save_figure_draws_once_per_format_and_its_reference_writes_two_pass_sav
         np.testing.assert_array_equal(pixels(tmp_path / f"{name}-png.png"), pixels(ref), err_msg=name)
         fig = make()
         calls["n"] = 0
+        plots._save_figure_two_draws(fig, tmp_path / f"{name}-two.png")
+        n_two_draws = calls["n"]
+        fig = make()
+        calls["n"] = 0
         plots.save_figure(fig, tmp_path / f"{name}-one.png")
         n_one = calls["n"]
         assert "draw" not in vars(fig)
         n_axes = len(fig.axes)
-        assert n_one == n_two == 2 * n_axes, name            # one drawing per axes and format
+        assert n_one == n_axes, name                          # one drawing per axes for both formats
+        assert n_two_draws == n_two == 2 * n_axes, name       # one drawing per axes and format
         assert n_ref == (4 if fig.get_layout_engine() is not None else 2) * n_axes, name
         assert "draw" not in vars(fig)                       # the figure is left as it was

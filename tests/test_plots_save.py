@@ -14,7 +14,12 @@ draws (bundled cases; the LOES fit from the synthetic pitch system of tests/test
   the same memos in the layouts the plot functions run before saving (``plots._execute_layout``,
   ``plots.tight_layout``, session 6) change no byte either (the makers are built with the memos
   switched off too);
-- the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML).
+- the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML);
+- (session 7) both files come from one drawing (``plots._PngAndSvg``), checked against the two-draw path of
+  session 6 (``plots._save_figure_two_draws``): the PNG byte for byte; the SVG with the same elements and
+  texts, every curve within 0.01 pt of the two-draw SVG's, every text (legends included) at the PNG's anchor
+  with the PNG's width (``textLength``); a rasterised artist as the same image; a figure one drawing cannot
+  serve (an Agg filter, a tight bounding box) saved by two drawings, with their bytes.
 """
 
 import contextlib
@@ -279,11 +284,23 @@ def test_layout_renderer_measures_the_larger_of_both_formats():
         agg.get_text_width_height_descent("Level 1", prop, False)[0]          # the SVG's is wider
 
 
-def _svg_boxes(fig, drawn):
-    """[(label, extents [pt])] of the drawn texts under the SVG renderer's metrics, the axes and the legends."""
+def _svg_boxes(fig, drawn, one_draw=None):
+    """[(label, extents [pt])] of the drawn texts, the axes and the legends as the SVG shows them: under
+    the SVG renderer's own metrics for an SVG drawn by its own drawing (the reference, the two-draw path);
+    for an SVG drawn with the PNG (``one_draw``: the renderer it was drawn with), the PNG's extents scaled
+    to points (each SVG text is written at the PNG's place with the PNG's width, ``textLength``)."""
     from matplotlib.backends.backend_svg import RendererSVG
 
     w, h = fig.get_size_inches()
+    if one_draw is not None:
+        k = 72.0 / fig.dpi
+        r = one_draw
+        items = [(f"text {t.get_text()[:30]!r}", t.get_window_extent(r).extents * k) for t in drawn]
+        items += [(f"axes {i}", ax.bbox.extents * k) for i, ax in enumerate(fig.axes)]
+        items += [(f"figure legend {i}", lg.get_window_extent(r).extents * k) for i, lg in enumerate(fig.legends)]
+        items += [(f"legend {i}", ax.get_legend().get_window_extent(r).extents * k) for i, ax in enumerate(fig.axes)
+                  if ax.get_legend() is not None]
+        return items, (w * 72, h * 72)
     dpi = fig.dpi
     fig.dpi = 72
     try:
@@ -302,18 +319,20 @@ def _save_svg_watching_text(fn, fig, path, monkeypatch):
     from matplotlib.backends.backend_agg import RendererAgg
     from matplotlib.text import Text
 
-    drawn = []
+    drawn, one = [], []
     real = Text.draw
 
     def spy(self, renderer):
         if not isinstance(renderer, RendererAgg) and self.get_text() and self.get_visible():
             drawn.append(self)
+            if isinstance(renderer, plots._PngAndSvg):
+                one[:1] = [renderer]
         return real(self, renderer)
 
     monkeypatch.setattr(Text, "draw", spy)
     fn(fig, path)
     monkeypatch.setattr(Text, "draw", real)
-    return _svg_boxes(fig, drawn)
+    return _svg_boxes(fig, drawn, one[0] if one else None)
 
 
 def _overlapping(items, eps=0.05):
@@ -591,3 +610,136 @@ def test_text_memos_change_no_byte_on_random_texts(tmp_path_factory, texts):
         cold = _save(plots.save_figure, make(), tmp / "c.png")
         warm = _save(plots.save_figure, make(), tmp / "w.png")
     assert cold == plain and warm == plain
+
+
+# ---------------------------------------------------------------- one drawing for both files (session 7)
+#
+# plots.save_figure draws a figure once into both renderers (plots._PngAndSvg); the two-draw path of
+# session 6 (plots._save_figure_two_draws: the PNG's drawing, then the SVG's own) is its reference.
+
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def _svg_root(svg: bytes):
+    return ET.fromstring(svg)
+
+
+def _curve_numbers(svg: bytes):
+    """The numbers of every line drawn outside a legend (``<g id="line2d_*">``), in drawing order."""
+    import re
+
+    out = []
+
+    def walk(el, in_legend):
+        gid = el.get("id") or ""
+        in_legend = in_legend or gid.startswith("legend_")
+        if el.tag == SVG + "g" and gid.startswith("line2d_") and not in_legend:
+            for sub in el.iter():
+                for key in ("d", "x", "y"):
+                    if sub.get(key):
+                        out.extend(float(v) for v in re.findall(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", sub.get(key)))
+            return
+        for ch in el:
+            walk(ch, in_legend)
+
+    walk(_svg_root(svg), False)
+    return np.asarray(out)
+
+
+def _element_counts(svg: bytes):
+    import collections
+
+    root = _svg_root(svg)
+    kinds = collections.Counter(el.tag.removeprefix(SVG) for el in root.iter())
+    return {k: kinds[k] for k in ("text", "image", "use", "g")}, sorted("".join(el.itertext())
+                                                                         for el in root.iter(SVG + "text"))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_one_draw_writes_the_two_draw_paths_png_and_the_same_drawing_in_svg(tmp_path, makers, kind):
+    png, svg = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
+    ref_png, ref_svg = _save(plots._save_figure_two_draws, makers[kind](), tmp_path / "r.png")
+    assert png == ref_png                                   # the PNG: byte for byte
+    assert _element_counts(svg) == _element_counts(ref_svg)  # the same artists, texts and groups
+    curves, ref_curves = _curve_numbers(svg), _curve_numbers(ref_svg)
+    assert curves.size == ref_curves.size > 0
+    assert np.max(np.abs(curves - ref_curves)) < 0.01       # [pt]: every curve where the SVG's own drawing put it
+
+
+def _svg_texts_with_length(svg: bytes):
+    """(string, anchor x [pt], textLength [pt] or None) of every horizontal SVG text written at its anchor."""
+    import re
+
+    out = []
+    for el in _svg_root(svg).iter(SVG + "text"):
+        s = "".join(el.itertext())
+        rot = re.match(r"rotate\((-?[0-9.e+-]+)", el.get("transform") or "")
+        if el.get("x") is not None and s.strip() and rot and float(rot.group(1)) == 0:
+            n = el.get("textLength")
+            out.append((s, float(el.get("x")), None if n is None else float(n)))
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_one_draw_svg_writes_every_text_where_and_as_wide_as_the_png_drew_it(tmp_path, makers, kind, monkeypatch):
+    """Legends and offset boxes included (the two-draw path packs those again with the SVG's metrics)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    drawn: dict = {}
+    real = RendererAgg.draw_text
+
+    def spy(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if mtext is not None and not ismath:
+            ax = mtext.get_transform().transform(mtext.get_unitless_position())[0]
+            w = self.get_text_width_height_descent(s, prop, False)[0]
+            drawn.setdefault(s, []).append((ax * 72.0 / self.dpi, w * 72.0 / self.dpi))
+        return real(self, gc, x, y, s, prop, angle, ismath, mtext)
+
+    monkeypatch.setattr(RendererAgg, "draw_text", spy)
+    _, svg = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
+    monkeypatch.setattr(RendererAgg, "draw_text", real)
+    texts = _svg_texts_with_length(svg)
+    assert len(texts) > 3
+    for s, x, n in texts:
+        assert s in drawn, s
+        assert n is not None, s
+        assert min(abs(x - a) + abs(n - w) for a, w in drawn[s]) < 2e-3, s   # [pt]: 6 decimals printed
+
+
+def _filtered_figure():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.0, 3.0), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    line, = ax.plot([0, 1, 2], [0, 1, 0], label="filtered")
+    line.set_agg_filter(lambda img, dpi: (img, 0, 0))
+    ax.set_title("an Agg filter")
+    return fig
+
+
+def test_a_figure_one_drawing_cannot_serve_is_saved_by_two(tmp_path):
+    """An Agg filter: the two-draw path's bytes, both files; a tight bounding box asked of savefig: the same."""
+    one = _save(plots.save_figure, _filtered_figure(), tmp_path / "a.png")
+    two = _save(plots._save_figure_two_draws, _filtered_figure(), tmp_path / "b.png")
+    assert one == two
+    import matplotlib
+
+    fig = _constrained_figure(False)
+    with matplotlib.rc_context({"savefig.bbox": "tight"}):
+        assert not plots._one_draw_possible(fig)
+        one = _save(plots.save_figure, fig, tmp_path / "c.png")
+        two = _save(plots._save_figure_two_draws, _constrained_figure(False), tmp_path / "d.png")
+    assert one == two
+
+
+def test_a_rasterised_artist_goes_into_the_svg_as_the_two_draw_paths_image(tmp_path, makers):
+    """The c.g. locus's colorbar solids (matplotlib rasterises 50+ colours): the same <image> bytes."""
+    import re
+
+    _, svg = _save(plots.save_figure, makers["cg"](), tmp_path / "a.png")
+    _, ref = _save(plots._save_figure_two_draws, makers["cg"](), tmp_path / "b.png")
+    images = re.findall(rb"<image[^>]*>", svg)
+    assert len(images) == 1 and re.sub(rb' id="[^"]*"', b"", images[0]) == \
+        re.sub(rb' id="[^"]*"', b"", re.findall(rb"<image[^>]*>", ref)[0])

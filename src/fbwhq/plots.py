@@ -567,17 +567,262 @@ def _save_png(fig: Figure, path, dpi: int, for_svg: bool = False) -> Path:
     return path
 
 
+class _NeedsTwoDraws(Exception):
+    """An artist asks the one-draw save (:class:`_PngAndSvg`) for what only a format's own renderer does
+    (rasterising inside a vector file, an Agg filter): the figure is saved by two draws instead."""
+
+
+class _SvgText:
+    """Stands for a Text artist before the SVG renderer: its transform followed by the scaling to the
+    SVG's units (the SVG writes an anchored text at its transformed position); the rest is the text's."""
+    __slots__ = ("_text", "_scale")
+
+    def __init__(self, text, scale):
+        self._text, self._scale = text, scale
+
+    def get_transform(self):
+        return self._text.get_transform() + self._scale
+
+    def __getattr__(self, name):
+        return getattr(self._text, name)
+
+
+class _PngAndSvg:
+    """One drawing of a figure into both files: the renderer the artists see is the PNG's Agg renderer
+    (every measurement, ``points_to_pixels``, text extents, the dpi: its answers), and each drawing call
+    goes to it and to an SVG renderer, with every position scaled from the PNG's pixels to the SVG's
+    points (``k = 72 / dpi``: the paths' and markers' transforms, the offsets of collections, the clip
+    boxes and paths, the text positions and anchors). What stays in points is handed on as it is (line
+    widths, dashes, font sizes: each renderer converts them itself). A plain text gets the width the PNG
+    drew it at (``textLength``, in SVG units), so any SVG viewer's font fills exactly the place the
+    layout and the legends left for it; the SVG is then the PNG's picture, not a second layout of it
+    (the SVG backend's own text metrics differ from the 100-dpi Agg renderer's by -7 % to +8 %).
+
+    matplotlib's own drawing code is not changed: ``Figure.draw`` runs once, with this renderer; the
+    two renderers are matplotlib's (``RendererAgg``, ``RendererSVG``). Rasterised artists (a colorbar's
+    solids) go into the SVG as an image, as matplotlib's ``MixedModeRenderer`` puts them there: drawn
+    into an Agg raster of the figure at the PNG's dpi, cropped to what was drawn, placed in points. An
+    Agg filter raises :class:`_NeedsTwoDraws` (the caller then saves by two draws)."""
+
+    def __init__(self, agg, svg, dpi: float):
+        from matplotlib.transforms import Affine2D  # noqa: PLC0415
+
+        self._agg, self._svg = agg, svg
+        self._k = 72.0 / dpi
+        self._scale = Affine2D().scale(self._k)
+        self._text_length = matplotlib.rcParams["svg.fonttype"] == "none"
+        self._raster = None        # while rasterising: the Agg raster that stands for the SVG
+
+    def __getattr__(self, name):           # everything the artists ask of the renderer: the PNG's
+        return getattr(self._agg, name)
+
+    def _gc(self, gc):
+        """``gc`` for the SVG: a copy with its clip box and clip path in the SVG's units."""
+        from matplotlib.transforms import Bbox, TransformedPath  # noqa: PLC0415
+
+        g = self._svg.new_gc()
+        g.copy_properties(gc)
+        box = gc.get_clip_rectangle()
+        if box is not None:
+            g.set_clip_rectangle(Bbox(box.get_points() * self._k))
+        path, affine = gc.get_clip_path()
+        if path is not None:
+            g.set_clip_path(TransformedPath(path, affine + self._scale))
+        return g
+
+    def start_rasterizing(self):
+        from matplotlib.backends.backend_agg import RendererAgg  # noqa: PLC0415
+
+        self._raster = RendererAgg(self._agg.width, self._agg.height, self._agg.dpi)
+
+    def stop_rasterizing(self):
+        raster, self._raster = self._raster, None
+        img = np.asarray(raster.buffer_rgba())
+        rows, cols = np.nonzero(img[..., 3].any(axis=1))[0], np.nonzero(img[..., 3].any(axis=0))[0]
+        if rows.size:
+            y0, y1, x0, x1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            self._svg.draw_image(self._svg.new_gc(), x0 * self._k, (img.shape[0] - y1) * self._k,
+                                 img[y0:y1, x0:x1][::-1])
+
+    def start_filter(self):
+        raise _NeedsTwoDraws("agg filter")
+
+    def stop_filter(self, post_processing):     # (called on the way out of the artist that asked)
+        raise _NeedsTwoDraws("agg filter")
+
+    def open_group(self, s, gid=None):
+        if self._raster is None:         # (while rasterising, as in MixedModeRenderer: no SVG group)
+            self._svg.open_group(s, gid=gid)
+
+    def close_group(self, s):
+        if self._raster is None:
+            self._svg.close_group(s)
+
+    def draw_path(self, gc, path, transform, rgbFace=None):
+        self._agg.draw_path(gc, path, transform, rgbFace)
+        if self._raster is not None:
+            return self._raster.draw_path(gc, path, transform, rgbFace)
+        self._svg.draw_path(self._gc(gc), path, transform + self._scale, rgbFace)
+
+    def draw_markers(self, gc, marker_path, marker_trans, path, trans, rgbFace=None):
+        self._agg.draw_markers(gc, marker_path, marker_trans, path, trans, rgbFace)
+        if self._raster is not None:
+            return self._raster.draw_markers(gc, marker_path, marker_trans, path, trans, rgbFace)
+        self._svg.draw_markers(self._gc(gc), marker_path, marker_trans + self._scale, path,
+                               trans + self._scale, rgbFace)
+
+    def draw_path_collection(self, gc, master_transform, paths, all_transforms, offsets, offset_trans,
+                             *args, **kwargs):
+        self._agg.draw_path_collection(gc, master_transform, paths, all_transforms, offsets, offset_trans,
+                                       *args, **kwargs)
+        if self._raster is not None:
+            return self._raster.draw_path_collection(gc, master_transform, paths, all_transforms, offsets,
+                                                     offset_trans, *args, **kwargs)
+        self._svg.draw_path_collection(self._gc(gc), master_transform + self._scale, paths, all_transforms,
+                                       offsets, offset_trans + self._scale, *args, **kwargs)
+
+    def draw_quad_mesh(self, gc, master_transform, mesh_width, mesh_height, coordinates, offsets,
+                       offset_trans, facecolors, antialiased, edgecolors):
+        self._agg.draw_quad_mesh(gc, master_transform, mesh_width, mesh_height, coordinates, offsets,
+                                 offset_trans, facecolors, antialiased, edgecolors)
+        if self._raster is not None:
+            return self._raster.draw_quad_mesh(gc, master_transform, mesh_width, mesh_height, coordinates,
+                                               offsets, offset_trans, facecolors, antialiased, edgecolors)
+        self._svg.draw_quad_mesh(self._gc(gc), master_transform + self._scale, mesh_width, mesh_height,
+                                 coordinates, offsets, offset_trans + self._scale, facecolors, antialiased,
+                                 edgecolors)
+
+    def draw_gouraud_triangles(self, gc, triangles_array, colors_array, transform):
+        self._agg.draw_gouraud_triangles(gc, triangles_array, colors_array, transform)
+        if self._raster is not None:
+            return self._raster.draw_gouraud_triangles(gc, triangles_array, colors_array, transform)
+        self._svg.draw_gouraud_triangles(self._gc(gc), triangles_array, colors_array, transform + self._scale)
+
+    def draw_image(self, gc, x, y, im, transform=None):
+        if transform is None:
+            self._agg.draw_image(gc, x, y, im)
+        else:
+            self._agg.draw_image(gc, x, y, im, transform)
+        if self._raster is not None:
+            return (self._raster.draw_image(gc, x, y, im) if transform is None
+                    else self._raster.draw_image(gc, x, y, im, transform))
+        self._svg.draw_image(self._gc(gc), x * self._k, y * self._k, im,
+                             None if transform is None else transform + self._scale)
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        self._agg.draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+        if self._raster is not None:
+            return self._raster.draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+        k, svg = self._k, self._svg
+        m = None if mtext is None else _SvgText(mtext, self._scale)
+        if not (self._text_length and not ismath and s.strip()):
+            svg.draw_text(self._gc(gc), x * k, y * k, s, prop, angle, ismath=ismath, mtext=m)
+            return
+        width = self._agg.get_text_width_height_descent(s, prop, False)[0] * k
+        writer = svg.writer
+        element = writer.element
+
+        def with_length(tag, text=None, attrib=None, **extra):
+            if tag == "text":
+                attrib = {**(attrib or {}), "textLength": _svg_number(width), "lengthAdjust": "spacingAndGlyphs"}
+            return element(tag, text, attrib, **extra)
+
+        writer.element = with_length
+        try:
+            svg.draw_text(self._gc(gc), x * k, y * k, s, prop, angle, ismath=ismath, mtext=m)
+        finally:
+            del writer.element
+
+
+def _svg_number(x: float) -> str:
+    """A number as the SVG backend writes its coordinates (6 decimals, trailing zeros dropped)."""
+    return f"{x:f}".rstrip("0").rstrip(".")
+
+
+def _one_draw_possible(fig: Figure) -> bool:
+    """The save's settings leave the figure as it is (no tight bounding box, no save colours other than
+    the figure's own, no transparency): then one drawing serves both files (:class:`_PngAndSvg`)."""
+    rc = matplotlib.rcParams
+    return (rc["savefig.bbox"] is None and not rc["savefig.transparent"]
+            and all(str(rc[f"savefig.{c}"]) == "auto" for c in ("facecolor", "edgecolor")))
+
+
+def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
+    """PNG and SVG of ``fig`` from one ``Figure.draw`` (:class:`_PngAndSvg`), inside :func:`_save_memos`.
+
+    The layout engine (if it is still on) runs first, as in the PNG's save, measuring each text as the
+    larger of both formats' extents (:func:`_layout_renderer`); the drawing then keeps that layout. The
+    PNG is the Agg canvas written as :func:`save_png` writes it (the same bytes); the SVG is written by
+    matplotlib's SVG renderer with the figure at the PNG's dpi and every position scaled to points."""
+    from matplotlib.backends.backend_svg import RendererSVG  # noqa: PLC0415
+    import matplotlib.image as mimage  # noqa: PLC0415
+
+    svg_path = path.with_suffix(".svg")
+    canvas = fig.canvas
+    old_dpi = fig.dpi
+    if old_dpi != dpi:
+        fig.dpi = dpi
+    try:
+        eng = fig.get_layout_engine()
+        if eng is not None and not _is_placeholder(fig) and fig.axes:
+            lay = _layout_renderer(fig, dpi)
+            fig._get_draw_artists(lay)        # each axes' aspect first, as Figure.draw does
+            fig._get_renderer = lambda: lay   # the engine measures with it
+            try:
+                eng.execute(fig)
+            except ValueError:                # as Figure.draw
+                pass
+            finally:
+                vars(fig).pop("_get_renderer", None)
+        with matplotlib.rc_context(_SVG_RC), _layout_kept(fig):
+            agg = canvas.get_renderer()
+            agg.clear()
+            w, h = fig.get_size_inches()
+            canvas._is_saving = True
+            try:
+                with open(svg_path, "w", encoding="utf-8") as fh:
+                    svg = RendererSVG(w * 72, h * 72, fh, image_dpi=dpi, metadata=dict(_SVG_METADATA))
+                    fig.draw(_PngAndSvg(agg, svg, dpi))
+                    svg.finalize()
+            finally:
+                canvas._is_saving = False
+            mimage.imsave(path, canvas.buffer_rgba(), format="png", origin="upper", dpi=dpi,
+                          metadata=dict(PNG_METADATA), pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    finally:
+        if fig.dpi != old_dpi:
+            fig.dpi = old_dpi
+    return [path, svg_path]
+
+
 def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
     """Write ``fig`` as PNG (:func:`save_png`) and, with ``svg``, as SVG beside it (same name,
     ``.svg``), both reproducible (fixed hash salt, no date or software stamp). Returns the paths.
 
-    The layout engine (constrained layout) runs once, for the PNG, measuring each text as the larger
-    of the PNG's and the SVG's extent (:func:`_layout_renderer`; the SVG backend's text is up to ~7 %
-    wider than the 100-dpi Agg renderer's); the SVG is written with that layout kept, so both files
-    show every laid-out artist at the same place and neither format's text lacks room. Tick updates,
-    text layouts and parsed mathtext are reused within the save (:func:`_save_memos`, byte-neutral).
-    ``_save_figure_reference`` is the path before (each format laid out by its own renderer);
-    tests/test_plots_save.py compares the two."""
+    Both files come from one drawing of the figure (:class:`_PngAndSvg`): the PNG's bytes are those
+    :func:`save_png` writes, and the SVG is the same picture (every artist where the PNG drew it, each
+    plain text given the width the PNG drew it at). The layout engine (constrained layout) runs once,
+    measuring each text as the larger of the PNG's and the SVG's extent (:func:`_layout_renderer`). Tick
+    updates, text layouts and parsed mathtext are reused within the save (:func:`_save_memos`,
+    byte-neutral). Where one drawing cannot serve both (a rasterised artist, an Agg filter, or savefig
+    settings that change the figure: :func:`_one_draw_possible`) the two formats are drawn one after the
+    other (:func:`_save_figure_two_draws`, the path of session 6). ``_save_figure_reference`` is the path
+    before session 5 (each format laid out by its own renderer); tests/test_plots_save.py compares the
+    three."""
+    path = Path(path)
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    if svg and _one_draw_possible(fig):
+        with _save_memos(fig):
+            try:
+                return _save_png_and_svg(fig, path, dpi)
+            except _NeedsTwoDraws:
+                pass
+    return _save_figure_two_draws(fig, path, dpi, svg=svg)
+
+
+def _save_figure_two_draws(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bool = True) -> list[Path]:
+    """:func:`save_figure` by two drawings (session 6): the PNG's (laying out with both formats' text
+    extents), then the SVG's with that layout kept (the SVG backend's own text metrics inside it)."""
     with _save_memos(fig):
         png = _save_png(fig, path, dpi, for_svg=svg)
         out = [png]
