@@ -191,6 +191,7 @@ def main(argv=None) -> int:
             tmp = Path(tmp)
             for r in range(args.repeat):
                 _clear_text_memos(plots)
+                _clear_text_memos(old)       # (both: the revision's memos would otherwise stay warm across passes)
                 for name, blob in figs.items():
                     got = {}
                     for which in (("old", "new") if r % 2 == 0 else ("new", "old")):
