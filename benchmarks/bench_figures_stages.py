@@ -192,8 +192,8 @@ def main(argv=None) -> int:
     print(f"cases {' '.join(args.cases)}; medians of {args.repeat} runs, CPU seconds; load average "
           f"{load0[0]:.1f} -> {load1[0]:.1f} (2 shared cores); {_hashes(out / 'rep')}")
     print(f"{'what':<8} {'kind':<16} {'n':>3} {'CPU-s':>7}")
-    for k in sorted(med):
-        print(f"{k[0]:<8} {k[1]:<16} {counts.get(k, ''):>3} {med[k]:>7.3f}")
+    for k in sorted(med, key=str):
+        print(f"{k[0]:<8} {str(k[1]):<16} {counts.get(k, ''):>3} {med[k]:>7.3f}")
     return 0
 
 
