@@ -259,14 +259,28 @@ def test_frozen_layout_same_png_and_artists_as_the_reference(graded, spec, tmp_p
 def test_steps_figure_same_png_and_artists_as_the_old_block(tmp_path):
     from fbwhq.report.build import _steps_figure
 
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     resp = _responses()
     old, new = _old_steps_figure(resp), _steps_figure(plots, resp)
+    assert new.get_layout_engine() is None                 # the fixed layout (no tight_layout run)
+    for f in (old, new):     # (drawn first: spines and axis labels are placed at drawing time)
+        FigureCanvasAgg(f).draw()
     assert len(new.axes) == 4 and _artists(old) == _artists(new)
     assert sum(len([ln for ln in ax.get_lines() if ln.get_gid() == "response"]) for ax in new.axes) == 8
     plots.save_figure(old, tmp_path / "old.png")
     plots.save_figure(new, tmp_path / "new.png")
     assert (tmp_path / "old.png").read_bytes() == (tmp_path / "new.png").read_bytes()
-    assert (tmp_path / "old.svg").read_bytes() == (tmp_path / "new.svg").read_bytes()
+    # the SVG's clip-path ids hash the clip boxes' last float bits (the places agree to ~1e-13): named in order
+    svg = [_renamed_clip_ids((tmp_path / f"{w}.svg").read_text(encoding="utf-8")) for w in ("old", "new")]
+    assert svg[0] == svg[1]
+
+
+def _renamed_clip_ids(svg: str) -> str:
+    import re
+
+    names: dict = {}
+    return re.sub(r"\bp[0-9a-f]{10}\b", lambda m: names.setdefault(m.group(0), f"clip{len(names)}"), svg)
 
 
 def _drawn_texts(fig):

@@ -606,6 +606,195 @@ def _save_figure_reference(fig: Figure, path: str | os.PathLike, dpi: int = 100,
     return out
 
 
+# --------------------------------------------------------------------------- fixed layouts
+
+#: Figures this module lays out itself draw on a fixed grid (:func:`_grid_layout`: margins from the
+#: texts that are there, measured once) instead of matplotlib's constrained / tight layout. False: the
+#: reference path (the layout engines, as before session 7; tests/test_figure_layouts_plane.py compares).
+_FIXED_LAYOUTS = True
+
+
+def _measurer(fig, renderer):
+    """``measure(text, s=None) -> (w, h)`` [px]: the window extent of Text ``text`` (with the string ``s``
+    instead of its own, when given), by matplotlib's own text layout on ``renderer`` (a stand-in Text of
+    the same font, rotation and line spacing); each string measured once per font."""
+    from matplotlib.text import Text  # noqa: PLC0415
+
+    scratch: dict = {}
+    sizes: dict = {}
+
+    def measure(text, s=None):
+        if s is None:
+            if not text.get_visible() or not text.get_text():
+                return 0.0, 0.0
+            s = text.get_text()
+        if not s:
+            return 0.0, 0.0
+        key = (hash(text.get_fontproperties()), text.get_fontproperties().get_size_in_points(),
+               text.get_rotation(), text.get_linespacing(), s)
+        hit = sizes.get(key)
+        if hit is None:
+            t = scratch.get(key[:4])
+            if t is None:
+                t = scratch[key[:4]] = Text(0, 0, "", fontproperties=text.get_fontproperties(),
+                                            rotation=text.get_rotation(), linespacing=text.get_linespacing())
+                t.set_figure(fig)
+            t.set_text(s)
+            bb = t.get_window_extent(renderer)
+            hit = sizes[key] = (bb.width, bb.height)
+        return hit
+
+    measure.renderer = renderer
+    return measure
+
+
+def _tick_labels_drawn(axis):
+    """([(pixel position along the axis, label)], offset text) of the tick labels ``axis`` will draw where
+    it is now: its locators and formatters called as ``Axis._update_ticks`` calls them (all locations
+    formatted together), kept where the location lies in the view, without making Tick objects; the
+    offset text as the major formatter gives it then."""
+    from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+    lo, hi = sorted(axis.get_view_interval())
+    tr = axis.get_transform()
+    tlo, thi = sorted(float(v) for v in tr.transform([lo, hi]))
+    tol = 1e-10 * max(thi - tlo, 1e-300)
+    out = []
+    for t in (axis.major, axis.minor):
+        if isinstance(t.locator, NullLocator):
+            continue
+        locs = np.asarray(t.locator(), dtype=float)
+        labels = t.formatter.format_ticks(locs)
+        tl = np.asarray(tr.transform(locs), dtype=float) if locs.size else locs
+        to_px = axis.axes.transData
+        for loc, tloc, lab in zip(locs, tl, labels):
+            if tlo - tol <= tloc <= thi + tol and lab:
+                pt = to_px.transform((loc, 1.0) if axis.axis_name == "x" else (1.0, loc))
+                out.append((float(pt[0] if axis.axis_name == "x" else pt[1]), lab))
+    major = axis.major.formatter
+    return out, (major.get_offset() if not isinstance(axis.major.locator, NullLocator) else "")
+
+
+def _decorations(ax, measure) -> tuple:
+    """(left, right, bottom, top [px], tick labels) that ``ax``'s tick labels, axis labels, offset texts
+    and title take beyond its (active) box, from the strings it will draw (:func:`_tick_labels_drawn`) as
+    matplotlib places them: tick labels ``tick padding + pad`` off the spine, the axis label
+    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box)."""
+    fig = ax.figure
+    k = fig.dpi / 72.0
+    box = ax.bbox
+    left = right = bottom = top = oy = 0.0
+    ya, xa = ax.yaxis, ax.xaxis
+    texts = []
+    if ya.get_visible():
+        tick = ya.majorTicks[0]
+        off = (tick.get_tick_padding() + tick.get_pad()) * k
+        labs, offset = _tick_labels_drawn(ya)
+        texts.append((tuple(t for _, t in labs), offset))
+        sizes = [measure(tick.label1, s) for _, s in labs]
+        w = max((s[0] for s in sizes), default=0.0)
+        left = off + w
+        for (p, _), (_, h) in zip(labs, sizes):        # half a label above the top / below the bottom
+            top = max(top, p + h / 2 - box.y1)
+            bottom = max(bottom, box.y0 - (p - h / 2))
+        lw, _ = measure(ya.label)
+        if lw:
+            left += ya.labelpad * k + lw
+        _, oy = measure(ya.offsetText, offset)
+        if oy:
+            top = max(top, ya.OFFSETTEXTPAD * k + oy)
+    if xa.get_visible():
+        tick = xa.majorTicks[0]
+        off = (tick.get_tick_padding() + tick.get_pad()) * k
+        labs, offset = _tick_labels_drawn(xa)
+        texts.append((tuple(t for _, t in labs), offset))
+        sizes = [measure(tick.label1, s) for _, s in labs]
+        h = max((s[1] for s in sizes), default=0.0)
+        below = off + h
+        for (p, _), (w, _) in zip(labs, sizes):
+            left = max(left, box.x0 - (p - w / 2))
+            right = max(right, p + w / 2 - box.x1)
+        _, lh = measure(xa.label)
+        bottom = max(bottom, below + (xa.labelpad * k + lh if lh else 0.0))
+        _, oh = measure(xa.offsetText, offset)
+        if oh:
+            bottom = max(bottom, below + xa.OFFSETTEXTPAD * k + oh)
+    if ax.title.get_visible() and ax.title.get_text():   # where it is (its place follows the axes' box)
+        th = ax.title.get_window_extent(measure.renderer).y1 - box.y1
+        top = max(top, th + (ya.OFFSETTEXTPAD * k + oy if oy else 0.0))   # (it moves above the y offset text)
+    return left, right, bottom, top, texts
+
+
+def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: float = 0.0,
+                 top: float = 0.0, uniform: bool = False, guess=(60.0, 8.0, 42.0, 22.0), passes: int = 4):
+    """Place ``axs`` (row-major, ``nrows`` x ``ncols``) on the figure, every axes of a column as wide and
+    every axes of a row as tall as the others, each cell's margins the space its texts take
+    (:func:`_decorations`), ``edge`` [px] from the figure's edges, ``gap`` [px] (or (between columns,
+    between rows)) between neighbouring cells' texts, ``right`` / ``top`` [px] kept free for a figure
+    legend / title. ``uniform``: one margin for all columns (rows), as ``tight_layout`` gives. An axes with
+    a fixed aspect is placed in its cell and shrunk by matplotlib as usual (``apply_aspect``); its margins
+    are what its texts take beyond the cell (none where the shrunk box leaves room), as constrained layout
+    counts them. The texts depend on the axes' sizes (tick locators): the axes are first placed with the
+    margins ``guess`` (left, right, bottom, top) [px], then with the measured ones until a measurement
+    gives the same tick labels and margins (to 0.25 px) as the one the axes were placed by (at most
+    ``passes`` measurements). Returns the margins the axes were placed by."""
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    renderer = fig.canvas.get_renderer()
+    measure = _measurer(fig, renderer)
+    W, H = fig.bbox.width, fig.bbox.height
+    gx, gy = gap if isinstance(gap, tuple) else (gap, gap)
+    cells = [divmod(i, ncols) for i in range(len(axs))]
+
+    def place(L, R, B, T):
+        inner_w = (W - right - 2 * edge - (ncols - 1) * gx - sum(L) - sum(R)) / ncols
+        inner_h = (H - top - 2 * edge - (nrows - 1) * gy - sum(B) - sum(T)) / nrows
+        for ax, (i, j) in zip(axs, cells):
+            x0 = edge + sum(L[:j]) + sum(R[:j]) + j * (inner_w + gx) + L[j]
+            y1 = H - top - edge - sum(T[:i]) - sum(B[:i]) - i * (inner_h + gy) - T[i]
+            ax.set_position(Bbox.from_bounds(x0 / W, (y1 - inner_h) / H, inner_w / W, inner_h / H))
+            ax.apply_aspect()
+
+    margins = ([guess[0]] * ncols, [guess[1]] * ncols, [guess[2]] * nrows, [guess[3]] * nrows)
+    place(*margins)
+    seen = None
+    with _save_memos(fig):
+        for _ in range(passes):
+            dec, labels = [], []
+            for ax in axs:
+                d = _decorations(ax, measure)
+                act, orig = ax.bbox, fig.transFigure.transform_bbox(ax.get_position(original=True))
+                dec.append((max(0.0, d[0] - (act.x0 - orig.x0)), max(0.0, d[1] - (orig.x1 - act.x1)),
+                            max(0.0, d[2] - (act.y0 - orig.y0)), max(0.0, d[3] - (orig.y1 - act.y1))))
+                labels.append(d[4])
+            new = ([max([d[0] for d, (r, c) in zip(dec, cells) if c == j], default=0.0) for j in range(ncols)],
+                   [max([d[1] for d, (r, c) in zip(dec, cells) if c == j], default=0.0) for j in range(ncols)],
+                   [max([d[2] for d, (r, c) in zip(dec, cells) if r == i], default=0.0) for i in range(nrows)],
+                   [max([d[3] for d, (r, c) in zip(dec, cells) if r == i], default=0.0) for i in range(nrows)])
+            if uniform:
+                new = tuple([max(v)] * len(v) for v in new)
+            if labels == seen and all(abs(a - b) <= 0.25 for u, v in zip(new, margins) for a, b in zip(u, v)):
+                break
+            seen, margins = labels, new
+            place(*margins)
+    return margins
+
+
+def fixed_tight_layout(fig, axs, nrows: int, ncols: int) -> None:
+    """Place ``axs`` (row-major on an ``nrows`` x ``ncols`` grid) as ``fig.tight_layout()`` would (default
+    pads: 1.08 font sizes at the figure's edges and between the cells), from the texts the axes will draw
+    measured once (:func:`_grid_layout`), without a layout engine and without making tick objects for the
+    layout; the figure keeps no layout engine. With :data:`_FIXED_LAYOUTS` False: :func:`tight_layout`
+    (the reference path)."""
+    if not _FIXED_LAYOUTS:
+        tight_layout(fig)
+        return
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    pad = 1.08 * matplotlib.rcParams["font.size"] * fig.dpi / 72.0
+    _grid_layout(fig, list(axs), nrows, ncols, edge=pad, gap=pad, uniform=True, guess=(60.0, 8.0, 40.0, 22.0))
+
+
 def _caption(fig: Figure, text: str, width: int = 110) -> None:
     """A caption below the axes (wrapped, small)."""
     if not text:
@@ -1002,6 +1191,21 @@ def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=Non
     _rays(ax, zeta_rays, box)
 
 
+def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
+    """The s-plane's fixed layout (:func:`_grid_layout`), spaced as constrained layout spaces it: the
+    figure title ``h_pad`` below the top edge, the figure legend at the top right corner (where the
+    legend puts itself) with the room it takes kept free, ``w_pad`` / ``h_pad`` (constrained layout's
+    defaults, 3 pt) around each cell; each equal-aspect panel is then shrunk in its cell by matplotlib."""
+    pad = 0.04167 * fig.dpi
+    renderer = fig.canvas.get_renderer()
+    H = fig.bbox.height
+    suptitle.set_y(1.0 - pad / H)
+    top = suptitle.get_window_extent(renderer).height + 2 * pad
+    right = legend.get_window_extent(renderer).width + 2 * pad
+    gap = (2 * max(pad, 0.01 * fig.bbox.width / ncols), 2 * max(pad, 0.01 * H / nrows))   # (wspace, hspace 0.02)
+    _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
+
+
 def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_rays=ZETA_RAYS,
                 title: str | None = None):
     """Poles in the s-plane: open loop (x) and closed loop (o), constant-zeta rays, level regions.
@@ -1071,12 +1275,13 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
     n = len(panels)
     ncols, nrows = (n, 1) if n <= 3 else (2, 2)
     w = 4.6 if n <= 2 else 4.0
-    fig = Figure(figsize=(w * ncols + 2.8, (w - 0.2) * nrows + 0.6), dpi=100, layout="constrained")
+    fixed = _FIXED_LAYOUTS
+    fig = Figure(figsize=(w * ncols + 2.8, (w - 0.2) * nrows + 0.6), dpi=100, layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
     axs = [fig.add_subplot(nrows, ncols, i + 1) for i in range(n)]
     for a_, (t, box, reg, only) in zip(axs, panels):
         _panel(a_, groups_o, groups_c, box, zeta_rays, t, reg, only)
-    fig.suptitle(head, fontsize=11)
+    sup = fig.suptitle(head, fontsize=11)
     handles, labels = {}, []
     for a_ in axs:
         for h, lab in zip(*a_.get_legend_handles_labels()):
@@ -1084,9 +1289,12 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
                 handles[lab] = h
                 labels.append(lab)
     order = sorted(range(len(labels)), key=lambda i: (1 if "Level" in labels[i] else 0, 0))
-    fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5, loc="outside right upper",
-               framealpha=0.85)
-    _settle(fig)
+    leg = fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5,
+                     loc="outside right upper", framealpha=0.85)
+    if fixed:
+        _splane_layout(fig, axs, nrows, ncols, leg, sup)
+    else:
+        _settle(fig)
     for a_, (_, box, _, _) in zip(axs, panels):
         _zeta_rays(a_, zeta_rays, box)
     return fig

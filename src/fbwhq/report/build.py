@@ -1130,7 +1130,7 @@ def _steps_figure(plots, resp: dict):
         pair = {f"open loop{'' if ch['open']['stable'] else ' (unstable)'}": (ch["t"], ch["open"]["y"]),
                 "closed loop": (ch["t"], ch["closed"]["y"])}
         plots.step_plot(pair, ax=ax, ylabel=ch["label"].split(" to ")[0] + " per rad", title=ch["label"])
-    plots.tight_layout(fig)
+    plots.fixed_tight_layout(fig, axs, len(chans), 1)   # tight_layout's places, from the texts measured once
     return fig
 
 
