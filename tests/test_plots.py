@@ -55,7 +55,11 @@ def test_splane_one_marker_per_eigenvalue_and_units(assessments):
     assert _gid(ax, "closed-loop poles") == []
     assert "[1/s]" in ax.get_xlabel() and "Re" in ax.get_xlabel()
     assert "[rad/s]" in ax.get_ylabel() and "Im" in ax.get_ylabel()
-    assert len(_gid(ax, "zeta-ray")) == 2 * len(plots.ZETA_RAYS)          # upper and lower half-planes
+    rays = _gid(ax, "zeta-ray")                  # upper and lower half-planes (in one Line2D, NaN-separated)
+    pieces = [seg for r in rays for seg in np.split(np.asarray(r.get_xdata(), float),
+                                                    np.flatnonzero(np.isnan(np.asarray(r.get_xdata(), float))))
+              if np.isfinite(seg).sum() == 2]
+    assert len(pieces) == 2 * len(plots.ZETA_RAYS)
     labels = " ".join(t.get_text() for t in _gid(ax, "zeta-label"))
     for z in plots.ZETA_RAYS:
         assert f"ζ={z:g}" in labels

@@ -17,6 +17,8 @@ Reference paths, kept beside the fast ones:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -148,6 +150,20 @@ def _jobs(graded, spec, cases=("1a", "1d")):
     return out
 
 
+def _ticks_drawn(axis) -> tuple:
+    """(location, label) of the major ticks in the view (those drawn; matplotlib's closeness 1e-10)."""
+    locs = np.asarray(axis.get_majorticklocs(), float)
+    labels = axis.major.formatter.format_ticks(locs)
+    lo, hi = sorted(axis.get_view_interval())
+    tol = 1e-10 * (hi - lo)
+    return tuple((float(v), lab) for v, lab in zip(locs, labels) if lo - tol <= v <= hi + tol)
+
+
+def _nan_safe(values) -> list:
+    """Line data as a list that compares equal where NaN separates pieces (NaN != NaN)."""
+    return [None if math.isnan(v) else v for v in np.asarray(values, float).tolist()]
+
+
 def _artists(fig):
     """What a reader sees, as data: every line's data and style, every text's string and anchor,
     every collection's offsets and every patch's extent, axes limits and tick labels."""
@@ -159,11 +175,16 @@ def _artists(fig):
     out = []
     for ax in fig.axes:
         out.append(("axes", ax.get_xlim(), ax.get_ylim(), ax.get_xscale(), ax.get_yscale()))
-        out.append(("ticks", tuple(ax.get_xticks()), tuple(ax.get_yticks())))
-    for a in fig.findobj(lambda x: isinstance(x, (Line2D, Text, Collection, Patch))):
+        out.append(("ticks", _ticks_drawn(ax.xaxis), _ticks_drawn(ax.yaxis)))
+    # the ticks' own artists are left out: the ticks drawn are compared above (a figure laid out by the
+    # fixed layout makes no Tick objects for locations outside the view, which are never drawn)
+    of_ticks = {id(x) for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)
+                for t in list(axis.majorTicks) + list(axis.minorTicks)
+                for x in (t.tick1line, t.tick2line, t.gridline, t.label1, t.label2)}
+    for a in fig.findobj(lambda x: isinstance(x, (Line2D, Text, Collection, Patch)) and id(x) not in of_ticks):
         if isinstance(a, Line2D):
             out.append(("line", a.get_gid(), a.get_label(), a.get_marker(), a.get_color(),
-                        np.asarray(a.get_xdata(), float).tolist(), np.asarray(a.get_ydata(), float).tolist()))
+                        _nan_safe(a.get_xdata()), _nan_safe(a.get_ydata())))
         elif isinstance(a, Annotation):
             out.append(("annotation", a.get_gid(), a.get_text(), tuple(map(float, a.xy)), tuple(map(float, a.xyann))))
         elif isinstance(a, Text):

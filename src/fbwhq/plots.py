@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -725,6 +726,89 @@ def _decorations(ax, measure) -> tuple:
     return left, right, bottom, top, texts
 
 
+class _InViewLocator(matplotlib.ticker.Locator):
+    """``inner``'s tick locations that lie in the view (to 1e-6 of its span, in the axis' scale): the
+    ticks matplotlib draws (``Axis._update_ticks`` keeps those within 1e-10 of the view) and a few more at
+    most, so that the axis makes Tick objects (~1 ms each) only for them. The locations the inner locator
+    gave last and which were kept are remembered for :class:`_AllLocsFormatter`."""
+
+    def __init__(self, inner):
+        self.inner, self.all, self.kept = inner, None, None
+
+    def set_axis(self, axis):
+        super().set_axis(axis)
+        self.inner.set_axis(axis)
+
+    def __call__(self):
+        locs = np.asarray(self.inner(), dtype=float)
+        lo, hi = sorted(self.axis.get_view_interval())
+        tr = self.axis.get_transform()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tlo, thi = sorted(float(v) for v in tr.transform([lo, hi]))
+            tl = np.asarray(tr.transform(locs), dtype=float) if locs.size else locs
+        tol = 1e-6 * (thi - tlo) if math.isfinite(thi - tlo) and thi > tlo else 0.0
+        keep = ~((tl < tlo - tol) | (tl > thi + tol))      # (NaN: kept, as matplotlib's own test decides it)
+        self.all, self.kept = locs, keep
+        return locs[keep]
+
+    def tick_values(self, vmin, vmax):
+        return self.inner.tick_values(vmin, vmax)
+
+    def view_limits(self, vmin, vmax):
+        return self.inner.view_limits(vmin, vmax)
+
+    def nonsingular(self, v0, v1):
+        return self.inner.nonsingular(v0, v1)
+
+
+class _AllLocsFormatter(matplotlib.ticker.Formatter):
+    """``inner`` formatting the ticks of an :class:`_InViewLocator` as it formats all the locations the
+    wrapped locator gave (its offset, order of magnitude and decimals, a FixedFormatter's labels by
+    position, are decided over all of them, as without the wrapper), returning the kept ones' labels."""
+
+    def __init__(self, inner, locator):
+        self.inner, self.locator = inner, locator
+
+    def set_axis(self, axis):
+        super().set_axis(axis)
+        self.inner.set_axis(axis)
+
+    def format_ticks(self, values):
+        loc = self.locator
+        if (loc.all is not None and len(values) == int(loc.kept.sum())
+                and np.array_equal(np.asarray(values, dtype=float), loc.all[loc.kept])):
+            labels = self.inner.format_ticks(loc.all)
+            return [lab for lab, k in zip(labels, loc.kept) if k]
+        return self.inner.format_ticks(values)
+
+    def __call__(self, x, pos=None):
+        return self.inner(x, pos)
+
+    def get_offset(self):
+        return self.inner.get_offset()
+
+    def format_data(self, value):
+        return self.inner.format_data(value)
+
+    def format_data_short(self, value):
+        return self.inner.format_data_short(value)
+
+
+def _ticks_in_view(ax) -> None:
+    """Both axes of ``ax`` make (and lay out) only the major ticks they draw (:class:`_InViewLocator`,
+    :class:`_AllLocsFormatter`): the same tick labels. Linear axes only (the log axes' minor ticks are
+    left as they are)."""
+    from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+    for axis in (ax.xaxis, ax.yaxis):
+        loc, fmt = axis.get_major_locator(), axis.get_major_formatter()
+        if axis.get_scale() != "linear" or isinstance(loc, (NullLocator, _InViewLocator)):
+            continue
+        wrapped = _InViewLocator(loc)
+        axis.set_major_locator(wrapped)
+        axis.set_major_formatter(_AllLocsFormatter(fmt, wrapped))
+
+
 def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: float = 0.0,
                  top: float = 0.0, uniform: bool = False, guess=(60.0, 8.0, 42.0, 22.0), passes: int = 4):
     """Place ``axs`` (row-major, ``nrows`` x ``ncols``) on the figure, every axes of a column as wide and
@@ -737,7 +821,8 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
     counts them. The texts depend on the axes' sizes (tick locators): the axes are first placed with the
     margins ``guess`` (left, right, bottom, top) [px], then with the measured ones until a measurement
     gives the same tick labels and margins (to 0.25 px) as the one the axes were placed by (at most
-    ``passes`` measurements). Returns the margins the axes were placed by."""
+    ``passes`` measurements). The axes make Tick objects only for the ticks they draw
+    (:func:`_ticks_in_view`). Returns the margins the axes were placed by."""
     from matplotlib.transforms import Bbox  # noqa: PLC0415
 
     renderer = fig.canvas.get_renderer()
@@ -755,6 +840,8 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
             ax.set_position(Bbox.from_bounds(x0 / W, (y1 - inner_h) / H, inner_w / W, inner_h / H))
             ax.apply_aspect()
 
+    for ax in axs:
+        _ticks_in_view(ax)
     margins = ([guess[0]] * ncols, [guess[1]] * ncols, [guess[2]] * nrows, [guess[3]] * nrows)
     place(*margins)
     seen = None
@@ -1059,13 +1146,21 @@ def _draw_regions(ax, regions, box):
 
 
 def _rays(ax, zeta_rays, box):
-    """Dashed constant-zeta rays (upper and lower half-plane)."""
+    """Dashed constant-zeta rays (upper and lower half-plane): one line per ray, or with
+    :data:`_FIXED_LAYOUTS` all of them in one Line2D (``gid="zeta-ray"``), its rays separated by NaN
+    (matplotlib draws each piece as its own path, the dashes starting afresh at the origin as they did)."""
     R = 3 * max(box[1] - box[0], box[3] - box[2])
+    xs, ys = [], []
     for z in zeta_rays:
         a = math.acos(z)
         for sgn in (1, -1):
-            ax.plot([0, -R * math.cos(a)], [0, sgn * R * math.sin(a)], ls=(0, (4, 3)), lw=0.7, color="#777777",
-                    zorder=1, gid="zeta-ray")
+            if not _FIXED_LAYOUTS:
+                ax.plot([0, -R * math.cos(a)], [0, sgn * R * math.sin(a)], ls=(0, (4, 3)), lw=0.7, color="#777777",
+                        zorder=1, gid="zeta-ray")
+            xs += [0.0, -R * math.cos(a), math.nan]
+            ys += [0.0, sgn * R * math.sin(a), math.nan]
+    if _FIXED_LAYOUTS and xs:
+        ax.plot(xs[:-1], ys[:-1], ls=(0, (4, 3)), lw=0.7, color="#777777", zorder=1, gid="zeta-ray")
 
 
 def _settle(fig):
