@@ -684,7 +684,7 @@ def _decorations(ax, measure) -> tuple:
     fig = ax.figure
     k = fig.dpi / 72.0
     box = ax.bbox
-    left = right = bottom = top = oy = 0.0
+    left = right = bottom = top = oy = ow_y = 0.0
     ya, xa = ax.yaxis, ax.xaxis
     texts = []
     if ya.get_visible():
@@ -701,7 +701,7 @@ def _decorations(ax, measure) -> tuple:
         lw, _ = measure(ya.label)
         if lw:
             left += ya.labelpad * k + lw
-        _, oy = measure(ya.offsetText, offset)
+        ow_y, oy = measure(ya.offsetText, offset)
         if oy:
             top = max(top, ya.OFFSETTEXTPAD * k + oy)
     if xa.get_visible():
@@ -721,8 +721,10 @@ def _decorations(ax, measure) -> tuple:
         if oh:
             bottom = max(bottom, below + xa.OFFSETTEXTPAD * k + oh)
     if ax.title.get_visible() and ax.title.get_text():   # where it is (its place follows the axes' box)
-        th = ax.title.get_window_extent(measure.renderer).y1 - box.y1
-        top = max(top, th + (ya.OFFSETTEXTPAD * k + oy if oy else 0.0))   # (it moves above the y offset text)
+        tb = ax.title.get_window_extent(measure.renderer)
+        # (matplotlib moves it above the y offset text, at the axes' top left, where the two would meet)
+        lift = ya.OFFSETTEXTPAD * k + oy if oy and tb.x0 < box.x0 + ow_y else 0.0
+        top = max(top, tb.y1 - box.y1 + lift)
     return left, right, bottom, top, texts
 
 
@@ -1203,13 +1205,14 @@ def _freeze(fig, added=(), *, laid_out=True):
 
 
 def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
-    """Labels of the constant-zeta rays, each where it overlaps no earlier label: at the box edge
-    where the upper ray leaves it, else further in along the ray. Call after :func:`_settle`."""
+    """Labels of the constant-zeta rays, each where it overlaps no earlier label and lies inside the axes:
+    at the box edge where the upper ray leaves it, else further in along the ray. Call after :func:`_settle`."""
     x0, x1, y0, y1 = box
     fig = ax.figure
     ax.apply_aspect()  # the equal-aspect box is applied at draw time: apply it now for true pixel positions
     px = fig.dpi / 72.0
     taken = []
+    inside = ax.bbox     # (each label inside the axes: one at the left edge stood over the tick labels)
     for z in sorted(zeta_rays, reverse=True):
         a = math.acos(z)
         c, sn = math.cos(a), math.sin(a)
@@ -1220,7 +1223,9 @@ def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
         for _ in range(40):
             cx, cy = ax.transData.transform((-t * c, t * sn))
             cand = (cx - w - 2 * px, cy - h, cx - 2 * px, cy)
-            if not any(not (cand[2] <= b[0] or b[2] <= cand[0] or cand[3] <= b[1] or b[3] <= cand[1]) for b in taken):
+            if (cand[0] >= inside.x0 and cand[1] >= inside.y0 and cand[3] <= inside.y1
+                    and not any(not (cand[2] <= b[0] or b[2] <= cand[0] or cand[3] <= b[1] or b[3] <= cand[1])
+                                for b in taken)):
                 box_px = cand
                 break
             t *= 0.88
