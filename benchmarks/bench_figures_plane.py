@@ -2,11 +2,11 @@
 
     python benchmarks/bench_figures_plane.py [--ref REV] [--designs DIR] [--repeat N] [CASE ...]
 
-Each figure kind is built and saved (``fbwhq.plots.save_figure``: PNG + SVG) with the reference
-``fbwhq/plots.py`` (``git show REV:src/fbwhq/plots.py``, default the session-5 base 22a9ed0, loaded
-as a private module beside the package) and with this tree's, alternately (old first on even
-repeats), same inputs, in one process; medians of ``--repeat`` runs per figure, summed per kind;
-the PNG bytes of old and new are compared. The design figures (closed-loop s-plane, step
+Each figure kind is built and saved (``fbwhq.plots.save_figure`` of this tree, PNG + SVG, for both)
+with the reference ``fbwhq/plots.py`` (``git show REV:src/fbwhq/plots.py``, default the session-7 base
+221bb31, loaded as a private module beside the package) and with this tree's, alternately (old first on
+even repeats), same inputs, in one process; CPU seconds (``time.process_time``), medians of ``--repeat``
+runs per figure, summed per kind; the PNG bytes of old and new are compared. The design figures (closed-loop s-plane, step
 responses) need design dicts: ``--designs DIR`` holds ``{"case": id, "result": DesignResult.to_dict()}``
 JSON files (a report design cache); without it they are skipped. Index figures (ladders, Dutch-roll
 planes, CAP plots) are drawn over every bundled seed case, as ``fbwhq report --all`` draws them.
@@ -48,17 +48,23 @@ def load_ref(rev: str):
 
 
 def old_steps_figure(plots, resp):
-    """The design step figure as src/fbwhq/report/build.py drew it at the reference revision."""
+    """The design step figure as src/fbwhq/report/build.py drew it at 221bb31 (``plots.tight_layout`` where
+    the reference module has it, else ``fig.tight_layout``, as at 22a9ed0)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     chans = list(resp.values())
     fig = Figure(figsize=(7.0, 2.6 * len(chans)))
+    FigureCanvasAgg(fig)
     axs = np.atleast_1d(fig.subplots(len(chans), 1))
     for ax, ch in zip(axs, chans):
         pair = {f"open loop{'' if ch['open']['stable'] else ' (unstable)'}": (ch["t"], ch["open"]["y"]),
                 "closed loop": (ch["t"], ch["closed"]["y"])}
         plots.step_plot(pair, ax=ax, ylabel=ch["label"].split(" to ")[0] + " per rad", title=ch["label"])
-    fig.tight_layout()
+    if hasattr(plots, "tight_layout"):
+        plots.tight_layout(fig)
+    else:
+        fig.tight_layout()
     return fig
 
 
@@ -143,8 +149,9 @@ def jobs(spec, cases, case_ids):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("cases", nargs="*", default=["1a", "1d", "2e"], help="cases of the per-case figures")
-    ap.add_argument("--ref", default="22a9ed0", help="git revision of the reference plots.py (default 22a9ed0)")
+    ap.add_argument("cases", nargs="*", default=["1a", "1b", "1d", "1g", "2a", "2e", "2h"],
+                    help="cases of the per-case figures")
+    ap.add_argument("--ref", default="221bb31", help="git revision of the reference plots.py (default 221bb31)")
     ap.add_argument("--designs", default=None, help="folder of design JSONs (a report design cache)")
     ap.add_argument("--repeat", type=int, default=5, help="alternated repeats per figure (default 5)")
     ap.add_argument("--out", default=None, help="keep the last old/new PNG and SVG files here (old/, new/)")
@@ -166,11 +173,11 @@ def main(argv=None) -> int:
         for r in range(args.repeat):
             for w in (("old", "new") if r % 2 == 0 else ("new", "old")):
                 P = old_plots if w == "old" else new_plots
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 fig = build(P, w == "new")
-                t1 = time.perf_counter()
+                t1 = time.process_time()
                 new_plots.save_figure(fig, out / w / f"{name}.png")
-                rows[w].append((t1 - t0, time.perf_counter() - t1))
+                rows[w].append((t1 - t0, time.process_time() - t1))
         k = per.setdefault(kind, {"n": 0, "old": [0.0, 0.0], "new": [0.0, 0.0]})
         k["n"] += 1
         for w in ("old", "new"):
@@ -179,8 +186,9 @@ def main(argv=None) -> int:
         same[0] += (out / "old" / f"{name}.png").read_bytes() == (out / "new" / f"{name}.png").read_bytes()
         same[1] += 1
     load1 = os.getloadavg()
-    print(f"figures: per-case {', '.join(args.cases)}; index over {len(cases)} cases; medians of {args.repeat} "
-          f"alternated runs; load average {load0[0]:.1f} -> {load1[0]:.1f} (2 shared cores)")
+    print(f"figures: per-case {', '.join(args.cases)}; index over {len(cases)} cases; CPU seconds, medians of "
+          f"{args.repeat} alternated runs; reference {args.ref}; load average {load0[0]:.1f} -> {load1[0]:.1f} "
+          "(2 shared cores)")
     print(f"{'kind':<14} {'n':>3} {'old build':>10} {'old save':>9} {'old total':>10} {'new build':>10} "
           f"{'new save':>9} {'new total':>10} {'old/new':>8}")
     tot = [0.0, 0.0]
