@@ -680,7 +680,9 @@ def _decorations(ax, measure) -> tuple:
     """(left, right, bottom, top [px], tick labels) that ``ax``'s tick labels, axis labels, offset texts
     and title take beyond its (active) box, from the strings it will draw (:func:`_tick_labels_drawn`) as
     matplotlib places them: tick labels ``tick padding + pad`` off the spine, the axis label
-    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box)."""
+    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box). For
+    axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
+    laid out by :func:`_grid_layout` have them."""
     fig = ax.figure
     k = fig.dpi / 72.0
     box = ax.bbox
