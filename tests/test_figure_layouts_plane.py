@@ -1,8 +1,9 @@
-"""The fixed layouts of the s-plane figures (open loop with the Dutch-roll regions, and the design's) and of
-the design step figure (issue 16, session 7: ``plots._grid_layout``, margins from the texts measured once,
-instead of constrained layout / tight_layout; the zeta rays in one Line2D; Tick objects only for the ticks
-in view) against the reference path (``plots._FIXED_LAYOUTS = False``: the layout engines, as on main at
-221bb31), for every bundled case and its design as the report draws them.
+"""The fixed layouts of the s-plane figures (open loop with the Dutch-roll regions, and the design's), of
+the design step figure and of the c.g. locus (issue 16, session 7: ``plots._grid_layout`` /
+``plots._cg_layout``, margins from the texts measured once, instead of constrained layout / tight_layout;
+the zeta rays in one Line2D; Tick objects only for the ticks in view) against the reference path
+(``plots._FIXED_LAYOUTS = False``: the layout engines, as on main at 221bb31), for every bundled case, its
+design and its c.g. pair as the report draws them.
 
 What must hold for each figure (the picture says the same; bytes may change):
 * nothing clipped: every text the Agg renderer draws lies inside the figure;
@@ -58,15 +59,32 @@ def cases():
         d = design(m, target="level1", method="auto", cg_partner=cg_partner(m)).to_dict()
         cl = (d.get("closed_loop") or {}).get("modes") or {}
         closed = {k: np.array([complex(*e) for e in v["eigenvalues"]]) for k, v in cl.items()}
-        out[cid] = (a, regions, closed, d.get("responses"))
+        out[cid] = (a, regions, closed, d.get("responses"), _cg_pair(cid, m))
     assert len(out) == 18
     return out
+
+
+def _cg_pair(cid, m):
+    """The c.g. locus' inputs as report/build.py gives them (``_case_pair``, ``_pair_points``), drawn once
+    per pair (by its case of the smaller id); None otherwise."""
+    from fbwhq.report.build import _pair_points
+    from fbwhq.seed.cases import partner_id
+
+    pid = partner_id(cid, list(SEED))
+    if not pid or pid < cid:
+        return None
+    lo_m, hi_m = sorted((m, load_model(pid)), key=lambda x: x.condition.cg)
+    d = hi_m.condition.cg - lo_m.condition.cg
+    rng = (round(lo_m.condition.cg - 1.5 * d, 6), round(hi_m.condition.cg + 1.5 * d, 6))
+    return lo_m, hi_m, _pair_points(lo_m, hi_m), rng
 
 
 def _builders(cid, case):
     from fbwhq.report.build import _steps_figure
 
-    a, regions, closed, resp = case
+    a, regions, closed, resp, pair = case
+    if pair is not None:
+        yield "cg", lambda: plots.root_locus_cg_plot(*pair)
     yield "splane", lambda: plots.splane_plot(a, regions=regions, title=f"Case {cid}: open-loop poles")
     if len(closed):
         yield "design-splane", lambda: plots.splane_plot(
@@ -176,13 +194,13 @@ def test_fixed_layouts_keep_the_picture_on_every_bundled_design(cases, monkeypat
           + ", ".join(f"{c} {k} {v:.4f}" for (c, k), v in moved.items() if v))
     print("tick labels touching on main and here (matplotlib's locator on a narrow panel): "
           + "; ".join(f"{c} {k}: {len(v)}" for (c, k), v in crowding.items()))
-    assert len(moved) == 3 * 18
+    assert len(moved) == 3 * 18 + 8
     assert max(moved.values()) <= MAX_MOVED, max(moved.items(), key=lambda kv: kv[1])
 
 
 def test_the_fault_check_sees_faults(cases):
     """The checks above can fail: a text moved onto another, and an axes moved onto its neighbour."""
-    a, regions, _, _ = cases["2e"]
+    a, regions, _, _, _ = cases["2e"]
     fig = plots.splane_plot(a, regions=regions)
     _, texts = _drawn(fig)
     assert _layout_faults(fig, texts) == []

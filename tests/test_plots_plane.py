@@ -270,7 +270,7 @@ def test_frozen_layout_same_png_and_artists_as_the_reference(graded, spec, tmp_p
         _no_freeze(mp)
         for name, build in jobs:
             fig = build()
-            if not name.endswith("-splane"):   # the s-plane froze its layout before (_settle)
+            if not name.endswith(("-splane", "-cg")):   # s-plane: _settle before; both: fixed layouts now
                 assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine), name
             plots.save_figure(fig, tmp_path / f"old-{name}.png", svg=False)
             assert _artists(fig) == new[name], name

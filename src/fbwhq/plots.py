@@ -886,11 +886,11 @@ def fixed_tight_layout(fig, axs, nrows: int, ncols: int) -> None:
     _grid_layout(fig, list(axs), nrows, ncols, edge=pad, gap=pad, uniform=True, guess=(60.0, 8.0, 40.0, 22.0))
 
 
-def _caption(fig: Figure, text: str, width: int = 110) -> None:
-    """A caption below the axes (wrapped, small)."""
+def _caption(fig: Figure, text: str, width: int = 110):
+    """A caption below the axes (wrapped, small); its Text (None without text)."""
     if not text:
-        return
-    fig.supxlabel("\n".join(textwrap.wrap(text, width)), fontsize=7.5, color="#333333", ha="center")
+        return None
+    return fig.supxlabel("\n".join(textwrap.wrap(text, width)), fontsize=7.5, color="#333333", ha="center")
 
 
 def _eigs_of(obj) -> list[tuple[str, np.ndarray]]:
@@ -1846,12 +1846,18 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     xs = np.linspace(lo, hi, n)
     eig = np.array([np.linalg.eigvals(a.A + (x - x1) * dA) for x in xs])
     own = ax is None
-    fig, ax = _figure(ax, figsize=(7.5, 7.0))
+    fixed = own and _FIXED_LAYOUTS
+    if fixed:
+        fig = Figure(figsize=(7.5, 7.0), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+    else:
+        fig, ax = _figure(ax, figsize=(7.5, 7.0))
     norm = Normalize(lo, hi)
     X = np.repeat(xs, eig.shape[1])
     sc = ax.scatter(eig.real.ravel(), eig.imag.ravel(), c=X, cmap="viridis", norm=norm, s=5, lw=0, gid="locus",
                     zorder=2)
-    fig.colorbar(sc, ax=ax, label="c.g. position x [fraction of m.a.c.]")
+    cbar = fig.colorbar(sc, ax=ax, label="c.g. position x [fraction of m.a.c.]")
     for m, mk in ((a, "x"), (b, "+")):
         e = np.linalg.eigvals(m.A)
         ax.plot(e.real, e.imag, mk, ms=9, mew=1.8, color="black", ls="none", gid="model poles", zorder=4,
@@ -1902,17 +1908,68 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     ax.set_ylabel("Im λ [rad/s]")
     ax.set_title(f"Eigenvalues of A(x), c.g. x from {lo:g} to {hi:g} ({a.id}/{b.id} interpolated)", fontsize=10)
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False)
+    leg = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False)
     text = ("Manoeuvre points: ◇ first kind (a pair on the imaginary axis, upper root), ☆ second kind (a real root "
             "at 0); red = exact (interpolated matrix), blue = the seed's interpolation (Eqs. 45-47), drawn on A(x); "
             "markers of the same root are set side by side, a thin line to the root they mark.")
     if outside:
         text += " Outside the c.g. range drawn: " + ", ".join(
             f"{MODE_LABELS.get(p.mode, p.mode)} kind {p.kind} ({p.method}) x = {p.cg:.3f}" for p in outside) + "."
-    _caption(fig, text)
-    if own:   # laid out once here, not again for each format saved
+    caption = _caption(fig, text)
+    if fixed:
+        _cg_layout(fig, ax, cbar.ax, leg, caption)
+    elif own:   # laid out once here, not again for each format saved
         _freeze(fig, laid_out=False)
     return fig
+
+
+def _cg_layout(fig, ax, cax, legend, caption, passes: int = 4):
+    """The c.g. locus' fixed layout, spaced as constrained layout spaced it: the caption ``h_pad`` above the
+    bottom edge, the legend below the axes where it puts itself (12 % of the axes' height under it), the
+    colorbar ``pad`` = 0.05 of the axes' width to its right and as tall (its width 1/20 of that: the
+    colorbar's box aspect), the axes' and the colorbar's texts (:func:`_decorations`; the colorbar's tick
+    labels and label at its right) inside the figure, ``w_pad`` / ``h_pad`` (3 pt) from its edges; repeated
+    until a measurement gives the same tick labels and margins (to 0.25 px) as the one placed by."""
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    pad = 0.04167 * fig.dpi
+    k = fig.dpi / 72.0
+    renderer = fig.canvas.get_renderer()
+    measure = _measurer(fig, renderer)
+    W, H = fig.bbox.width, fig.bbox.height
+    bottom = pad
+    if caption is not None:
+        caption.set_y(pad / H)
+        bottom = caption.get_window_extent(renderer).height + 3 * pad
+    below = legend.get_window_extent(renderer).height + legend.borderaxespad * legend.prop.get_size_in_points() * k
+    _ticks_in_view(ax)
+
+    def place(L, T, Rc):
+        h = (H - pad - T - bottom - below) / 1.12
+        w = (W - 2 * pad - L - h / 20.0 - Rc) / 1.05
+        x0, y0 = pad + L, bottom + below + 0.12 * h
+        ax.set_position(Bbox.from_bounds(x0 / W, y0 / H, w / W, h / H))
+        cax.set_position(Bbox.from_bounds((x0 + 1.05 * w) / W, y0 / H, h / 20.0 / W, h / H))
+        cax.apply_aspect()
+
+    margins = (64.0, 20.0, 60.0)
+    place(*margins)
+    seen = None
+    with _save_memos(fig):
+        for _ in range(passes):
+            d = _decorations(ax, measure)
+            ya = cax.yaxis
+            tick = ya.majorTicks[0]
+            labs, _ = _tick_labels_drawn(ya)
+            wmax = max((measure(tick.label1, t)[0] for _, t in labs), default=0.0)
+            lw, _ = measure(ya.label)
+            rc = (tick.get_tick_padding() + tick.get_pad()) * k + wmax + (ya.labelpad * k + lw if lw else 0.0)
+            new = (d[0], max(d[3], 0.0), rc)
+            labels = (d[4], tuple(t for _, t in labs))
+            if labels == seen and all(abs(a - b) <= 0.25 for a, b in zip(new, margins)):
+                break
+            seen, margins = labels, new
+            place(*margins)
 
 
 # --------------------------------------------------------------------------- time histories, schedules
