@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -851,11 +852,290 @@ def _save_figure_reference(fig: Figure, path: str | os.PathLike, dpi: int = 100,
     return out
 
 
-def _caption(fig: Figure, text: str, width: int = 110) -> None:
-    """A caption below the axes (wrapped, small)."""
-    if not text:
+# --------------------------------------------------------------------------- fixed layouts
+
+#: Figures this module lays out itself draw on a fixed grid (:func:`_grid_layout`: margins from the
+#: texts that are there, measured once) instead of matplotlib's constrained / tight layout. False: the
+#: reference path (the layout engines, as before session 7; tests/test_figure_layouts_plane.py compares).
+_FIXED_LAYOUTS = True
+
+
+def _measurer(fig, renderer):
+    """``measure(text, s=None) -> (w, h)`` [px]: the window extent of Text ``text`` (with the string ``s``
+    instead of its own, when given), by matplotlib's own text layout on ``renderer`` (a stand-in Text of
+    the same font, rotation and line spacing); each string measured once per font."""
+    from matplotlib.text import Text  # noqa: PLC0415
+
+    scratch: dict = {}
+    sizes: dict = {}
+
+    def measure(text, s=None):
+        if s is None:
+            if not text.get_visible() or not text.get_text():
+                return 0.0, 0.0
+            s = text.get_text()
+        if not s:
+            return 0.0, 0.0
+        key = (hash(text.get_fontproperties()), text.get_fontproperties().get_size_in_points(),
+               text.get_rotation(), text.get_linespacing(), s)
+        hit = sizes.get(key)
+        if hit is None:
+            t = scratch.get(key[:4])
+            if t is None:
+                t = scratch[key[:4]] = Text(0, 0, "", fontproperties=text.get_fontproperties(),
+                                            rotation=text.get_rotation(), linespacing=text.get_linespacing())
+                t.set_figure(fig)
+            t.set_text(s)
+            bb = t.get_window_extent(renderer)
+            hit = sizes[key] = (bb.width, bb.height)
+        return hit
+
+    measure.renderer = renderer
+    return measure
+
+
+def _tick_labels_drawn(axis):
+    """([(pixel position along the axis, label)], offset text) of the tick labels ``axis`` will draw where
+    it is now: its locators and formatters called as ``Axis._update_ticks`` calls them (all locations
+    formatted together), kept where the location lies in the view, without making Tick objects; the
+    offset text as the major formatter gives it then."""
+    from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+    lo, hi = sorted(axis.get_view_interval())
+    tr = axis.get_transform()
+    tlo, thi = sorted(float(v) for v in tr.transform([lo, hi]))
+    tol = 1e-10 * max(thi - tlo, 1e-300)
+    out = []
+    for t in (axis.major, axis.minor):
+        if isinstance(t.locator, NullLocator):
+            continue
+        locs = np.asarray(t.locator(), dtype=float)
+        labels = t.formatter.format_ticks(locs)
+        tl = np.asarray(tr.transform(locs), dtype=float) if locs.size else locs
+        to_px = axis.axes.transData
+        for loc, tloc, lab in zip(locs, tl, labels):
+            if tlo - tol <= tloc <= thi + tol and lab:
+                pt = to_px.transform((loc, 1.0) if axis.axis_name == "x" else (1.0, loc))
+                out.append((float(pt[0] if axis.axis_name == "x" else pt[1]), lab))
+    major = axis.major.formatter
+    return out, (major.get_offset() if not isinstance(axis.major.locator, NullLocator) else "")
+
+
+def _decorations(ax, measure) -> tuple:
+    """(left, right, bottom, top [px], tick labels) that ``ax``'s tick labels, axis labels, offset texts
+    and title take beyond its (active) box, from the strings it will draw (:func:`_tick_labels_drawn`) as
+    matplotlib places them: tick labels ``tick padding + pad`` off the spine, the axis label
+    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box). For
+    axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
+    laid out by :func:`_grid_layout` have them."""
+    fig = ax.figure
+    k = fig.dpi / 72.0
+    box = ax.bbox
+    left = right = bottom = top = oy = ow_y = 0.0
+    ya, xa = ax.yaxis, ax.xaxis
+    texts = []
+    if ya.get_visible():
+        tick = ya.majorTicks[0]
+        off = (tick.get_tick_padding() + tick.get_pad()) * k
+        labs, offset = _tick_labels_drawn(ya)
+        texts.append((tuple(t for _, t in labs), offset))
+        sizes = [measure(tick.label1, s) for _, s in labs]
+        w = max((s[0] for s in sizes), default=0.0)
+        left = off + w
+        for (p, _), (_, h) in zip(labs, sizes):        # half a label above the top / below the bottom
+            top = max(top, p + h / 2 - box.y1)
+            bottom = max(bottom, box.y0 - (p - h / 2))
+        lw, _ = measure(ya.label)
+        if lw:
+            left += ya.labelpad * k + lw
+        ow_y, oy = measure(ya.offsetText, offset)
+        if oy:
+            top = max(top, ya.OFFSETTEXTPAD * k + oy)
+    if xa.get_visible():
+        tick = xa.majorTicks[0]
+        off = (tick.get_tick_padding() + tick.get_pad()) * k
+        labs, offset = _tick_labels_drawn(xa)
+        texts.append((tuple(t for _, t in labs), offset))
+        sizes = [measure(tick.label1, s) for _, s in labs]
+        h = max((s[1] for s in sizes), default=0.0)
+        below = off + h
+        for (p, _), (w, _) in zip(labs, sizes):
+            left = max(left, box.x0 - (p - w / 2))
+            right = max(right, p + w / 2 - box.x1)
+        _, lh = measure(xa.label)
+        bottom = max(bottom, below + (xa.labelpad * k + lh if lh else 0.0))
+        _, oh = measure(xa.offsetText, offset)
+        if oh:
+            bottom = max(bottom, below + xa.OFFSETTEXTPAD * k + oh)
+    if ax.title.get_visible() and ax.title.get_text():   # where it is (its place follows the axes' box)
+        tb = ax.title.get_window_extent(measure.renderer)
+        # (matplotlib moves it above the y offset text, at the axes' top left, where the two would meet)
+        lift = ya.OFFSETTEXTPAD * k + oy if oy and tb.x0 < box.x0 + ow_y else 0.0
+        top = max(top, tb.y1 - box.y1 + lift)
+    return left, right, bottom, top, texts
+
+
+class _InViewLocator(matplotlib.ticker.Locator):
+    """``inner``'s tick locations that lie in the view (to 1e-6 of its span, in the axis' scale): the
+    ticks matplotlib draws (``Axis._update_ticks`` keeps those within 1e-10 of the view) and a few more at
+    most, so that the axis makes Tick objects (~1 ms each) only for them. The locations the inner locator
+    gave last and which were kept are remembered for :class:`_AllLocsFormatter`."""
+
+    def __init__(self, inner):
+        self.inner, self.all, self.kept = inner, None, None
+
+    def set_axis(self, axis):
+        super().set_axis(axis)
+        self.inner.set_axis(axis)
+
+    def __call__(self):
+        locs = np.asarray(self.inner(), dtype=float)
+        lo, hi = sorted(self.axis.get_view_interval())
+        tr = self.axis.get_transform()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tlo, thi = sorted(float(v) for v in tr.transform([lo, hi]))
+            tl = np.asarray(tr.transform(locs), dtype=float) if locs.size else locs
+        tol = 1e-6 * (thi - tlo) if math.isfinite(thi - tlo) and thi > tlo else 0.0
+        keep = ~((tl < tlo - tol) | (tl > thi + tol))      # (NaN: kept, as matplotlib's own test decides it)
+        self.all, self.kept = locs, keep
+        return locs[keep]
+
+    def tick_values(self, vmin, vmax):
+        return self.inner.tick_values(vmin, vmax)
+
+    def view_limits(self, vmin, vmax):
+        return self.inner.view_limits(vmin, vmax)
+
+    def nonsingular(self, v0, v1):
+        return self.inner.nonsingular(v0, v1)
+
+
+class _AllLocsFormatter(matplotlib.ticker.Formatter):
+    """``inner`` formatting the ticks of an :class:`_InViewLocator` as it formats all the locations the
+    wrapped locator gave (its offset, order of magnitude and decimals, a FixedFormatter's labels by
+    position, are decided over all of them, as without the wrapper), returning the kept ones' labels."""
+
+    def __init__(self, inner, locator):
+        self.inner, self.locator = inner, locator
+
+    def set_axis(self, axis):
+        super().set_axis(axis)
+        self.inner.set_axis(axis)
+
+    def format_ticks(self, values):
+        loc = self.locator
+        if (loc.all is not None and len(values) == int(loc.kept.sum())
+                and np.array_equal(np.asarray(values, dtype=float), loc.all[loc.kept])):
+            labels = self.inner.format_ticks(loc.all)
+            return [lab for lab, k in zip(labels, loc.kept) if k]
+        return self.inner.format_ticks(values)
+
+    def __call__(self, x, pos=None):
+        return self.inner(x, pos)
+
+    def get_offset(self):
+        return self.inner.get_offset()
+
+    def format_data(self, value):
+        return self.inner.format_data(value)
+
+    def format_data_short(self, value):
+        return self.inner.format_data_short(value)
+
+
+def _ticks_in_view(ax) -> None:
+    """Both axes of ``ax`` make (and lay out) only the major ticks they draw (:class:`_InViewLocator`,
+    :class:`_AllLocsFormatter`): the same tick labels. Linear axes only (the log axes' minor ticks are
+    left as they are)."""
+    from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+    for axis in (ax.xaxis, ax.yaxis):
+        loc, fmt = axis.get_major_locator(), axis.get_major_formatter()
+        if axis.get_scale() != "linear" or isinstance(loc, (NullLocator, _InViewLocator)):
+            continue
+        wrapped = _InViewLocator(loc)
+        axis.set_major_locator(wrapped)
+        axis.set_major_formatter(_AllLocsFormatter(fmt, wrapped))
+
+
+def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: float = 0.0,
+                 top: float = 0.0, uniform: bool = False, guess=(60.0, 8.0, 42.0, 22.0), passes: int = 4):
+    """Place ``axs`` (row-major, ``nrows`` x ``ncols``) on the figure, every axes of a column as wide and
+    every axes of a row as tall as the others, each cell's margins the space its texts take
+    (:func:`_decorations`), ``edge`` [px] from the figure's edges, ``gap`` [px] (or (between columns,
+    between rows)) between neighbouring cells' texts, ``right`` / ``top`` [px] kept free for a figure
+    legend / title. ``uniform``: one margin for all columns (rows), as ``tight_layout`` gives. An axes with
+    a fixed aspect is placed in its cell and shrunk by matplotlib as usual (``apply_aspect``); its margins
+    are what its texts take beyond the cell (none where the shrunk box leaves room), as constrained layout
+    counts them. The texts depend on the axes' sizes (tick locators): the axes are first placed with the
+    margins ``guess`` (left, right, bottom, top) [px], then with the measured ones until a measurement
+    gives the same tick labels and margins (to 0.25 px) as the one the axes were placed by (at most
+    ``passes`` measurements). The axes make Tick objects only for the ticks they draw
+    (:func:`_ticks_in_view`). Returns the margins the axes were placed by."""
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    renderer = fig.canvas.get_renderer()
+    measure = _measurer(fig, renderer)
+    W, H = fig.bbox.width, fig.bbox.height
+    gx, gy = gap if isinstance(gap, tuple) else (gap, gap)
+    cells = [divmod(i, ncols) for i in range(len(axs))]
+
+    def place(L, R, B, T):
+        inner_w = (W - right - 2 * edge - (ncols - 1) * gx - sum(L) - sum(R)) / ncols
+        inner_h = (H - top - 2 * edge - (nrows - 1) * gy - sum(B) - sum(T)) / nrows
+        for ax, (i, j) in zip(axs, cells):
+            x0 = edge + sum(L[:j]) + sum(R[:j]) + j * (inner_w + gx) + L[j]
+            y1 = H - top - edge - sum(T[:i]) - sum(B[:i]) - i * (inner_h + gy) - T[i]
+            ax.set_position(Bbox.from_bounds(x0 / W, (y1 - inner_h) / H, inner_w / W, inner_h / H))
+            ax.apply_aspect()
+
+    for ax in axs:
+        _ticks_in_view(ax)
+    margins = ([guess[0]] * ncols, [guess[1]] * ncols, [guess[2]] * nrows, [guess[3]] * nrows)
+    place(*margins)
+    seen = None
+    with _save_memos(fig):
+        for _ in range(passes):
+            dec, labels = [], []
+            for ax in axs:
+                d = _decorations(ax, measure)
+                act, orig = ax.bbox, fig.transFigure.transform_bbox(ax.get_position(original=True))
+                dec.append((max(0.0, d[0] - (act.x0 - orig.x0)), max(0.0, d[1] - (orig.x1 - act.x1)),
+                            max(0.0, d[2] - (act.y0 - orig.y0)), max(0.0, d[3] - (orig.y1 - act.y1))))
+                labels.append(d[4])
+            new = ([max([d[0] for d, (r, c) in zip(dec, cells) if c == j], default=0.0) for j in range(ncols)],
+                   [max([d[1] for d, (r, c) in zip(dec, cells) if c == j], default=0.0) for j in range(ncols)],
+                   [max([d[2] for d, (r, c) in zip(dec, cells) if r == i], default=0.0) for i in range(nrows)],
+                   [max([d[3] for d, (r, c) in zip(dec, cells) if r == i], default=0.0) for i in range(nrows)])
+            if uniform:
+                new = tuple([max(v)] * len(v) for v in new)
+            if labels == seen and all(abs(a - b) <= 0.25 for u, v in zip(new, margins) for a, b in zip(u, v)):
+                break
+            seen, margins = labels, new
+            place(*margins)
+    return margins
+
+
+def fixed_tight_layout(fig, axs, nrows: int, ncols: int) -> None:
+    """Place ``axs`` (row-major on an ``nrows`` x ``ncols`` grid) as ``fig.tight_layout()`` would (default
+    pads: 1.08 font sizes at the figure's edges and between the cells), from the texts the axes will draw
+    measured once (:func:`_grid_layout`), without a layout engine and without making tick objects for the
+    layout; the figure keeps no layout engine. With :data:`_FIXED_LAYOUTS` False: :func:`tight_layout`
+    (the reference path)."""
+    if not _FIXED_LAYOUTS:
+        tight_layout(fig)
         return
-    fig.supxlabel("\n".join(textwrap.wrap(text, width)), fontsize=7.5, color="#333333", ha="center")
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    pad = 1.08 * matplotlib.rcParams["font.size"] * fig.dpi / 72.0
+    _grid_layout(fig, list(axs), nrows, ncols, edge=pad, gap=pad, uniform=True, guess=(60.0, 8.0, 40.0, 22.0))
+
+
+def _caption(fig: Figure, text: str, width: int = 110):
+    """A caption below the axes (wrapped, small); its Text (None without text)."""
+    if not text:
+        return None
+    return fig.supxlabel("\n".join(textwrap.wrap(text, width)), fontsize=7.5, color="#333333", ha="center")
 
 
 def _eigs_of(obj) -> list[tuple[str, np.ndarray]]:
@@ -1115,13 +1395,21 @@ def _draw_regions(ax, regions, box):
 
 
 def _rays(ax, zeta_rays, box):
-    """Dashed constant-zeta rays (upper and lower half-plane)."""
+    """Dashed constant-zeta rays (upper and lower half-plane): one line per ray, or with
+    :data:`_FIXED_LAYOUTS` all of them in one Line2D (``gid="zeta-ray"``), its rays separated by NaN
+    (matplotlib draws each piece as its own path, the dashes starting afresh at the origin as they did)."""
     R = 3 * max(box[1] - box[0], box[3] - box[2])
+    xs, ys = [], []
     for z in zeta_rays:
         a = math.acos(z)
         for sgn in (1, -1):
-            ax.plot([0, -R * math.cos(a)], [0, sgn * R * math.sin(a)], ls=(0, (4, 3)), lw=0.7, color="#777777",
-                    zorder=1, gid="zeta-ray")
+            if not _FIXED_LAYOUTS:
+                ax.plot([0, -R * math.cos(a)], [0, sgn * R * math.sin(a)], ls=(0, (4, 3)), lw=0.7, color="#777777",
+                        zorder=1, gid="zeta-ray")
+            xs += [0.0, -R * math.cos(a), math.nan]
+            ys += [0.0, sgn * R * math.sin(a), math.nan]
+    if _FIXED_LAYOUTS and xs:
+        ax.plot(xs[:-1], ys[:-1], ls=(0, (4, 3)), lw=0.7, color="#777777", zorder=1, gid="zeta-ray")
 
 
 def _settle(fig):
@@ -1164,13 +1452,14 @@ def _freeze(fig, added=(), *, laid_out=True):
 
 
 def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
-    """Labels of the constant-zeta rays, each where it overlaps no earlier label: at the box edge
-    where the upper ray leaves it, else further in along the ray. Call after :func:`_settle`."""
+    """Labels of the constant-zeta rays, each where it overlaps no earlier label and lies inside the axes:
+    at the box edge where the upper ray leaves it, else further in along the ray. Call after :func:`_settle`."""
     x0, x1, y0, y1 = box
     fig = ax.figure
     ax.apply_aspect()  # the equal-aspect box is applied at draw time: apply it now for true pixel positions
     px = fig.dpi / 72.0
     taken = []
+    inside = ax.bbox     # (each label inside the axes: one at the left edge stood over the tick labels)
     for z in sorted(zeta_rays, reverse=True):
         a = math.acos(z)
         c, sn = math.cos(a), math.sin(a)
@@ -1181,7 +1470,9 @@ def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
         for _ in range(40):
             cx, cy = ax.transData.transform((-t * c, t * sn))
             cand = (cx - w - 2 * px, cy - h, cx - 2 * px, cy)
-            if not any(not (cand[2] <= b[0] or b[2] <= cand[0] or cand[3] <= b[1] or b[3] <= cand[1]) for b in taken):
+            if (cand[0] >= inside.x0 and cand[1] >= inside.y0 and cand[3] <= inside.y1
+                    and not any(not (cand[2] <= b[0] or b[2] <= cand[0] or cand[3] <= b[1] or b[3] <= cand[1])
+                                for b in taken)):
                 box_px = cand
                 break
             t *= 0.88
@@ -1245,6 +1536,21 @@ def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=Non
     ax.set_title(title, fontsize=9.5)
     ax.grid(True, lw=0.3, alpha=0.5)
     _rays(ax, zeta_rays, box)
+
+
+def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
+    """The s-plane's fixed layout (:func:`_grid_layout`), spaced as constrained layout spaces it: the
+    figure title ``h_pad`` below the top edge, the figure legend at the top right corner (where the
+    legend puts itself) with the room it takes kept free, ``w_pad`` / ``h_pad`` (constrained layout's
+    defaults, 3 pt) around each cell; each equal-aspect panel is then shrunk in its cell by matplotlib."""
+    pad = 0.04167 * fig.dpi
+    renderer = fig.canvas.get_renderer()
+    H = fig.bbox.height
+    suptitle.set_y(1.0 - pad / H)
+    top = suptitle.get_window_extent(renderer).height + 2 * pad
+    right = legend.get_window_extent(renderer).width + 2 * pad
+    gap = (2 * max(pad, 0.01 * fig.bbox.width / ncols), 2 * max(pad, 0.01 * H / nrows))   # (wspace, hspace 0.02)
+    _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
 
 
 def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_rays=ZETA_RAYS,
@@ -1316,12 +1622,13 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
     n = len(panels)
     ncols, nrows = (n, 1) if n <= 3 else (2, 2)
     w = 4.6 if n <= 2 else 4.0
-    fig = Figure(figsize=(w * ncols + 2.8, (w - 0.2) * nrows + 0.6), dpi=100, layout="constrained")
+    fixed = _FIXED_LAYOUTS
+    fig = Figure(figsize=(w * ncols + 2.8, (w - 0.2) * nrows + 0.6), dpi=100, layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
     axs = [fig.add_subplot(nrows, ncols, i + 1) for i in range(n)]
     for a_, (t, box, reg, only) in zip(axs, panels):
         _panel(a_, groups_o, groups_c, box, zeta_rays, t, reg, only)
-    fig.suptitle(head, fontsize=11)
+    sup = fig.suptitle(head, fontsize=11)
     handles, labels = {}, []
     for a_ in axs:
         for h, lab in zip(*a_.get_legend_handles_labels()):
@@ -1329,9 +1636,12 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
                 handles[lab] = h
                 labels.append(lab)
     order = sorted(range(len(labels)), key=lambda i: (1 if "Level" in labels[i] else 0, 0))
-    fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5, loc="outside right upper",
-               framealpha=0.85)
-    _settle(fig)
+    leg = fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5,
+                     loc="outside right upper", framealpha=0.85)
+    if fixed:
+        _splane_layout(fig, axs, nrows, ncols, leg, sup)
+    else:
+        _settle(fig)
     for a_, (_, box, _, _) in zip(axs, panels):
         _zeta_rays(a_, zeta_rays, box)
     return fig
@@ -1781,12 +2091,18 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     xs = np.linspace(lo, hi, n)
     eig = np.array([np.linalg.eigvals(a.A + (x - x1) * dA) for x in xs])
     own = ax is None
-    fig, ax = _figure(ax, figsize=(7.5, 7.0))
+    fixed = own and _FIXED_LAYOUTS
+    if fixed:
+        fig = Figure(figsize=(7.5, 7.0), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+    else:
+        fig, ax = _figure(ax, figsize=(7.5, 7.0))
     norm = Normalize(lo, hi)
     X = np.repeat(xs, eig.shape[1])
     sc = ax.scatter(eig.real.ravel(), eig.imag.ravel(), c=X, cmap="viridis", norm=norm, s=5, lw=0, gid="locus",
                     zorder=2)
-    fig.colorbar(sc, ax=ax, label="c.g. position x [fraction of m.a.c.]")
+    cbar = fig.colorbar(sc, ax=ax, label="c.g. position x [fraction of m.a.c.]")
     for m, mk in ((a, "x"), (b, "+")):
         e = np.linalg.eigvals(m.A)
         ax.plot(e.real, e.imag, mk, ms=9, mew=1.8, color="black", ls="none", gid="model poles", zorder=4,
@@ -1837,17 +2153,68 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     ax.set_ylabel("Im λ [rad/s]")
     ax.set_title(f"Eigenvalues of A(x), c.g. x from {lo:g} to {hi:g} ({a.id}/{b.id} interpolated)", fontsize=10)
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False)
+    leg = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False)
     text = ("Manoeuvre points: ◇ first kind (a pair on the imaginary axis, upper root), ☆ second kind (a real root "
             "at 0); red = exact (interpolated matrix), blue = the seed's interpolation (Eqs. 45-47), drawn on A(x); "
             "markers of the same root are set side by side, a thin line to the root they mark.")
     if outside:
         text += " Outside the c.g. range drawn: " + ", ".join(
             f"{MODE_LABELS.get(p.mode, p.mode)} kind {p.kind} ({p.method}) x = {p.cg:.3f}" for p in outside) + "."
-    _caption(fig, text)
-    if own:   # laid out once here, not again for each format saved
+    caption = _caption(fig, text)
+    if fixed:
+        _cg_layout(fig, ax, cbar.ax, leg, caption)
+    elif own:   # laid out once here, not again for each format saved
         _freeze(fig, laid_out=False)
     return fig
+
+
+def _cg_layout(fig, ax, cax, legend, caption, passes: int = 4):
+    """The c.g. locus' fixed layout, spaced as constrained layout spaced it: the caption ``h_pad`` above the
+    bottom edge, the legend below the axes where it puts itself (12 % of the axes' height under it), the
+    colorbar ``pad`` = 0.05 of the axes' width to its right and as tall (its width 1/20 of that: the
+    colorbar's box aspect), the axes' and the colorbar's texts (:func:`_decorations`; the colorbar's tick
+    labels and label at its right) inside the figure, ``w_pad`` / ``h_pad`` (3 pt) from its edges; repeated
+    until a measurement gives the same tick labels and margins (to 0.25 px) as the one placed by."""
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    pad = 0.04167 * fig.dpi
+    k = fig.dpi / 72.0
+    renderer = fig.canvas.get_renderer()
+    measure = _measurer(fig, renderer)
+    W, H = fig.bbox.width, fig.bbox.height
+    bottom = pad
+    if caption is not None:
+        caption.set_y(pad / H)
+        bottom = caption.get_window_extent(renderer).height + 3 * pad
+    below = legend.get_window_extent(renderer).height + legend.borderaxespad * legend.prop.get_size_in_points() * k
+    _ticks_in_view(ax)
+
+    def place(L, T, Rc):
+        h = (H - pad - T - bottom - below) / 1.12
+        w = (W - 2 * pad - L - h / 20.0 - Rc) / 1.05
+        x0, y0 = pad + L, bottom + below + 0.12 * h
+        ax.set_position(Bbox.from_bounds(x0 / W, y0 / H, w / W, h / H))
+        cax.set_position(Bbox.from_bounds((x0 + 1.05 * w) / W, y0 / H, h / 20.0 / W, h / H))
+        cax.apply_aspect()
+
+    margins = (64.0, 20.0, 60.0)
+    place(*margins)
+    seen = None
+    with _save_memos(fig):
+        for _ in range(passes):
+            d = _decorations(ax, measure)
+            ya = cax.yaxis
+            tick = ya.majorTicks[0]
+            labs, _ = _tick_labels_drawn(ya)
+            wmax = max((measure(tick.label1, t)[0] for _, t in labs), default=0.0)
+            lw, _ = measure(ya.label)
+            rc = (tick.get_tick_padding() + tick.get_pad()) * k + wmax + (ya.labelpad * k + lw if lw else 0.0)
+            new = (d[0], max(d[3], 0.0), rc)
+            labels = (d[4], tuple(t for _, t in labs))
+            if labels == seen and all(abs(a - b) <= 0.25 for a, b in zip(new, margins)):
+                break
+            seen, margins = labels, new
+            place(*margins)
 
 
 # --------------------------------------------------------------------------- time histories, schedules
