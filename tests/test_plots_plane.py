@@ -292,9 +292,16 @@ def test_steps_figure_same_png_and_artists_as_the_old_block(tmp_path):
     plots.save_figure(old, tmp_path / "old.png")
     plots.save_figure(new, tmp_path / "new.png")
     assert (tmp_path / "old.png").read_bytes() == (tmp_path / "new.png").read_bytes()
-    # the SVG's clip-path ids hash the clip boxes' last float bits (the places agree to ~1e-13): named in order
+    # the SVG's clip-path ids hash the clip boxes' last float bits (the places agree to ~1e-13): named in order;
+    # its numbers (positions computed at the PNG's dpi, scaled to points, printed to 6 decimals) may then
+    # round either way in the last digit
+    import re
+
     svg = [_renamed_clip_ids((tmp_path / f"{w}.svg").read_text(encoding="utf-8")) for w in ("old", "new")]
-    assert svg[0] == svg[1]
+    num = re.compile(r"-?\d+\.\d+")
+    assert num.sub("#", svg[0]) == num.sub("#", svg[1])
+    a, b = (np.array([float(x) for x in num.findall(t)]) for t in svg)
+    assert a.size == b.size and np.max(np.abs(a - b)) <= 1.5e-6
 
 
 def _renamed_clip_ids(svg: str) -> str:
