@@ -1,13 +1,15 @@
-"""Per-figure build + save seconds of the frequency-domain figures (LOES fit, bandwidth chart, loop
-Bode/Nichols): ``fbwhq.plots`` before (a copy of ``src/fbwhq/plots.py`` at BEFORE, loaded from git) against
-now, in one process, alternately.
+"""Per-figure CPU seconds of the frequency-domain figures (LOES fit, bandwidth chart, loop Bode/Nichols):
+``fbwhq.plots`` before (a copy of ``src/fbwhq/plots.py`` at BEFORE, loaded from git) against now, in one
+process, alternately; and how many pixels of their PNGs differ.
 
 Inputs: the design dicts of a design cache folder (``{"case": id, "result": DesignResult.to_dict()}``, as
 ``fbwhq report --all --design --cache DIR`` writes them); the LOES fit figure and bandwidth chart are drawn
 from ``result["equivalent"]`` as ``fbwhq.report.build._equivalent_figures`` draws them, the loop figure from
-``result["loop_at_inputs"]`` as the report's ``_run_design`` draws it for a live design (n = 1500).
-Per figure and case: the median of REPEATS builds + ``save_figure`` (PNG and SVG) of each version,
-alternating old/new, and whether the PNG bytes are equal. The load average is printed before and after.
+the design dict as the report's ``_run_design`` draws it (n = 1500).
+Per figure kind and case: the medians over REPEATS of the CPU seconds (``time.process_time``) of the build
+alone and of build + ``plots.save_figure`` (PNG and SVG), each version in turn (old, new, old, new, ...),
+and the fraction of PNG pixels that differ between the two versions. The load average is printed before
+and after (2 shared cores: seconds are inflated by the load; compare the ratios).
 
 Run: ``PYTHONPATH=src OPENBLAS_NUM_THREADS=1 python benchmarks/bench_figures_freq.py CACHE_DIR [--cases 1a,2e]
 [--kinds loes,bandwidth,loops] [--repeats 5] [--out benchmarks/results/figures-freq.md]``
@@ -28,18 +30,20 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from fbwhq import plots
 from fbwhq.criteria import load_spec
-from fbwhq.loops.broken import LoopAtInputs
 
 ROOT = Path(__file__).resolve().parents[1]
-BEFORE = "22a9ed0"
+BEFORE = "221bb31"
 
 
-def _old_plots():
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{BEFORE}:src/fbwhq/plots.py"], check=True,
+def _old_plots(before=None):
+    before = before or BEFORE
+    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{before}:src/fbwhq/plots.py"], check=True,
                          capture_output=True, text=True).stdout
-    path = Path(tempfile.gettempdir()) / f"fbwhq_plots_{BEFORE}.py"
+    path = Path(tempfile.gettempdir()) / f"fbwhq_plots_{before}.py"
     path.write_text(src)
     spec = importlib.util.spec_from_file_location("fbwhq._plots_before", path)
     mod = importlib.util.module_from_spec(spec)
@@ -66,53 +70,72 @@ def _make(mod, kind, cid, d):
     if kind == "bandwidth":
         return mod.bandwidth_plot(eq["bandwidth"], load_spec("mil-std-1797a"), d.get("category"),
                                   aircraft_class=d.get("class"))
-    return mod.loop_plots(LoopAtInputs.from_dict(d["loop_at_inputs"]),
-                          title=f"Case {cid}: loops broken at the actuator inputs")
+    return mod.loop_plots(d, title=f"Case {cid}: loops broken at the actuator inputs")
+
+
+def _differing(a: Path, b: Path) -> float:
+    from PIL import Image
+
+    x, y = np.asarray(Image.open(a)), np.asarray(Image.open(b))
+    return float((x != y).any(axis=-1).mean()) if x.shape == y.shape else float("nan")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cache")
-    ap.add_argument("--cases", default="1a,1d,2e")
-    ap.add_argument("--kinds", default="loes,bandwidth,loops")
+    ap.add_argument("--cases", default="1a,1d,1g,1i,2b,2e")
+    ap.add_argument("--kinds", default="loops,loes,bandwidth")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--before", default=BEFORE)
     ap.add_argument("--out", default=str(ROOT / "benchmarks/results/figures-freq.md"))
     a = ap.parse_args(argv)
     designs = {}
     for f in sorted(glob.glob(os.path.join(a.cache, "*.json"))):
         doc = json.loads(Path(f).read_text())
         designs[doc["case"]] = doc["result"]
-    old = _old_plots()
+    old = _old_plots(a.before)
     tmp = Path(tempfile.mkdtemp())
+    for kind in a.kinds.split(","):          # warm both (imports, fonts, the text memos' self-check)
+        for name, mod in (("old", old), ("new", plots)):
+            mod.save_figure(_make(mod, kind, "1a", designs["1a"]), tmp / f"warm-{name}.png")
     load0 = os.getloadavg()
     rows = []
     for kind in a.kinds.split(","):
         for cid in a.cases.split(","):
             d = designs[cid]
-            t = {"old": [], "new": []}
+            t = {"old": ([], []), "new": ([], [])}
             for _ in range(a.repeats):
                 for name, mod in (("old", old), ("new", plots)):
-                    t0 = time.perf_counter()
-                    mod.save_figure(_make(mod, kind, cid, d), tmp / f"{name}.png")
-                    t[name].append(time.perf_counter() - t0)
-            same = (tmp / "old.png").read_bytes() == (tmp / "new.png").read_bytes()
-            mo, mn = statistics.median(t["old"]), statistics.median(t["new"])
-            rows.append((kind, cid, mo, mn, same))
-            print(f"{kind:9s} {cid}: before {mo:.3f} s, now {mn:.3f} s, {mo / mn:.2f}x, PNG bytes equal {same}",
-                  flush=True)
+                    t0 = time.process_time()
+                    fig = _make(mod, kind, cid, d)
+                    t1 = time.process_time()
+                    mod.save_figure(fig, tmp / f"{name}.png")
+                    t2 = time.process_time()
+                    t[name][0].append(t1 - t0)
+                    t[name][1].append(t2 - t0)
+            diff = _differing(tmp / "old.png", tmp / "new.png")
+            med = {k: (statistics.median(v[0]), statistics.median(v[1])) for k, v in t.items()}
+            rows.append((kind, cid, med["old"], med["new"], diff))
+            print(f"{kind:9s} {cid}: build {med['old'][0]:.3f} -> {med['new'][0]:.3f} s, build+save "
+                  f"{med['old'][1]:.3f} -> {med['new'][1]:.3f} s ({med['old'][1] / med['new'][1]:.2f}x), "
+                  f"differing pixels {100 * diff:.2f} %", flush=True)
     load1 = os.getloadavg()
-    lines = ["# Frequency-domain figures: build + save_figure (PNG + SVG) seconds, before and now", "",
-             f"Written by `benchmarks/bench_figures_freq.py` ({datetime.datetime.now(datetime.timezone.utc):%Y-%m-%dT%H:%M}Z). "
-             f"Before = `src/fbwhq/plots.py` at {BEFORE}, loaded beside the current module; medians of "
-             f"{a.repeats} alternating runs per figure; 2 shared CPU cores, load average "
-             f"{load0[0]:.1f} -> {load1[0]:.1f} (seconds are inflated by the load; compare the ratios).", "",
-             "| figure | case | before [s] | now [s] | before/now | PNG bytes equal |", "|---|---|---|---|---|---|"]
-    for kind, cid, mo, mn, same in rows:
-        lines.append(f"| {kind} | {cid} | {mo:.3f} | {mn:.3f} | {mo / mn:.2f}x | {'yes' if same else 'no'} |")
+    lines = ["# Frequency-domain figures: CPU seconds per figure (build; build + save_figure PNG + SVG), before and now",
+             "", f"Written by `benchmarks/bench_figures_freq.py` "
+             f"({datetime.datetime.now(datetime.timezone.utc):%Y-%m-%dT%H:%M}Z). Before = `src/fbwhq/plots.py` at "
+             f"{a.before}, loaded beside the current module; medians of {a.repeats} alternating runs per figure "
+             f"(time.process_time); 2 shared CPU cores, load average {load0[0]:.1f} -> {load1[0]:.1f} (seconds are "
+             "inflated by the load; compare the ratios).", "",
+             "| figure | case | build before [s] | build now [s] | build+save before [s] | build+save now [s] "
+             "| before/now | PNG pixels differing |", "|---|---|---|---|---|---|---|---|"]
+    for kind, cid, mo, mn, diff in rows:
+        lines.append(f"| {kind} | {cid} | {mo[0]:.3f} | {mn[0]:.3f} | {mo[1]:.3f} | {mn[1]:.3f} | "
+                     f"{mo[1] / mn[1]:.2f}x | {100 * diff:.2f} % |")
     for kind in dict.fromkeys(r[0] for r in rows):
         sel = [r for r in rows if r[0] == kind]
-        so, sn = sum(r[2] for r in sel), sum(r[3] for r in sel)
-        lines.append(f"| {kind}, all cases above | | {so:.3f} | {sn:.3f} | {so / sn:.2f}x | |")
+        so, sn = sum(r[2][1] for r in sel), sum(r[3][1] for r in sel)
+        bo, bn = sum(r[2][0] for r in sel), sum(r[3][0] for r in sel)
+        lines.append(f"| {kind}, all cases above | | {bo:.3f} | {bn:.3f} | {so:.3f} | {sn:.3f} | {so / sn:.2f}x | |")
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {a.out}")
 

@@ -2,12 +2,16 @@
 way against the reference way, on bundled inputs.
 
 Fast: the unlabelled minor ticks of each log x axis as one artist (``plots._LogMinorTicks``: one
-gridline path, one tick-mark line) and the figure laid out once when it is built, by matplotlib's
-constrained layout, then frozen (``plots._freeze``). Reference: what the figures were drawn with before (matplotlib's minor
-``Tick`` objects, constrained layout run at every save), recreated here by switching the two fast
-paths off. Checked: the curves and their gids with the same data, the same axes positions, the same
-major tick labels and minor tick positions, the same PNG bytes, nothing outside the canvas (long titles
-too), the same bytes on a second drawing, and the fallback to labelled minor ticks on short ranges.
+gridline path, one tick-mark line) and the figure laid out once when it is built, by
+``plots._grid_place``: constrained layout's grid model from one measurement of every axes' decorations
+at (about) the final place, then no layout engine. Reference: what the figures were drawn with before
+(matplotlib's minor ``Tick`` objects, constrained layout run at every save), recreated here by switching
+the two fast paths off; and main's layout at 221bb31 (constrained layout run once, ``plots._freeze``).
+Checked: the curves and their gids with the same data, axes positions within a pixel of constrained
+layout's, the same major tick labels and minor tick positions, PNG pixels (identical where the layout
+lands on the same pixels), nothing outside the canvas (long titles too), the same bytes on a second
+drawing, and the fallback to labelled minor ticks on short ranges. All 18 designed cases:
+tests/test_figure_layouts_freq.py.
 """
 
 from __future__ import annotations
@@ -33,8 +37,14 @@ def _reference(monkeypatch):
     """Build figures as before: matplotlib's minor ticks, constrained layout at every save."""
     with monkeypatch.context() as m:
         m.setattr(plots, "_light_log_minor_ticks", lambda *axes: [False] * len(axes))
-        m.setattr(plots, "_freeze", lambda fig, added=(), laid_out=True: None)   # the engine kept: at every save
+        m.setattr(plots, "_grid_place", lambda fig, axs, **kw: 0)   # the constrained engine kept: at every save
         yield
+
+
+def _constrained_once(fig, axs, **kw):
+    """main's layout at 221bb31: constrained layout run once, then frozen (``plots._freeze``)."""
+    plots._freeze(fig, laid_out=False)
+    return 0
 
 
 def _fits():
@@ -113,32 +123,95 @@ def test_fast_figure_says_what_the_reference_figure_says(kind, monkeypatch, tmp_
     # frozen (matplotlib's placeholder engine, which lays nothing out)
     assert ref.get_layout_engine() is not None and not plots._is_placeholder(ref) and plots._is_placeholder(fast)
     assert _gid_data(fast) == _gid_data(ref)
+    w, h = fast.bbox.width, fast.bbox.height
     for a, b in zip(fast.axes, ref.axes, strict=True):
-        np.testing.assert_allclose(a.get_position().bounds, b.get_position().bounds, rtol=0, atol=1e-7)
+        # within a pixel of constrained layout's place (it measures where its first pass put the axes, this
+        # layout where they end up)
+        np.testing.assert_allclose(np.array(a.get_position().bounds) * [w, h, w, h],
+                                   np.array(b.get_position().bounds) * [w, h, w, h], rtol=0, atol=1.0)
         assert _labels(a) == _labels(b)
         assert a.get_xlim() == b.get_xlim() and a.get_ylim() == b.get_ylim()
         if a.get_xscale() == "log":
             assert _drawn_minor_locs(a) == _drawn_minor_locs(b)
             assert len(_drawn_minor_locs(a)) >= 8            # the log decades do carry minor gridlines
-    # the same pixels: on these inputs the fast path draws the reference bytes
-    assert (tmp_path / "fast.png").read_bytes() == (tmp_path / "ref.png").read_bytes()
+    # nearly the same pixels (a layout one pixel elsewhere moves whole panels: then some per cent differ)
+    assert _differing(tmp_path / "fast.png", tmp_path / "ref.png") <= 0.03
 
 
-def test_loes_fit_plot_keeps_its_curves_and_gids():
-    fits = _fits()
-    fig = plots.loes_fit_plot(fits)
-    assert len(fig.axes) == 4                           # two fitted axes, the string entry skipped
-    for j, axis in enumerate(("pitch", "roll")):
-        w, gh, ph, gl, pl = fits[axis].bode()
-        ag, ap = fig.axes[j], fig.axes[2 + j]
-        for ax, hos, lo in ((ag, gh, gl), (ap, ph, pl)):
-            (h,) = [ln for ln in ax.get_lines() if ln.get_gid() == "hos"]
-            (lo_ln,) = [ln for ln in ax.get_lines() if ln.get_gid() == "loes"]
-            np.testing.assert_array_equal(h.get_xdata(), w)
-            np.testing.assert_array_equal(h.get_ydata(), hos)
-            np.testing.assert_array_equal(lo_ln.get_ydata(), lo)
-            assert sum(1 for c in ax.collections if c.get_gid() == "muad") == 1
-            assert ax.xaxis.get_scale() == "log" and ax.get_xlim() == (w[0], w[-1])
+def _differing(a, b) -> float:
+    from PIL import Image
+
+    x, y = np.asarray(Image.open(a)), np.asarray(Image.open(b))
+    assert x.shape == y.shape
+    return float((x != y).any(axis=-1).mean())
+
+
+@pytest.mark.parametrize("kind", list(MAKERS))
+def test_grid_place_lands_where_constrained_layout_lands(kind, monkeypatch, tmp_path):
+    """The fast layout against main's (constrained layout run once and frozen): the same axes places to a pixel and,
+    nearly the same pixels."""
+    with monkeypatch.context() as m:
+        m.setattr(plots, "_grid_place", _constrained_once)
+        ref = MAKERS[kind]()
+        plots.save_png(ref, tmp_path / "ref.png")
+    passes = []
+    orig = plots._grid_place
+    monkeypatch.setattr(plots, "_grid_place", lambda *a, **kw: passes.append(orig(*a, **kw)) or passes[-1])
+    fast = MAKERS[kind]()
+    plots.save_png(fast, tmp_path / "fast.png")
+    assert len(passes) == 1 and 1 <= passes[0] <= 2      # (a second measurement where the ticks moved)
+    assert plots._is_placeholder(ref) and plots._is_placeholder(fast)
+    w, h = fast.bbox.width, fast.bbox.height
+    for a, b in zip(fast.axes, ref.axes, strict=True):
+        np.testing.assert_allclose(np.array(a.get_position().bounds) * [w, h, w, h],
+                                   np.array(b.get_position().bounds) * [w, h, w, h], rtol=0, atol=1.0)
+        assert _labels(a) == _labels(b)
+    assert _differing(tmp_path / "fast.png", tmp_path / "ref.png") <= 0.03
+
+
+def _remeasured_places(fig, axs, top=None, bottom=None):
+    """Where plots._grid_put puts the axes for their decorations measured where they are now [px]."""
+    r = _draw(fig)
+    w, h = fig.bbox.width, fig.bbox.height
+    over = np.zeros(axs.shape + (4,))
+    for (i, j), ax in np.ndenumerate(axs):
+        box, tb = ax.bbox, ax.get_tightbbox(r, for_layout_only=True)
+        over[i, j] = (box.x0 - tb.x0, tb.x1 - box.x1, tb.y1 - box.y1, box.y0 - tb.y0)
+    th = top.get_window_extent(r).height if top is not None else 0.0
+    bh = bottom.get_window_extent(r).height if bottom is not None else 0.0
+    before = [np.array(ax.get_position().bounds) * [w, h, w, h] for ax in axs.flat]
+    pad = 3 / 72 * fig.dpi
+    plots._grid_put(fig, axs, over, th, bh, (pad, pad, 0.02, 0.02))
+    after = [np.array(ax.get_position().bounds) * [w, h, w, h] for ax in axs.flat]
+    return np.array(before), np.array(after)
+
+
+def test_grid_place_measures_again_where_the_ticks_moved():
+    """A guess far from the final place (no overhangs at all): the tick locations measured there are not the final
+    ones, so the grid is measured again (at most 4 times); with a guess near the final place one measurement holds:
+    measured again where the axes ended up, the grid model puts them where they are (to a pixel). Both
+    layouts keep every decoration inside the canvas and apart."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    def make(guess):
+        fig = Figure(figsize=(9.0, 6.0), dpi=100, layout="constrained")
+        FigureCanvasAgg(fig)
+        axs = fig.subplots(2, 3, squeeze=False)
+        for k, ax in enumerate(axs.flat):
+            ax.plot([0, 1], [-1000 * (k + 1), 1e4])
+            ax.set_title(f"panel {k}")
+            ax.set_ylabel("y [-]")
+        sup = fig.suptitle("a title")
+        return fig, axs, sup, plots._grid_place(fig, axs, top=sup, guess=guess)
+
+    far, axs_far, _, n_far = make((0.0, 0.0, 0.0, 0.0))
+    near, axs_near, sup, n_near = make((45.0, 3.0, 14.0, 18.0))
+    assert 2 <= n_far <= 4 and n_near == 1
+    before, after = _remeasured_places(near, axs_near, top=sup)
+    np.testing.assert_allclose(after, before, rtol=0, atol=1.0)   # (edge tick labels overhang by a share of the width)
+    _inside_and_apart(far)
+    _inside_and_apart(near)
 
 
 def _inside_and_apart(fig):

@@ -1823,6 +1823,103 @@ def _light_log_minor_ticks(*axes) -> list[bool]:
     return done
 
 
+def _grid_ticks(axs) -> list:
+    """The major tick locations of each axes' x and y axis at its current place (the locators' answer:
+    what the next drawing labels)."""
+    return [(tuple(ax.xaxis.get_majorticklocs()), tuple(ax.yaxis.get_majorticklocs())) for ax in axs.flat]
+
+
+def _grid_put(fig, axs, over, top, bottom, pads) -> None:
+    """Put the axes of the grid ``axs`` where constrained layout's grid model puts them for the
+    decoration overhangs ``over`` (pixels beyond each axes' box: left, right, top, bottom, shape
+    rows x cols x 4) and the heights ``top`` / ``bottom`` [px] of the figure-level title and caption:
+    each column as wide as its widest left and right overhang plus the pads, each row likewise, every
+    axes of the grid the same size, the title ``h_pad`` below the top edge, the caption ``h_pad`` above
+    the bottom (pads: the figure's constrained-layout parameters, in px and as figure fractions)."""
+    nr, nc = axs.shape
+    W, H = fig.bbox.width, fig.bbox.height
+    w_pad, h_pad, wsp, hsp = pads
+    # the per-cell pads of constrained layout (``get_margin_from_padding``): w_pad / h_pad, or half the
+    # wspace / hspace fraction shared among the columns / rows between neighbouring cells where larger
+    lcb = np.full(nc, w_pad); rcb = np.full(nc, w_pad)
+    tcb = np.full(nr, h_pad); bcb = np.full(nr, h_pad)
+    if wsp / 2 / nc * W > w_pad:
+        lcb[1:] = rcb[:-1] = wsp / 2 / nc * W
+    if hsp / 2 / nr * H > h_pad:
+        tcb[1:] = bcb[:-1] = hsp / 2 / nr * H
+    left = over[:, :, 0].max(axis=0) + lcb
+    right = over[:, :, 1].max(axis=0) + rcb
+    tops = over[:, :, 2].max(axis=1) + tcb
+    bots = over[:, :, 3].max(axis=1) + bcb
+    ft = top + 2 * h_pad if top else 0.0
+    fb = bottom + 2 * h_pad if bottom else 0.0
+    aw = (W - left.sum() - right.sum()) / nc
+    ah = (H - ft - fb - tops.sum() - bots.sum()) / nr
+    if aw <= 0 or ah <= 0:
+        raise ValueError(f"figure of {W:.0f} x {H:.0f} px too small for its axes' decorations")
+    x0 = np.concatenate([[0.0], np.cumsum(left + aw + right)[:-1]]) + left
+    y1 = H - ft - np.concatenate([[0.0], np.cumsum(tops + ah + bots)[:-1]]) - tops
+    for (i, j), ax in np.ndenumerate(axs):
+        ax.set_position([x0[j] / W, (y1[i] - ah) / H, aw / W, ah / H])
+        ax.set_in_layout(True)           # (set_position takes an axes out of the layout; it is laid out here)
+
+
+def _grid_place(fig, axs, *, top=None, bottom=None, guess=(45.0, 3.0, 14.0, 33.0), max_passes: int = 4) -> int:
+    """Lay the regular grid of axes ``axs`` (rows x cols, one gridspec, no spans) of a figure made with
+    constrained layout out ONCE, as the engine would, and take the engine off (matplotlib's placeholder:
+    saving lays nothing out).
+
+    Constrained layout measures every axes' decorations (``Axes.get_tightbbox(for_layout_only=True)``:
+    tick labels, axis labels, title) twice, first at matplotlib's default subplot geometry, then where
+    the first pass put them, and places the axes from the second measurement. Here the axes are first
+    put where the overhangs ``guess`` (points: left, right, top, bottom, what these figures typically
+    have) would put them, measured there once, and put where that measurement says
+    (:func:`_grid_put`, constrained layout's grid model and pads). The decorations' sizes depend on
+    the axes' size only through the tick locations (the locators' tick space), so the measurement
+    holds where every axis has the same major tick locations at the final place as where it was
+    measured; where one differs it is measured again at the new place (at most ``max_passes``; from
+    the second measurement on, each overhang is the largest measured, so the places settle).
+    ``top`` / ``bottom``: the figure's title and caption texts (kept clear above / below the grid,
+    ``h_pad`` from the edge, as constrained layout puts a suptitle and supxlabel).
+    Returns the number of measurements made."""
+    axs = np.atleast_2d(np.asarray(axs, dtype=object))
+    eng = fig.get_layout_engine()
+    par = eng.get() if eng is not None and hasattr(eng, "get") else {}
+    W_in, H_in = fig.get_size_inches()
+    dpi = fig.dpi
+    w_pad = float(par.get("w_pad", matplotlib.rcParams["figure.constrained_layout.w_pad"])) * dpi
+    h_pad = float(par.get("h_pad", matplotlib.rcParams["figure.constrained_layout.h_pad"])) * dpi
+    wsp = float(par.get("wspace", matplotlib.rcParams["figure.constrained_layout.wspace"]) or 0.0)
+    hsp = float(par.get("hspace", matplotlib.rcParams["figure.constrained_layout.hspace"]) or 0.0)
+    pads = (w_pad, h_pad, wsp, hsp)
+    if top is not None:
+        top.set_y(1.0 - h_pad / fig.bbox.height)
+    if bottom is not None:
+        bottom.set_y(h_pad / fig.bbox.height)
+    renderer = fig.canvas.get_renderer()
+    g = np.broadcast_to(np.asarray(guess, float) * dpi / 72.0, axs.shape + (4,))
+    with _save_memos(fig):                 # (tick updates and text layouts memoised, as in a layout or save)
+        th = top.get_window_extent(renderer).height if top is not None and top.get_text() else 0.0
+        bh = bottom.get_window_extent(renderer).height if bottom is not None and bottom.get_text() else 0.0
+        _grid_put(fig, axs, g, th, bh, pads)
+        passes, most = 0, None
+        while True:
+            ticks = _grid_ticks(axs)
+            over = np.zeros(axs.shape + (4,))
+            for (i, j), ax in np.ndenumerate(axs):
+                box, tb = ax.bbox, ax.get_tightbbox(renderer, for_layout_only=True)
+                over[i, j] = (box.x0 - tb.x0, tb.x1 - box.x1, tb.y1 - box.y1, box.y0 - tb.y0)
+            passes += 1
+            # from a second measurement on, the largest overhangs seen: the margins only grow, so the places
+            # settle (no back and forth between two sets of ticks), and room is left for every set measured
+            most = over if most is None else np.maximum(most, over)
+            _grid_put(fig, axs, over if passes == 1 else most, th, bh, pads)
+            if passes >= max_passes or _grid_ticks(axs) == ticks:
+                break
+    fig.set_layout_engine("none")
+    return passes
+
+
 def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500):
     """Bode (magnitude, phase) and Nichols chart of each loop broken at an actuator input, the other
     loops closed, with its margins marked.
@@ -1853,7 +1950,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
     loop = broken_loop_of(obj, controller)
     names = list(loop.inputs)
     k = len(names)
-    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")   # laid out once, by _freeze
+    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")   # laid out once, by _grid_place
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(k, 3, squeeze=False))
     w_lo, w_hi = frequency_range(loop.A, loop.closed_loop())
@@ -1924,13 +2021,15 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         t = am.text(0.02, 0.03, "\n".join(lines), transform=am.transAxes, fontsize=7, va="bottom",
                     bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
         t.set_in_layout(False)
-    fig.suptitle(title or "Loops broken at the actuator inputs (others closed): Bode and Nichols with margins",
-                 fontsize=10.5)
+    sup = fig.suptitle(title or "Loops broken at the actuator inputs (others closed): Bode and Nichols with margins",
+                       fontsize=10.5)
+    n_texts = len(fig.texts)
     _caption(fig, "L closed by u = -y: the critical phase is -180° (red dotted; + on the Nichols chart). "
                   "▼ GM: the factor by which the loop gain may rise before instability; ▲ GM: may fall (a negative "
                   "dB value: the loop needs at least that much of its gain). ● PM at the gain crossover, arrow to "
                   "-180°. Curves: python-control frequency_response; margins: fbwhq.loops.margins.", width=150)
-    _freeze(fig, laid_out=False)
+    _grid_place(fig, axs, top=sup, bottom=fig.texts[-1] if len(fig.texts) > n_texts else None,
+                guess=(47.0, 3.0, 13.7, 33.0))     # (points: the overhangs these loop figures have)
     return fig
 
 
@@ -1985,7 +2084,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     if not docs:
         raise ValueError(f"no LOES fit with a frequency response among {list(fits)}")
     n = len(docs)
-    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")   # laid out once, by _freeze
+    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")   # laid out once, by _grid_place
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(2, n, squeeze=False, sharex="col"))
     for j, (axis, d) in enumerate(docs.items()):
@@ -2047,13 +2146,15 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                     bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
         t.set_in_layout(False)
         ag.legend(fontsize=6.8, loc="best")
-    fig.suptitle(title or "Equivalent low-order systems: high-order response and LOES fit", fontsize=10.5)
+    sup = fig.suptitle(title or "Equivalent low-order systems: high-order response and LOES fit", fontsize=10.5)
+    n_texts = len(fig.texts)
     _caption(fig, "Fit over the LOES frequency range, cost (20/n)Σ[ΔG² + 0.01745 ΔΦ²] (dB, deg). Shaded: the LOES "
                   "response times the maximum-unnoticeable-added-dynamics envelopes (Wood & Hodgkinson 1980, "
                   "coefficients via C. Regan LoesBound.m and a second public MATLAB source; MIL-STD-1797A itself "
                   "not read): the HOS should stay inside. The mismatch guidance 10 is not a published bound.",
              width=60 * n + 40)
-    _freeze(fig, laid_out=False)
+    _grid_place(fig, axs, top=sup, bottom=fig.texts[-1] if len(fig.texts) > n_texts else None,
+                guess=[[(46.0, 3.0, 13.7, 4.0)], [(50.0, 9.0, 0.0, 33.0)]])   # (points: gain row, phase row)
     return fig
 
 
@@ -2084,7 +2185,7 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     spec = _spec(spec)
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
     own = ax is None
-    if own:     # laid out once, by _freeze (a given axes stays with its figure's layout)
+    if own:     # laid out once, by _grid_place (a given axes stays with its figure's layout)
         fig = Figure(figsize=(6.0, 4.4), dpi=100, layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
@@ -2130,8 +2231,10 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
                         f" ({spec.id})"))
     ax.set_title(head, fontsize=9)
     note = (" " + why) if why else ""
+    n_texts = len(fig.texts)
     _caption(fig, "Level regions lie right of (higher ω_BW) and below (lower τp) each curve. Curves: " + src
              + ("; " + shown[0].note if shown and shown[0].note else "") + "." + note, width=95)
     if own:
-        _freeze(fig, laid_out=False)
+        _grid_place(fig, [[ax]], bottom=fig.texts[-1] if len(fig.texts) > n_texts else None,
+                    guess=(50.0, 0.0, 27.0, 32.0))     # (points: the overhangs of this chart)
     return fig
