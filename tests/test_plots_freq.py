@@ -2,10 +2,11 @@
 way against the reference way, on bundled inputs.
 
 Fast: the unlabelled minor ticks of each log x axis as one artist (``plots._LogMinorTicks``: one
-gridline path, one tick-mark line) and the figure laid out once when it is built, by
+gridline path, one tick-mark line), the major ticks' gridlines and marks likewise (``plots._MajorTickLines``,
+the ticks keep their labels) and the figure laid out once when it is built, by
 ``plots._grid_place``: constrained layout's grid model from one measurement of every axes' decorations
 at (about) the final place, then no layout engine. Reference: what the figures were drawn with before
-(matplotlib's minor ``Tick`` objects, constrained layout run at every save), recreated here by switching
+(matplotlib's ``Tick`` objects drawing their own lines, constrained layout run at every save), recreated here by switching
 the two fast paths off; and main's layout at 221bb31 (constrained layout run once, ``plots._freeze``).
 Checked: the curves and their gids with the same data, axes positions within a pixel of constrained
 layout's, the same major tick labels and minor tick positions, PNG pixels (identical where the layout
@@ -23,7 +24,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import Phase, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from fbwhq import loes, plots  # noqa: E402
@@ -37,6 +38,7 @@ def _reference(monkeypatch):
     """Build figures as before: matplotlib's minor ticks, constrained layout at every save."""
     with monkeypatch.context() as m:
         m.setattr(plots, "_light_log_minor_ticks", lambda *axes: [False] * len(axes))
+        m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
         m.setattr(plots, "_grid_place", lambda fig, axs, **kw: 0)   # the constrained engine kept: at every save
         yield
 
@@ -298,3 +300,38 @@ def test_minor_tick_artist_draws_where_matplotlib_draws_minor_ticks(lo_exp, deca
         assert art[0].gridline.get_visible() == ref_tick.gridline.get_visible() == grid
         assert art[0].tick1line.get_markersize() == ref_tick.tick1line.get_markersize()
         assert art[0].tick1line.get_marker() == ref_tick.tick1line.get_marker()
+
+
+@settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
+@given(lo=st.floats(-1e3, 1e3), span=st.floats(1e-3, 1e4), log_x=st.booleans(), grid=st.booleans(),
+       width=st.floats(2.0, 8.0))
+def test_major_tick_lines_draw_matplotlibs_major_gridlines_and_marks(lo, span, log_x, grid, width, tmp_path_factory):
+    """Two copies of an axes, one with matplotlib's major ticks drawing their gridlines and marks, one with
+    plots._MajorTickLines drawing them: the same positions, styles and the same pixels (PNG bytes)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    tmp = tmp_path_factory.mktemp("major")
+    pngs = []
+    for fast in (False, True):
+        fig = Figure(figsize=(width, 3.0), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0.15, 0.15, 0.75, 0.75))
+        x = np.array([10.0 ** (lo / 300.0), 10.0 ** (lo / 300.0 + 1 + np.log10(span))]) if log_x else \
+            np.array([lo, lo + span])
+        (ax.semilogx if log_x else ax.plot)(x, [lo, lo + span])
+        if grid:
+            ax.grid(True, lw=0.3, alpha=0.5)
+        if fast:
+            plots._light_major_tick_lines(ax)
+            assert not ax.xaxis.get_major_ticks(1)[0].tick1line.get_visible()
+        pngs.append(tmp / f"{fast}.png")
+        plots.save_png(fig, pngs[-1])
+        if fast:
+            arts = {a.get_gid(): a for a in ax.get_children() if isinstance(a, plots._MajorTickLines)}
+            assert set(arts) == {"major-tick-lines-x", "major-tick-lines-y"}
+            assert arts["major-tick-lines-x"].gridline.get_visible() == grid
+            for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+                drawn = [float(t.get_loc()) for t in axis._update_ticks() if t in axis.majorTicks]
+                assert np.asarray(arts[f"major-tick-lines-{which}"].locs, float).tolist() == drawn
+    assert pngs[0].read_bytes() == pngs[1].read_bytes()

@@ -1823,6 +1823,109 @@ def _light_log_minor_ticks(*axes) -> list[bool]:
     return done
 
 
+class _MajorTickLines(_Artist):
+    """The gridlines and (bottom / left) tick marks of an axis' major ticks, drawn as one gridline path and
+    one tick-mark line instead of two :class:`matplotlib.lines.Line2D` draws per tick (the ticks keep
+    their labels: only their ``gridline`` and ``tick1line`` are switched off, by :func:`_light_major_tick_lines`).
+
+    At each drawing the positions are the axis' major tick locations within its view, with the tolerance
+    ``Axis._update_ticks`` keeps ticks by (the view, 1e-10 of its width wider, in transformed
+    coordinates); the styles are copied from the axis' own first major Tick (gridline and tick mark:
+    colour, width, alpha, style, marker, size, which of them are on) and the lines drawn where the Tick
+    draws them (its transforms; the gridline clipped to the axes patch). In the layout it stands for
+    what the ticks' marks made the spine measure (``Spine.get_window_extent``: the spine's edge of the
+    axes, the tick length out and / or in, by the tick direction the mark's marker shows), so a layout
+    leaves the marks the room it left them before."""
+
+    #: the tick mark's marker -> (share of the tick length outside, inside the axes) (``Spine``'s padout / padin)
+
+    def __init__(self, ax, which: str):
+        super().__init__()
+        self._ax, self._which = ax, which
+        axis = ax.xaxis if which == "x" else ax.yaxis
+        tick = axis.get_major_ticks(1)[0]
+        self.set_zorder(axis.get_zorder())          # drawn where the axis draws its ticks (axisbelow)
+        self.gridline = _Line2D([], [])
+        self.gridline.update_from(tick.gridline)
+        self.gridline.set_clip_path(ax.patch)
+        self.tick1line = _Line2D([], [])
+        self.tick1line.update_from(tick.tick1line)
+        from matplotlib import lines as mlines  # noqa: PLC0415
+
+        # share of the tick length outside / inside the axes, by the mark's marker (Tick._apply_tickdir's markers)
+        self._reach = {mlines.TICKDOWN: (1.0, 0.0), mlines.TICKLEFT: (1.0, 0.0), mlines.TICKUP: (0.0, 1.0),
+                       mlines.TICKRIGHT: (0.0, 1.0), "|": (0.5, 0.5), "_": (0.5, 0.5)}.get(tick.tick1line.get_marker(),
+                                                                                       (1.0, 1.0))
+        for line, src in ((self.gridline, tick.gridline), (self.tick1line, tick.tick1line)):
+            line.set_figure(ax.figure)
+            line.set_visible(src.get_visible() and tick.get_visible())
+            line.set_transform(src.get_transform())
+        self.locs = np.array([])
+
+    def get_tightbbox(self, renderer=None, **kw):
+        """The spine's edge of the axes with the tick marks' reach out and in [px] (as ``Spine`` measured it
+        with the ticks' marks on); None where the marks are off."""
+        from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+        if not (self.get_visible() and self.tick1line.get_visible()):
+            return None
+        box = self._ax.bbox
+        size = self.tick1line.get_markersize() * self._ax.figure.dpi / 72.0
+        out, inn = self._reach
+        if self._which == "x":
+            return Bbox([[box.x0, box.y0 - out * size], [box.x1, box.y0 + inn * size]])
+        return Bbox([[box.x0 - out * size, box.y0], [box.x0 + inn * size, box.y1]])
+
+    def positions(self) -> np.ndarray:
+        """The major tick positions the axis draws now [data units]."""
+        axis = self._ax.xaxis if self._which == "x" else self._ax.yaxis
+        locs = np.asarray(axis.get_majorticklocs(), float)
+        if not locs.size:
+            return locs
+        tr = axis.get_transform()
+        a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
+        t = tr.transform(locs)
+        slack = (b - a) * 1e-10                     # as Axis._update_ticks: the view, 1e-10 wider
+        return locs[(t >= a - slack) & (t <= b + slack)]
+
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        x = self.locs = self.positions()
+        renderer.open_group("major-tick-lines", gid=self.get_gid())
+        if x.size:
+            along = np.repeat(x, 3)
+            along[2::3] = np.nan
+            across = np.tile([0.0, 1.0, np.nan], x.size)
+            if self._which == "x":
+                self.gridline.set_data(along, across)
+                self.tick1line.set_data(x, np.zeros_like(x))
+            else:
+                self.gridline.set_data(across, along)
+                self.tick1line.set_data(np.zeros_like(x), x)
+            for line in (self.gridline, self.tick1line):
+                line.draw(renderer)
+        renderer.close_group("major-tick-lines")
+        self.stale = False
+
+
+def _light_major_tick_lines(*axes) -> None:
+    """Draw the major gridlines and tick marks of each axes' x and y axis by one :class:`_MajorTickLines`
+    per axis (x first, as the axes draws its x axis first) and switch the ticks' own off; call it once the
+    grids are set. Where the ticks' top / right marks are on, or the axis has no major tick yet, the axis
+    keeps matplotlib's."""
+    for ax in axes:
+        for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            tick = axis.get_major_ticks(1)[0]
+            if tick.tick2line.get_visible():
+                continue
+            art = _MajorTickLines(ax, which)
+            art.set_gid(f"major-tick-lines-{which}")
+            ax.add_artist(art)
+            art.set_clip_on(False)     # (its lines clip themselves; clipped to the axes it would not be measured)
+            axis.set_tick_params(which="major", gridOn=False, tick1On=False)
+
+
 def _grid_ticks(axs) -> list:
     """The major tick locations of each axes' x and y axis at its current place (the locators' answer:
     what the next drawing labels)."""
@@ -2018,6 +2121,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
         _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
+        _light_major_tick_lines(am, ap, an)
         t = am.text(0.02, 0.03, "\n".join(lines), transform=am.transAxes, fontsize=7, va="bottom",
                     bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
         t.set_in_layout(False)
@@ -2112,6 +2216,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.set_xlim(w[0], w[-1])
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
         _light_log_minor_ticks(ag, ap)
+        _light_major_tick_lines(ag, ap)
         ch = d.get("channel") or {}
         chan = f"{ch.get('output', '')}/{ch.get('input', '')}" if isinstance(ch, Mapping) and ch.get("output") else ""
         ag.set_title(f"{axis}{': ' + chan if chan else ''}", fontsize=9.5)
