@@ -1,11 +1,12 @@
 """The frequency-domain figures of every designed page (loop Bode/Nichols, LOES fit, pitch bandwidth) on all 18
 bundled cases, designed as the campaign designs them (``fbwhq report --all --design``: robust, the c.g. partner),
-laid out the fast way (``plots._grid_place``: one measurement, no layout engine) and checked as pictures:
+laid out the fast way (``plots._grid_place``: one measurement, no layout engine; the major ticks' lines drawn by
+``plots._MajorTickLines``) and checked as pictures:
 
 * nothing clipped: every text drawn lies inside the canvas;
 * no text over another text, no text over an axes other than its own, no two axes' decorations overlapping;
-* the picture says what main's says (221bb31: constrained layout run once, ``plots._freeze``; the reference,
-  recreated by switching the fast layout off): the same curves and markers (gid data), axis ranges, tick labels
+* the picture says what main's says (221bb31: constrained layout run once, ``plots._freeze``, and the ticks
+  drawing their own lines; the reference, recreated by switching both fast paths off): the same curves and markers (gid data), axis ranges, tick labels
   and texts; every axes within a pixel of its place there; the fraction of differing PNG pixels small (a panel
   one pixel elsewhere differs along its lines and labels: a few per cent at most).
 """
@@ -152,8 +153,9 @@ def test_every_designed_case_laid_out_unclipped_apart_and_saying_what_main_says(
     seen = {}
     for cid in CASES:
         d = designs[cid]
-        with monkeypatch.context() as m:      # main's layout: constrained layout run once, frozen
+        with monkeypatch.context() as m:      # main's figure: ticks drawing their own lines, constrained layout once
             m.setattr(plots, "_grid_place", lambda fig, axs, **kw: plots._freeze(fig, laid_out=False) or 0)
+            m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
             ref = _make(kind, cid, d)
         fast = _make(kind, cid, d)
         assert plots._is_placeholder(ref) and plots._is_placeholder(fast)   # both saved without a layout
