@@ -1,12 +1,12 @@
 """The frequency-domain figures of every designed page (loop Bode/Nichols, LOES fit, pitch bandwidth) on all 18
 bundled cases, designed as the campaign designs them (``fbwhq report --all --design``: robust, the c.g. partner),
 laid out the fast way (``plots._grid_place``: one measurement, no layout engine; the major ticks' lines drawn by
-``plots._MajorTickLines``) and checked as pictures:
+``plots._MajorTickLines``; Ticks made only for the view, ``plots._InViewLocator``) and checked as pictures:
 
 * nothing clipped: every text drawn lies inside the canvas;
 * no text over another text, no text over an axes other than its own, no two axes' decorations overlapping;
 * the picture says what main's says (221bb31: constrained layout run once, ``plots._freeze``, and the ticks
-  drawing their own lines; the reference, recreated by switching both fast paths off): the same curves and markers (gid data), axis ranges, tick labels
+  drawing their own lines; the reference, recreated by switching the three fast paths off): the same curves and markers (gid data), axis ranges, tick labels
   and texts; every axes within a pixel of its place there; the fraction of differing PNG pixels small (a panel
   one pixel elsewhere differs along its lines and labels: a few per cent at most).
 """
@@ -121,6 +121,12 @@ def layout_problems(fig, monkeypatch) -> list[str]:
     return out
 
 
+def _drawn_labels(axis):
+    """The labels of the major ticks the axis draws (those in its view), and its offset text."""
+    return ([t.label1.get_text() for t in axis._update_ticks() if t in axis.majorTicks and t.label1.get_visible()],
+            axis.get_offset_text().get_text())
+
+
 def _said(fig):
     """What the figure says: per axes the curves and markers (gid data), ranges, tick labels and texts."""
     out = []
@@ -133,8 +139,7 @@ def _said(fig):
             elif a.get_gid() == "muad":
                 gids.append(("muad", [np.asarray(p.vertices).tolist() for p in a.get_paths()]))
         out.append((gids, ax.get_xlim(), ax.get_ylim(),
-                     [t.get_text() for t in ax.get_xticklabels() if t.get_visible()],
-                     [t.get_text() for t in ax.get_yticklabels() if t.get_visible()],
+                     _drawn_labels(ax.xaxis), _drawn_labels(ax.yaxis),
                      ax.get_title(), ax.get_xlabel(), ax.get_ylabel(),
                      sorted(t.get_text() for t in ax.texts)))
     return out, sorted(t.get_text() for t in fig.texts)
@@ -156,6 +161,7 @@ def test_every_designed_case_laid_out_unclipped_apart_and_saying_what_main_says(
         with monkeypatch.context() as m:      # main's figure: ticks drawing their own lines, constrained layout once
             m.setattr(plots, "_grid_place", lambda fig, axs, **kw: plots._freeze(fig, laid_out=False) or 0)
             m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
+            m.setattr(plots, "_in_view_major_ticks", lambda *axes: None)
             ref = _make(kind, cid, d)
         fast = _make(kind, cid, d)
         assert plots._is_placeholder(ref) and plots._is_placeholder(fast)   # both saved without a layout

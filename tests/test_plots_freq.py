@@ -3,7 +3,8 @@ way against the reference way, on bundled inputs.
 
 Fast: the unlabelled minor ticks of each log x axis as one artist (``plots._LogMinorTicks``: one
 gridline path, one tick-mark line), the major ticks' gridlines and marks likewise (``plots._MajorTickLines``,
-the ticks keep their labels) and the figure laid out once when it is built, by
+the ticks keep their labels), Tick objects made only for the ticks in the view (``plots._InViewLocator``)
+and the figure laid out once when it is built, by
 ``plots._grid_place``: constrained layout's grid model from one measurement of every axes' decorations
 at (about) the final place, then no layout engine. Reference: what the figures were drawn with before
 (matplotlib's ``Tick`` objects drawing their own lines, constrained layout run at every save), recreated here by switching
@@ -39,6 +40,7 @@ def _reference(monkeypatch):
     with monkeypatch.context() as m:
         m.setattr(plots, "_light_log_minor_ticks", lambda *axes: [False] * len(axes))
         m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
+        m.setattr(plots, "_in_view_major_ticks", lambda *axes: None)
         m.setattr(plots, "_grid_place", lambda fig, axs, **kw: 0)   # the constrained engine kept: at every save
         yield
 
@@ -107,9 +109,13 @@ def _drawn_minor_locs(ax):
     return [float(t.get_loc()) for t in ax.xaxis._update_ticks() if id(t) in minor]
 
 
+def _drawn_labels(axis):
+    """The labels of the major ticks the axis draws (those in its view)."""
+    return [t.label1.get_text() for t in axis._update_ticks() if t in axis.majorTicks and t.label1.get_visible()]
+
+
 def _labels(ax):
-    return ([t.get_text() for t in ax.get_xticklabels() if t.get_visible()],
-            [t.get_text() for t in ax.get_yticklabels() if t.get_visible()],
+    return (_drawn_labels(ax.xaxis), _drawn_labels(ax.yaxis),
             [t.get_text() for t in ax.get_xticklabels(minor=True) if t.get_text()])
 
 
@@ -335,3 +341,37 @@ def test_major_tick_lines_draw_matplotlibs_major_gridlines_and_marks(lo, span, l
                 drawn = [float(t.get_loc()) for t in axis._update_ticks() if t in axis.majorTicks]
                 assert np.asarray(arts[f"major-tick-lines-{which}"].locs, float).tolist() == drawn
     assert pngs[0].read_bytes() == pngs[1].read_bytes()
+
+
+@settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
+@given(lo=st.floats(-1e4, 1e4), span=st.floats(1e-4, 1e5), log_x=st.booleans(), width=st.floats(2.0, 8.0))
+def test_in_view_locator_draws_matplotlibs_ticks_and_labels(lo, span, log_x, width, tmp_path_factory):
+    """An axes with its major locators cut to the view (plots._InViewLocator) against the same axes with
+    matplotlib's: the same drawn tick locations and labels (offset text included), the same PNG bytes, and
+    no Tick made for a location outside the view."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    tmp = tmp_path_factory.mktemp("inview")
+    out = []
+    for fast in (False, True):
+        fig = Figure(figsize=(width, 3.0), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0.2, 0.15, 0.7, 0.75))
+        x = np.array([10.0 ** (lo / 3000.0), 10.0 ** (lo / 3000.0 + 1 + np.log10(span) / 2)]) if log_x else \
+            np.array([lo, lo + span])
+        (ax.semilogx if log_x else ax.plot)(x, [lo, lo + span])
+        if fast:
+            plots._in_view_major_ticks(ax)
+            assert isinstance(ax.xaxis.get_major_locator(), plots._InViewLocator)
+        plots.save_png(fig, tmp / f"{fast}.png")
+        drawn = []
+        for axis in (ax.xaxis, ax.yaxis):
+            ticks = [t for t in axis._update_ticks() if t in axis.majorTicks]
+            drawn.append(([float(t.get_loc()) for t in ticks], [t.label1.get_text() for t in ticks],
+                          axis.get_offset_text().get_text()))
+            if fast:
+                assert len(axis.majorTicks) == len(ticks)      # no Tick beyond the view
+        out.append(drawn)
+    assert out[0] == out[1]
+    assert (tmp / "False.png").read_bytes() == (tmp / "True.png").read_bytes()

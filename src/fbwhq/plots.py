@@ -1926,6 +1926,55 @@ def _light_major_tick_lines(*axes) -> None:
             axis.set_tick_params(which="major", gridOn=False, tick1On=False)
 
 
+from matplotlib.ticker import Locator as _Locator  # noqa: E402
+
+
+class _InViewLocator(_Locator):
+    """An axis' major locator whose locations are cut to the view (with the tolerance ``Axis._update_ticks``
+    keeps ticks by): the axis then makes and updates a Tick (two lines, two texts, ~0.6 ms each to make) only
+    for the ticks it draws, not for the one or two beyond each end that matplotlib's locators add. Everything
+    else (tick values for other intervals, nonsingular limits, view limits, parameters) is the wrapped
+    locator's. The labels are the same: the formatters decide offsets and precision from the locations in
+    the view (tests compare every tick label with the reference figures')."""
+
+    def __init__(self, base, axis):
+        self.base = base
+        self.set_axis(axis)
+
+    def __call__(self):
+        locs = np.asarray(self.base(), float)
+        if not locs.size or self.axis is None:
+            return locs
+        tr = self.axis.get_transform()
+        a, b = sorted(tr.transform(sorted(self.axis.get_view_interval())))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = tr.transform(locs)
+        slack = (b - a) * 1e-10                     # as Axis._update_ticks: the view, 1e-10 wider
+        return locs[(t >= a - slack) & (t <= b + slack)]
+
+    def tick_values(self, vmin, vmax):
+        return self.base.tick_values(vmin, vmax)
+
+    def nonsingular(self, v0, v1):
+        return self.base.nonsingular(v0, v1)
+
+    def view_limits(self, vmin, vmax):
+        return self.base.view_limits(vmin, vmax)
+
+    def set_params(self, **kwargs):
+        return self.base.set_params(**kwargs)
+
+
+def _in_view_major_ticks(*axes) -> None:
+    """Wrap each axes' x and y major locator in :class:`_InViewLocator` (once per locator: axes sharing an axis
+    share it)."""
+    for ax in axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            loc = axis.get_major_locator()
+            if not isinstance(loc, _InViewLocator):
+                axis.set_major_locator(_InViewLocator(loc, axis))
+
+
 def _grid_ticks(axs) -> list:
     """The major tick locations of each axes' x and y axis at its current place (the locators' answer:
     what the next drawing labels)."""
@@ -2122,6 +2171,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
         _light_major_tick_lines(am, ap, an)
+        _in_view_major_ticks(am, ap, an)
         t = am.text(0.02, 0.03, "\n".join(lines), transform=am.transAxes, fontsize=7, va="bottom",
                     bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
         t.set_in_layout(False)
@@ -2217,6 +2267,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
         _light_log_minor_ticks(ag, ap)
         _light_major_tick_lines(ag, ap)
+        _in_view_major_ticks(ag, ap)
         ch = d.get("channel") or {}
         chan = f"{ch.get('output', '')}/{ch.get('input', '')}" if isinstance(ch, Mapping) and ch.get("output") else ""
         ag.set_title(f"{axis}{': ' + chan if chan else ''}", fontsize=9.5)
