@@ -1043,15 +1043,16 @@ class _AllLocsFormatter(matplotlib.ticker.Formatter):
         return self.inner.format_data_short(value)
 
 
-def _ticks_in_view(ax) -> None:
+def _ticks_in_view(ax, *, log: bool = False) -> None:
     """Both axes of ``ax`` make (and lay out) only the major ticks they draw (:class:`_InViewLocator`,
-    :class:`_AllLocsFormatter`): the same tick labels. Linear axes only (the log axes' minor ticks are
-    left as they are)."""
+    :class:`_AllLocsFormatter`): the same tick labels. Linear axes, and with ``log`` log axes too (their
+    major ticks only: the minor ticks are left as they are)."""
     from matplotlib.ticker import NullLocator  # noqa: PLC0415
 
+    scales = ("linear", "log") if log else ("linear",)
     for axis in (ax.xaxis, ax.yaxis):
         loc, fmt = axis.get_major_locator(), axis.get_major_formatter()
-        if axis.get_scale() != "linear" or isinstance(loc, (NullLocator, _InViewLocator)):
+        if axis.get_scale() not in scales or isinstance(loc, (NullLocator, _InViewLocator)):
             continue
         wrapped = _InViewLocator(loc)
         axis.set_major_locator(wrapped)
@@ -2538,53 +2539,11 @@ def _light_major_tick_lines(*axes) -> None:
             axis.set_tick_params(which="major", gridOn=False, tick1On=False)
 
 
-from matplotlib.ticker import Locator as _Locator  # noqa: E402
-
-
-class _InViewLocator(_Locator):
-    """An axis' major locator whose locations are cut to the view (with the tolerance ``Axis._update_ticks``
-    keeps ticks by): the axis then makes and updates a Tick (two lines, two texts, ~0.6 ms each to make) only
-    for the ticks it draws, not for the one or two beyond each end that matplotlib's locators add. Everything
-    else (tick values for other intervals, nonsingular limits, view limits, parameters) is the wrapped
-    locator's. The labels are the same: the formatters decide offsets and precision from the locations in
-    the view (tests compare every tick label with the reference figures')."""
-
-    def __init__(self, base, axis):
-        self.base = base
-        self.set_axis(axis)
-
-    def __call__(self):
-        locs = np.asarray(self.base(), float)
-        if not locs.size or self.axis is None:
-            return locs
-        tr = self.axis.get_transform()
-        a, b = sorted(tr.transform(sorted(self.axis.get_view_interval())))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = tr.transform(locs)
-        slack = (b - a) * 1e-10                     # as Axis._update_ticks: the view, 1e-10 wider
-        return locs[(t >= a - slack) & (t <= b + slack)]
-
-    def tick_values(self, vmin, vmax):
-        return self.base.tick_values(vmin, vmax)
-
-    def nonsingular(self, v0, v1):
-        return self.base.nonsingular(v0, v1)
-
-    def view_limits(self, vmin, vmax):
-        return self.base.view_limits(vmin, vmax)
-
-    def set_params(self, **kwargs):
-        return self.base.set_params(**kwargs)
-
-
 def _in_view_major_ticks(*axes) -> None:
-    """Wrap each axes' x and y major locator in :class:`_InViewLocator` (once per locator: axes sharing an axis
-    share it)."""
+    """The axes' x and y axes, linear and log, make only the major ticks they draw (:func:`_ticks_in_view`,
+    :class:`_InViewLocator`; axes sharing an axis share its wrapped locator)."""
     for ax in axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            loc = axis.get_major_locator()
-            if not isinstance(loc, _InViewLocator):
-                axis.set_major_locator(_InViewLocator(loc, axis))
+        _ticks_in_view(ax, log=True)
 
 
 def _grid_ticks(axs) -> list:
