@@ -2342,6 +2342,18 @@ from matplotlib.lines import Line2D as _Line2D  # noqa: E402
 from matplotlib.ticker import NullLocator as _NullLocator  # noqa: E402
 
 
+def _drawn_in_view(axis, locs: np.ndarray) -> np.ndarray:
+    """The locations ``locs`` [data units] of ``axis`` that ``Axis._update_ticks`` draws ticks at: within the
+    view, widened by 1e-10 of its width, in the axis' transformed coordinates."""
+    if not locs.size:
+        return locs
+    tr = axis.get_transform()
+    a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
+    t = tr.transform(locs)
+    slack = (b - a) * 1e-10
+    return locs[(t >= a - slack) & (t <= b + slack)]
+
+
 class _LogMinorTicks(_Artist):
     """The unlabelled minor ticks of a log x axis and their gridlines, drawn as one gridline path and
     one tick-mark line instead of one :class:`matplotlib.axis.Tick` (two lines, two texts) per
@@ -2383,13 +2395,12 @@ class _LogMinorTicks(_Artist):
         if not minor.size:
             return minor
         tr = axis.get_transform()
-        a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
-        t = tr.transform(minor)
         if axis.remove_overlapping_locs and major.size:    # as Axis.get_minorticklocs
-            keep = ~np.isclose(t[:, None], tr.transform(major)[None, :], atol=(b - a) * 1e-5, rtol=0).any(axis=1)
-            minor, t = minor[keep], t[keep]
-        slack = (b - a) * 1e-10                             # as Axis._update_ticks: the view, 1e-10 wider
-        return minor[(t >= a - slack) & (t <= b + slack)]
+            a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
+            keep = ~np.isclose(tr.transform(minor)[:, None], tr.transform(major)[None, :], atol=(b - a) * 1e-5,
+                               rtol=0).any(axis=1)
+            minor = minor[keep]
+        return _drawn_in_view(axis, minor)
 
     def draw(self, renderer):
         if not self.get_visible():
@@ -2492,14 +2503,7 @@ class _MajorTickLines(_Artist):
     def positions(self) -> np.ndarray:
         """The major tick positions the axis draws now [data units]."""
         axis = self._ax.xaxis if self._which == "x" else self._ax.yaxis
-        locs = np.asarray(axis.get_majorticklocs(), float)
-        if not locs.size:
-            return locs
-        tr = axis.get_transform()
-        a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
-        t = tr.transform(locs)
-        slack = (b - a) * 1e-10                     # as Axis._update_ticks: the view, 1e-10 wider
-        return locs[(t >= a - slack) & (t <= b + slack)]
+        return _drawn_in_view(axis, np.asarray(axis.get_majorticklocs(), float))
 
     def draw(self, renderer):
         if not self.get_visible():
