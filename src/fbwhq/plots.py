@@ -107,6 +107,22 @@ def _layout_renderer(fig: Figure, dpi: float):
     return r
 
 
+def _aspects_and_layout(fig: Figure, renderer, layout_renderer=None) -> None:
+    """What ``Figure.draw`` does before drawing: each axes' aspect applied (``renderer`` for the axes
+    locators), then the layout engine's ``execute``, measuring with ``layout_renderer`` where given
+    (``Figure._get_renderer``); an engine's ValueError is passed over, as ``Figure.draw`` does."""
+    fig._get_draw_artists(renderer)
+    if fig.axes and fig.get_layout_engine() is not None:
+        if layout_renderer is not None:
+            fig._get_renderer = lambda: layout_renderer
+        try:
+            fig.get_layout_engine().execute(fig)
+        except ValueError:
+            pass
+        finally:
+            vars(fig).pop("_get_renderer", None)
+
+
 @contextlib.contextmanager
 def _layout_only_first_pass(fig: Figure, layout_renderer=None):
     """Within the block, ``fig.savefig`` draws the figure once instead of twice.
@@ -131,16 +147,7 @@ def _layout_only_first_pass(fig: Figure, layout_renderer=None):
         if not fig.get_visible():
             return None
         with fig._render_lock:
-            fig._get_draw_artists(renderer)        # applies each axes' aspect, as Figure.draw does first
-            if fig.axes and fig.get_layout_engine() is not None:
-                if layout_renderer is not None:    # the engine measures with it (Figure._get_renderer)
-                    fig._get_renderer = lambda: layout_renderer
-                try:
-                    fig.get_layout_engine().execute(fig)
-                except ValueError:                 # as Figure.draw
-                    pass
-                finally:
-                    vars(fig).pop("_get_renderer", None)
+            _aspects_and_layout(fig, renderer, layout_renderer)
         return None
 
     fig.draw = draw
@@ -764,17 +771,9 @@ def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
     if old_dpi != dpi:
         fig.dpi = dpi
     try:
-        eng = fig.get_layout_engine()
-        if eng is not None and not _is_placeholder(fig) and fig.axes:
+        if fig.get_layout_engine() is not None and not _is_placeholder(fig) and fig.axes:
             lay = _layout_renderer(fig, dpi)
-            fig._get_draw_artists(lay)        # each axes' aspect first, as Figure.draw does
-            fig._get_renderer = lambda: lay   # the engine measures with it
-            try:
-                eng.execute(fig)
-            except ValueError:                # as Figure.draw
-                pass
-            finally:
-                vars(fig).pop("_get_renderer", None)
+            _aspects_and_layout(fig, lay, lay)
         with matplotlib.rc_context(_SVG_RC), _layout_kept(fig):
             agg = canvas.get_renderer()
             agg.clear()
