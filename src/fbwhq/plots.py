@@ -2353,6 +2353,49 @@ def _drawn_in_view(axis, locs: np.ndarray) -> np.ndarray:
     return locs[(t >= a - slack) & (t <= b + slack)]
 
 
+def _tick_line_copies(ax, tick, names) -> list:
+    """New lines styled, shown and placed as ``tick``'s lines ``names`` (``"gridline"``, ``"tick1line"``,
+    ``"tick2line"``; the gridline clipped to the axes patch, as a Tick clips it), to draw many ticks' lines as one."""
+    out = []
+    for name in names:
+        src = getattr(tick, name)
+        line = _Line2D([], [])
+        line.update_from(src)
+        if name == "gridline":
+            line.set_clip_path(ax.patch)
+        line.set_figure(ax.figure)
+        line.set_visible(src.get_visible() and tick.get_visible())
+        line.set_transform(src.get_transform())
+        out.append(line)
+    return out
+
+
+def _draw_tick_lines(renderer, group: str, gid, x: np.ndarray, which: str, gridline, tick1line, tick2line=None):
+    """The gridlines and tick marks at the positions ``x`` [data units] of an ``which`` ("x" or "y") axis, each
+    kind as one line (the gridlines one NaN-separated path across the axes; the marks at the axes' edge 0, and
+    ``tick2line`` at the edge 1), in one SVG group ``group``."""
+    renderer.open_group(group, gid=gid)
+    if x.size:
+        along = np.repeat(x, 3)
+        along[2::3] = np.nan
+        across = np.tile([0.0, 1.0, np.nan], x.size)
+        edge0, edge1 = np.zeros_like(x), np.ones_like(x)
+        lines = [gridline, tick1line] + ([] if tick2line is None else [tick2line])
+        if which == "x":
+            gridline.set_data(along, across)
+            tick1line.set_data(x, edge0)
+            if tick2line is not None:
+                tick2line.set_data(x, edge1)
+        else:
+            gridline.set_data(across, along)
+            tick1line.set_data(edge0, x)
+            if tick2line is not None:
+                tick2line.set_data(edge1, x)
+        for line in lines:
+            line.draw(renderer)
+    renderer.close_group(group)
+
+
 class _LogMinorTicks(_Artist):
     """The unlabelled minor ticks of a log x axis and their gridlines, drawn as one gridline path and
     one tick-mark line instead of one :class:`matplotlib.axis.Tick` (two lines, two texts) per
@@ -2372,18 +2415,7 @@ class _LogMinorTicks(_Artist):
         self.locator = locator
         self.set_zorder(ax.xaxis.get_zorder())   # drawn where the axis draws its ticks (axisbelow)
         self.set_in_layout(False)
-        self.gridline = _Line2D([], [])
-        self.gridline.update_from(tick.gridline)
-        self.gridline.set_clip_path(ax.patch)
-        self.tick1line = _Line2D([], [])
-        self.tick1line.update_from(tick.tick1line)
-        self.tick2line = _Line2D([], [])
-        self.tick2line.update_from(tick.tick2line)
-        for line, src in ((self.gridline, tick.gridline), (self.tick1line, tick.tick1line),
-                          (self.tick2line, tick.tick2line)):
-            line.set_figure(ax.figure)
-            line.set_visible(src.get_visible() and tick.get_visible())
-            line.set_transform(src.get_transform())
+        self.gridline, self.tick1line, self.tick2line = _tick_line_copies(ax, tick, ("gridline", "tick1line", "tick2line"))
         self.locs = np.array([])
 
     def positions(self) -> np.ndarray:
@@ -2404,18 +2436,9 @@ class _LogMinorTicks(_Artist):
     def draw(self, renderer):
         if not self.get_visible():
             return
-        x = self.locs = self.positions()
-        renderer.open_group("minor-ticks", gid=self.get_gid())
-        if x.size:
-            xs = np.repeat(x, 3)
-            xs[2::3] = np.nan
-            ys = np.tile([0.0, 1.0, np.nan], x.size)
-            self.gridline.set_data(xs, ys)
-            self.tick1line.set_data(x, np.zeros_like(x))
-            self.tick2line.set_data(x, np.ones_like(x))
-            for line in (self.gridline, self.tick1line, self.tick2line):
-                line.draw(renderer)
-        renderer.close_group("minor-ticks")
+        self.locs = self.positions()
+        _draw_tick_lines(renderer, "minor-ticks", self.get_gid(), self.locs, "x",
+                         self.gridline, self.tick1line, self.tick2line)
         self.stale = False
 
 
@@ -2468,21 +2491,13 @@ class _MajorTickLines(_Artist):
         axis = ax.xaxis if which == "x" else ax.yaxis
         tick = axis.get_major_ticks(1)[0]
         self.set_zorder(axis.get_zorder())          # drawn where the axis draws its ticks (axisbelow)
-        self.gridline = _Line2D([], [])
-        self.gridline.update_from(tick.gridline)
-        self.gridline.set_clip_path(ax.patch)
-        self.tick1line = _Line2D([], [])
-        self.tick1line.update_from(tick.tick1line)
+        self.gridline, self.tick1line = _tick_line_copies(ax, tick, ("gridline", "tick1line"))
         from matplotlib import lines as mlines  # noqa: PLC0415
 
         # share of the tick length outside / inside the axes, by the mark's marker (Tick._apply_tickdir's markers)
         self._reach = {mlines.TICKDOWN: (1.0, 0.0), mlines.TICKLEFT: (1.0, 0.0), mlines.TICKUP: (0.0, 1.0),
                        mlines.TICKRIGHT: (0.0, 1.0), "|": (0.5, 0.5), "_": (0.5, 0.5)}.get(tick.tick1line.get_marker(),
                                                                                        (1.0, 1.0))
-        for line, src in ((self.gridline, tick.gridline), (self.tick1line, tick.tick1line)):
-            line.set_figure(ax.figure)
-            line.set_visible(src.get_visible() and tick.get_visible())
-            line.set_transform(src.get_transform())
         self.locs = np.array([])
 
     def get_tightbbox(self, renderer=None, **kw):
@@ -2507,21 +2522,9 @@ class _MajorTickLines(_Artist):
     def draw(self, renderer):
         if not self.get_visible():
             return
-        x = self.locs = self.positions()
-        renderer.open_group("major-tick-lines", gid=self.get_gid())
-        if x.size:
-            along = np.repeat(x, 3)
-            along[2::3] = np.nan
-            across = np.tile([0.0, 1.0, np.nan], x.size)
-            if self._which == "x":
-                self.gridline.set_data(along, across)
-                self.tick1line.set_data(x, np.zeros_like(x))
-            else:
-                self.gridline.set_data(across, along)
-                self.tick1line.set_data(np.zeros_like(x), x)
-            for line in (self.gridline, self.tick1line):
-                line.draw(renderer)
-        renderer.close_group("major-tick-lines")
+        self.locs = self.positions()
+        _draw_tick_lines(renderer, "major-tick-lines", self.get_gid(), self.locs, self._which,
+                         self.gridline, self.tick1line)
         self.stale = False
 
 
