@@ -253,6 +253,11 @@ def process_pool(workers: int, *, initializer=single_threaded_worker, initargs=(
     Left normally: shut down, waiting for the submitted work. Left by an exception (an error, Ctrl-C,
     SIGTERM turned into an exception): :func:`terminate_pool`, then the exception goes on. ``initializer``
     runs in each worker first (default :func:`single_threaded_worker`; None: nothing).
+
+    On Linux the workers are forked: a thread pool that a native library started in this process before
+    (not OpenBLAS's, which handles a fork) is copied without its threads. fbwhq's own solves start none
+    (Clarabel on one thread, :mod:`fbwhq.synthesis._solvers`); a script that ran Clarabel itself on its
+    default threads (``max_threads=0``) before should design with ``workers=1``.
     """
     ex = concurrent.futures.ProcessPoolExecutor(max_workers=int(workers), initializer=initializer, initargs=initargs)
     try:

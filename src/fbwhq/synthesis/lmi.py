@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ._solvers import clarabel_cvxpy_options
 from .targets import DesignTargets, satisfied
 
 __all__ = ["LMIRegion", "LMIResult", "lmi_design", "regions_from_targets", "in_region", "combined_region", "run"]
@@ -180,9 +181,10 @@ class LMIResult:
 
 def _solve(prob, solver, verbose):
     """Solve, silencing cvxpy's own "may be inaccurate" warning (lmi_design warns with context)."""
+    opts = clarabel_cvxpy_options(solver)   # one thread: no Rust thread pool (fork-safe)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        prob.solve(solver=solver, verbose=verbose)
+        prob.solve(solver=solver, verbose=verbose, **opts)
 
 
 def _map_status(st: str) -> str:

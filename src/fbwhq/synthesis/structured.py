@@ -76,6 +76,7 @@ import numpy as np
 
 from ..core.modes import spectral_projector
 from ..core.naming import _closed_loop_groups
+from ._solvers import CLARABEL_THREADS
 from .targets import DesignTargets, closed_loop_modes, content_key as _targets_key, memo_lookup, satisfied
 
 __all__ = ["Architecture", "StructuredResult", "structured_design", "default_architecture", "project_gains",
@@ -1015,6 +1016,7 @@ def _qp_settings():
         st.verbose = False
         st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
         st.max_iter = 200
+        st.max_threads = CLARABEL_THREADS   # one thread: no Rust thread pool (fork-safe; synthesis._solvers)
         _QP_LOCAL.settings = st
     return st
 
@@ -1131,6 +1133,7 @@ def _solve_qp_clarabel_reference(k, s, g, G, tr, rho, inset=1e-6, elastic=True, 
     st.verbose = False
     st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
     st.max_iter = 200
+    st.max_threads = CLARABEL_THREADS
     ans = _clarabel_step(P, q, Am, b, [clarabel.NonnegativeConeT(len(b))], st, nk, nc)
     if ans is not None:
         return ans
