@@ -702,8 +702,10 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
     the design cache first, :func:`fbwhq.report.campaign.design_order`; else in case order), before this process analyses
     and grades the cases; a case's page is looked up in the page cache, or queued for drawing, as soon as
     its design is known; the index figures are one more drawing job. A free worker takes the next design
-    if one is left, else the drawing job with the most figures. The files are written at the end in case
-    order, as :func:`_build` writes them: the same bytes, manifest and page-cache entries.
+    if one is left, else the drawing job with the most figures. A drawn page's files are written when it
+    comes back (while the workers draw on), its page-cache entry with them, or at the end where the entry
+    waits for its pair's c.g. figure (drawn with the partner's page): the same bytes, manifest and
+    page-cache entries as :func:`_build`.
     """
     import shutil  # noqa: PLC0415
 
@@ -757,9 +759,31 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
             cg_assigned: set = set()
             index: dict = {"queued": False, "result": None}
 
+            stored: set = set()    # case indices whose page-cache entry is written
+
+            def put_page(i):   # a drawn page's files into the folder, its fields onto its case
+                files, fields = drawn[i]
+                for name in sorted(files):
+                    with open(folder / name, "wb") as fh:
+                        fh.write(files[name])
+                for k, v in fields.items():
+                    setattr(cases[i], k, v)
+
+            def store_page(i):   # its page-cache entry (with the pair's c.g. figure: see _stored_names)
+                c, pkey = jobs[i][0], jobs[i][1]
+                if pkey:
+                    store_pages(pkey, folder, _stored_names(c, folder, set(drawn[i][0])))
+                stored.add(i)
+
             def page_done(i):
                 def on_done(fut):
                     drawn[i] = fut.result()   # a drawing that failed fails the build (the workers are stopped)
+                    # written now, while the workers draw the next pages (not in the run's last seconds);
+                    # the entry waits where the pair's c.g. figure is still to come from the partner's page
+                    put_page(i)
+                    c = cases[i]
+                    if not c.cg_image or (folder / c.cg_image).exists():
+                        store_page(i)
                     sb.page_done(cases[i].model.id)
                 return on_done
 
@@ -823,17 +847,8 @@ def _build_pool(targets, models, folder: Path, spec, design: bool, bar: _Progres
             ids = {models[i].id: i for i in todo} if len({m.id for m in models}) == n else {}
             write_run_times(dfolder, models, {ids[t["label"]]: t["end"] - t["start"] for t in sched.timeline
                                               if t["kind"] == "design" and t["label"] in ids}, robust)
-        for i in sorted(drawn):   # the files in case order, as _build writes them
-            files, fields = drawn[i]
-            for name in sorted(files):
-                with open(folder / name, "wb") as fh:
-                    fh.write(files[name])
-            for k, v in fields.items():
-                setattr(cases[i], k, v)
-        for i in sorted(drawn):
-            c, pkey = jobs[i][0], jobs[i][1]
-            if pkey:
-                store_pages(pkey, folder, _stored_names(c, folder, set(drawn[i][0])))
+        for i in sorted(set(drawn) - stored):   # the entries that waited for their pair's c.g. figure
+            store_page(i)
         if index_cached:
             figures = [(str(cap), str(name)) for cap, name in hit[0]]
         else:
