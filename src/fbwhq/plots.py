@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import textwrap
 import threading
 from pathlib import Path
@@ -1693,6 +1694,71 @@ def _deciding_quantity(cases, mode: str) -> str:
     return default if default in best else best[0]
 
 
+#: The superscript characters a plain-text power of ten is written with (DejaVu Sans has each glyph).
+_SUPERSCRIPTS = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+#: matplotlib's log tick labels (``LogFormatterSciNotation``): ``$\mathdefault{[-][c\times]b^{e}}$``, ``$\mathdefault{x}$``.
+_MATH_POWER = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}\}\$")
+_MATH_NUMBER = re.compile(r"\$\\mathdefault\{(-?)([0-9.]+)\}\$")
+
+
+def _plain_math(s: str) -> str:
+    """A log tick label of matplotlib's (mathtext) as plain text: ``$\\mathdefault{10^{-1}}$`` -> ``10⁻¹``,
+    ``$\\mathdefault{2\\times10^{1}}$`` -> ``2×10¹``, ``$\\mathdefault{0.5}$`` -> ``0.5`` (a leading minus
+    as mathtext draws it, U+2212); any other string unchanged (then drawn by mathtext, as before)."""
+    m = _MATH_POWER.fullmatch(s)
+    if m:
+        sign, coeff, base, exp = m.groups()
+        return f"{'−' if sign else ''}{coeff + '×' if coeff else ''}{base}{exp.translate(_SUPERSCRIPTS)}"
+    m = _MATH_NUMBER.fullmatch(s)
+    if m:
+        return ("−" if m.group(1) else "") + m.group(2)
+    return s
+
+
+class _PlainLogFormatter(matplotlib.ticker.LogFormatterSciNotation):
+    """matplotlib's log-axis formatter whose tick labels are plain text (:func:`_plain_math`): the same
+    numbers at the same ticks (minor ones too, where matplotlib labels them), drawn without a mathtext
+    parse (~6-10 ms per string and renderer; matplotlib caches the parses per renderer only). The data
+    formats (cursor read-outs) are the parent's."""
+
+    def __call__(self, x, pos=None):
+        return _plain_math(super().__call__(x, pos))
+
+    def format_data(self, value):
+        saved, self.labelOnlyBase = self.labelOnlyBase, False
+        try:
+            return matplotlib.cbook.strip_math(matplotlib.ticker.LogFormatterSciNotation.__call__(self, value))
+        finally:
+            self.labelOnlyBase = saved
+
+
+def _plain_log_labels(*axes) -> None:
+    """Give every log axis of ``axes`` (Axes or Axis) whose tick formatters are matplotlib's defaults
+    (``LogFormatterSciNotation``, also inside an :class:`_AllLocsFormatter`) a :class:`_PlainLogFormatter`
+    with the same settings (base, labelOnlyBase, minor thresholds, linthresh), major and minor. Call it
+    once the scale is set (``set_xscale`` / ``semilogx`` put the defaults back)."""
+    axs = [a for x in axes for a in ((x.xaxis, x.yaxis) if hasattr(x, "xaxis") else (x,))]
+    for axis in axs:
+        if axis.get_scale() != "log":
+            continue
+        for ticker in (axis.major, axis.minor):
+            f = ticker.formatter
+            host = f if isinstance(f, _AllLocsFormatter) else None
+            inner = host.inner if host is not None else f
+            if type(inner) is not matplotlib.ticker.LogFormatterSciNotation:
+                continue
+            new = _PlainLogFormatter(base=inner._base, labelOnlyBase=inner.labelOnlyBase,
+                                     minor_thresholds=inner.minor_thresholds, linthresh=inner._linthresh)
+            if host is not None:
+                new.set_axis(axis)
+                host.inner = new
+                axis.stale = True
+            elif ticker is axis.major:
+                axis.set_major_formatter(new)
+            else:
+                axis.set_minor_formatter(new)
+
+
 def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: str | None = None):
     """One mode across cases: the quantity per case against the spec's level boundaries.
 
@@ -1737,6 +1803,7 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
 
     if log:
         ax.set_yscale("log")
+        _plain_log_labels(ax)
     ax.set_ylim(lo, hi)
     ax.set_xlim(-0.6, len(cases) - 0.4 + 1.5)
 
@@ -2038,6 +2105,7 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
         drawn.append((name, z, c))
     missing = [p[0] for p in pts if p[1] is None or p[2] is None or not p[2] > 0]
     ax.set_yscale("log")
+    _plain_log_labels(ax)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_xlabel("short-period damping ratio ζsp [-]")
@@ -2745,6 +2813,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         for a_ in (am, ap):
             a_.set_xlabel("ω [rad/s]")
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _plain_log_labels(am, ap)
         _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
         _light_major_tick_lines(am, ap, an)
@@ -2842,6 +2911,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.set_ylim(lo - pad, hi + pad)
             a_.set_xlim(w[0], w[-1])
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _plain_log_labels(ag, ap)
         _light_log_minor_ticks(ag, ap)
         _light_major_tick_lines(ag, ap)
         _in_view_major_ticks(ag, ap)
