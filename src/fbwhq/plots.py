@@ -1759,6 +1759,62 @@ def _plain_log_labels(*axes) -> None:
                 axis.set_minor_formatter(new)
 
 
+def _one_axes_extras(ax) -> list:
+    """The artists of ``ax`` that constrained layout counts in its tight box beyond the texts
+    :func:`_decorations` measures: its legend, its texts (annotations) and its unclipped lines (markers
+    drawn over the axes' edge)."""
+    out = [ax.get_legend()] if ax.get_legend() is not None else []
+    out += [t for t in ax.texts if t.get_visible() and t.get_text() and t.get_in_layout()]
+    out += [ln for ln in ax.lines if ln.get_visible() and not ln.get_clip_on() and ln.get_in_layout()]
+    return out
+
+
+def _one_axes_layout(fig, ax, caption=None, room=None, passes: int = 3) -> list:
+    """Lay out a figure of one axes (the index's ladders, Dutch-roll plane and CAP chart) once, spaced as
+    constrained layout spaces it, with :func:`_grid_layout` (margins from the texts the axes draws): the
+    caption (``fig.supxlabel``) ``h_pad`` above the bottom edge with the room it takes kept free below the
+    axes (``2 h_pad`` around it), ``w_pad`` / ``h_pad`` (3 pt) at the figure's edges and around the axes'
+    texts; the legend, annotations and unclipped markers (:func:`_one_axes_extras`) given room where they
+    reach beyond those texts (constrained layout counts them in the axes' tight box). :func:`_grid_layout`
+    keeps room only at the right and the top: room at the left and the bottom is kept at the top / right
+    and the axes moved by it (its texts, measured for its size, move with it). Call again with ``room``
+    (the returned list: (left, right, bottom, top) [px] beyond the texts) after adding labels placed in
+    data coordinates: where they reach further, the axes is placed again (at most ``passes`` times), the
+    labels moving with it."""
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    renderer = fig.canvas.get_renderer()
+    pad = 0.04167 * fig.dpi
+    W, H = fig.bbox.width, fig.bbox.height
+    cap = 0.0
+    if caption is not None:
+        caption.set_y(pad / H)
+        caption.set_verticalalignment("bottom")
+        cap = caption.get_window_extent(renderer).height + 2 * pad
+    room = list(room) if room is not None else [0.0, 0.0, 0.0, 0.0]
+    for k in range(passes + 1):
+        L, R, B, T = (m[0] for m in _grid_layout(fig, [ax], 1, 1, edge=pad, gap=0.0, right=room[0] + room[1],
+                                                  top=room[2] + room[3] + cap))
+        p = ax.get_position()
+        ax.set_position(Bbox.from_bounds(p.x0 + room[0] / W, p.y0 + (room[2] + cap) / H, p.width, p.height))
+        if k == passes:
+            break
+        box = ax.bbox
+        need = [0.0, 0.0, 0.0, 0.0]
+        for a in _one_axes_extras(ax):
+            bb = a.get_window_extent(renderer)
+            if not (np.isfinite(bb.x0) and np.isfinite(bb.x1) and bb.width > 0 and bb.height > 0):
+                continue
+            need = [max(need[0], box.x0 - bb.x0 - L), max(need[1], bb.x1 - box.x1 - R),
+                    max(need[2], box.y0 - bb.y0 - B), max(need[3], bb.y1 - box.y1 - T)]
+        if all(n <= r + 0.5 for n, r in zip(need, room)):
+            break
+        room = [max(r, n) for r, n in zip(room, need)]
+    return room
+
+
 def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: str | None = None):
     """One mode across cases: the quantity per case against the spec's level boundaries.
 
@@ -1785,6 +1841,9 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
     q = quantity or _deciding_quantity(cases, mode)
     own = ax is None
     fig, ax = _figure(ax, figsize=(max(7.5, 0.45 * len(cases) + 3.0), 4.6))
+    fixed = own and _FIXED_LAYOUTS      # laid out once (_one_axes_layout), else by constrained layout
+    if fixed:
+        fig.set_layout_engine(None)
     xs = np.arange(len(cases))
     vals = [_value(a, mode, q) for a in cases]
     finite = [v for v in vals if v is not None and math.isfinite(v)]
@@ -1867,9 +1926,9 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
                else "▼ n/a: quantity undefined (e.g. a split, divergent mode); ") + cap
     if other:
         cap += f". Marker colour = graded level, which also uses {', '.join(other)}"
-    _caption(fig, cap + ".")
+    caption = _caption(fig, cap + ".")
     # boundary labels last, once the layout is settled, so that they can be spread apart
-    _execute_layout(fig)
+    room = _one_axes_layout(fig, ax, caption) if fixed else _execute_layout(fig)
     marks = [(x, v if (v is not None and math.isfinite(v)) else hi) for x, v in zip(xs, vals)]
     taken: list[tuple] = []
     n0 = len(ax.texts)
@@ -1878,7 +1937,9 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
             _stacked_labels(ax, j + 0.47, labels, ha="left", above=False)
         else:
             _labels_clear_of_markers(ax, labels, [k - 0.45 for k in range(i, j + 1)] + [j + 0.1], marks, taken)
-    if own:
+    if fixed:
+        _one_axes_layout(fig, ax, caption, room)
+    elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
 
@@ -1946,6 +2007,9 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     bounds = spec_level_bounds(spec, "dutch_roll", cls, category)
     own = ax is None
     fig, ax = _figure(ax, figsize=(7.0, 5.2))
+    fixed = own and _FIXED_LAYOUTS      # laid out once (_one_axes_layout), else by constrained layout
+    if fixed:
+        fig.set_layout_engine(None)
     pts = [(a.case, a.values["dutch_roll"].get("zeta"), a.values["dutch_roll"].get("omega_n"),
             a.levels.get("dutch_roll")) for a in cases]
     zs = [p[1] for p in pts if p[1] is not None]
@@ -2007,12 +2071,15 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     ax.set_title(f"Dutch roll, class {cls}, category {category}: {spec.id} levels", fontsize=10)
     ax.legend(fontsize=7, loc="upper right", framealpha=0.85)
     inc = any(b["increment"] for L in bounds for b in bounds[L])
-    _caption(fig, "Boundaries: " + "; ".join(sources) + "."
-             + (" Regions drawn without the ωn²|φ/β| increment of the ζωn minima; marker colour is the graded "
-                "level, which includes it." if inc else ""))
+    caption = _caption(fig, "Boundaries: " + "; ".join(sources) + "."
+                       + (" Regions drawn without the ωn²|φ/β| increment of the ζωn minima; marker colour is the "
+                          "graded level, which includes it." if inc else ""))
     n0 = len(ax.texts)
+    room = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
-    if own:
+    if fixed:
+        _one_axes_layout(fig, ax, caption, room)
+    elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
 
@@ -2056,6 +2123,9 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
     sp_b = spec_level_bounds(spec, "short_period", cls, category)
     own = ax is None
     fig, ax = _figure(ax, figsize=(7.0, 5.2))
+    fixed = own and _FIXED_LAYOUTS      # laid out once (_one_axes_layout), else by constrained layout
+    if fixed:
+        fig.set_layout_engine(None)
     pts = []
     for a in cases:
         z = (a.values.get("short_period") or {}).get("zeta")
@@ -2117,10 +2187,13 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
           "graded short-period and CAP levels."
     if missing:
         cap += f" No CAP (not drawn): {', '.join(missing)}."
-    _caption(fig, cap)
+    caption = _caption(fig, cap)
     n0 = len(ax.texts)
+    room = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
-    if own:
+    if fixed:
+        _one_axes_layout(fig, ax, caption, room)
+    elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
 
