@@ -1769,7 +1769,22 @@ def _one_axes_extras(ax) -> list:
     return out
 
 
-def _one_axes_layout(fig, ax, caption=None, room=None, passes: int = 3) -> list:
+def _one_axes_reach(ax, artists, margins, renderer) -> list:
+    """How far (left, right, bottom, top) [px] ``artists`` reach beyond ``ax``'s box and its texts' ``margins``."""
+    box = ax.bbox
+    L, R, B, T = margins
+    need = [0.0, 0.0, 0.0, 0.0]
+    with _save_memos(ax.figure):        # (text layouts memoised as in a save)
+        for a in artists:
+            bb = a.get_window_extent(renderer)
+            if not (np.isfinite(bb.x0) and np.isfinite(bb.x1) and bb.width > 0 and bb.height > 0):
+                continue
+            need = [max(need[0], box.x0 - bb.x0 - L), max(need[1], bb.x1 - box.x1 - R),
+                    max(need[2], box.y0 - bb.y0 - B), max(need[3], bb.y1 - box.y1 - T)]
+    return need
+
+
+def _one_axes_layout(fig, ax, caption=None, state=None, added=(), passes: int = 3) -> dict:
     """Lay out a figure of one axes (the index's ladders, Dutch-roll plane and CAP chart) once, spaced as
     constrained layout spaces it, with :func:`_grid_layout` (margins from the texts the axes draws): the
     caption (``fig.supxlabel``) ``h_pad`` above the bottom edge with the room it takes kept free below the
@@ -1777,42 +1792,41 @@ def _one_axes_layout(fig, ax, caption=None, room=None, passes: int = 3) -> list:
     texts; the legend, annotations and unclipped markers (:func:`_one_axes_extras`) given room where they
     reach beyond those texts (constrained layout counts them in the axes' tight box). :func:`_grid_layout`
     keeps room only at the right and the top: room at the left and the bottom is kept at the top / right
-    and the axes moved by it (its texts, measured for its size, move with it). Call again with ``room``
-    (the returned list: (left, right, bottom, top) [px] beyond the texts) after adding labels placed in
-    data coordinates: where they reach further, the axes is placed again (at most ``passes`` times), the
-    labels moving with it."""
+    and the axes moved by it (its texts, measured for its size, move with it). Returns the state to call
+    it again with (``state``) after adding labels placed in data coordinates (``added``): only where they
+    reach further is the axes placed again (at most ``passes`` times, all extras measured again), the
+    labels moving with it, as constrained layout is run again on main."""
     from matplotlib.transforms import Bbox  # noqa: PLC0415
 
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     renderer = fig.canvas.get_renderer()
+    if state is not None:
+        need = _one_axes_reach(ax, added, state["margins"], renderer)
+        if all(n <= r + 0.5 for n, r in zip(need, state["room"])):
+            return state
+        room, cap = [max(r, n) for r, n in zip(state["room"], need)], state["cap"]
+    else:
+        room, cap = [0.0, 0.0, 0.0, 0.0], 0.0
+        if caption is not None:
+            caption.set_y(0.04167 * fig.dpi / fig.bbox.height)
+            caption.set_verticalalignment("bottom")
+            with _save_memos(fig):
+                cap = caption.get_window_extent(renderer).height + 2 * 0.04167 * fig.dpi
     pad = 0.04167 * fig.dpi
     W, H = fig.bbox.width, fig.bbox.height
-    cap = 0.0
-    if caption is not None:
-        caption.set_y(pad / H)
-        caption.set_verticalalignment("bottom")
-        cap = caption.get_window_extent(renderer).height + 2 * pad
-    room = list(room) if room is not None else [0.0, 0.0, 0.0, 0.0]
     for k in range(passes + 1):
-        L, R, B, T = (m[0] for m in _grid_layout(fig, [ax], 1, 1, edge=pad, gap=0.0, right=room[0] + room[1],
-                                                  top=room[2] + room[3] + cap))
+        margins = tuple(m[0] for m in _grid_layout(fig, [ax], 1, 1, edge=pad, gap=0.0, right=room[0] + room[1],
+                                                    top=room[2] + room[3] + cap))
         p = ax.get_position()
         ax.set_position(Bbox.from_bounds(p.x0 + room[0] / W, p.y0 + (room[2] + cap) / H, p.width, p.height))
         if k == passes:
             break
-        box = ax.bbox
-        need = [0.0, 0.0, 0.0, 0.0]
-        for a in _one_axes_extras(ax):
-            bb = a.get_window_extent(renderer)
-            if not (np.isfinite(bb.x0) and np.isfinite(bb.x1) and bb.width > 0 and bb.height > 0):
-                continue
-            need = [max(need[0], box.x0 - bb.x0 - L), max(need[1], bb.x1 - box.x1 - R),
-                    max(need[2], box.y0 - bb.y0 - B), max(need[3], bb.y1 - box.y1 - T)]
+        need = _one_axes_reach(ax, _one_axes_extras(ax), margins, renderer)
         if all(n <= r + 0.5 for n, r in zip(need, room)):
             break
         room = [max(r, n) for r, n in zip(room, need)]
-    return room
+    return {"room": room, "cap": cap, "margins": margins}
 
 
 def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: str | None = None):
@@ -1938,7 +1952,7 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
         else:
             _labels_clear_of_markers(ax, labels, [k - 0.45 for k in range(i, j + 1)] + [j + 0.1], marks, taken)
     if fixed:
-        _one_axes_layout(fig, ax, caption, room)
+        _one_axes_layout(fig, ax, caption, room, ax.texts[n0:])
     elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
@@ -2078,7 +2092,7 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     room = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
     if fixed:
-        _one_axes_layout(fig, ax, caption, room)
+        _one_axes_layout(fig, ax, caption, room, ax.texts[n0:])
     elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
@@ -2192,7 +2206,7 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
     room = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
     if fixed:
-        _one_axes_layout(fig, ax, caption, room)
+        _one_axes_layout(fig, ax, caption, room, ax.texts[n0:])
     elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
