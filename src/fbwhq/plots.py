@@ -1795,12 +1795,14 @@ def _one_axes_layout(fig, ax, caption=None, state=None, added=(), passes: int = 
     and the axes moved by it (its texts, measured for its size, move with it). Returns the state to call
     it again with (``state``) after adding labels placed in data coordinates (``added``): only where they
     reach further is the axes placed again (at most ``passes`` times, all extras measured again), the
-    labels moving with it, as constrained layout is run again on main."""
+    labels moving with it, as constrained layout is run again on main. For an axes without a fixed aspect."""
     from matplotlib.transforms import Bbox  # noqa: PLC0415
 
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     renderer = fig.canvas.get_renderer()
+    pad = 0.04167 * fig.dpi                 # constrained layout's default w_pad = h_pad [px]
+    W, H = fig.bbox.width, fig.bbox.height
     if state is not None:
         need = _one_axes_reach(ax, added, state["margins"], renderer)
         if all(n <= r + 0.5 for n, r in zip(need, state["room"])):
@@ -1809,12 +1811,10 @@ def _one_axes_layout(fig, ax, caption=None, state=None, added=(), passes: int = 
     else:
         room, cap = [0.0, 0.0, 0.0, 0.0], 0.0
         if caption is not None:
-            caption.set_y(0.04167 * fig.dpi / fig.bbox.height)
+            caption.set_y(pad / H)
             caption.set_verticalalignment("bottom")
             with _save_memos(fig):
-                cap = caption.get_window_extent(renderer).height + 2 * 0.04167 * fig.dpi
-    pad = 0.04167 * fig.dpi
-    W, H = fig.bbox.width, fig.bbox.height
+                cap = caption.get_window_extent(renderer).height + 2 * pad
     for k in range(passes + 1):
         margins = tuple(m[0] for m in _grid_layout(fig, [ax], 1, 1, edge=pad, gap=0.0, right=room[0] + room[1],
                                                     top=room[2] + room[3] + cap))
