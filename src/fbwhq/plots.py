@@ -1942,7 +1942,10 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
         cap += f". Marker colour = graded level, which also uses {', '.join(other)}"
     caption = _caption(fig, cap + ".")
     # boundary labels last, once the layout is settled, so that they can be spread apart
-    room = _one_axes_layout(fig, ax, caption) if fixed else _execute_layout(fig)
+    if fixed:
+        state = _one_axes_layout(fig, ax, caption)
+    else:
+        _execute_layout(fig)
     marks = [(x, v if (v is not None and math.isfinite(v)) else hi) for x, v in zip(xs, vals)]
     taken: list[tuple] = []
     n0 = len(ax.texts)
@@ -1952,7 +1955,7 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
         else:
             _labels_clear_of_markers(ax, labels, [k - 0.45 for k in range(i, j + 1)] + [j + 0.1], marks, taken)
     if fixed:
-        _one_axes_layout(fig, ax, caption, room, ax.texts[n0:])
+        _one_axes_layout(fig, ax, caption, state, ax.texts[n0:])
     elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
@@ -2089,10 +2092,10 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
                        + (" Regions drawn without the ωn²|φ/β| increment of the ζωn minima; marker colour is the "
                           "graded level, which includes it." if inc else ""))
     n0 = len(ax.texts)
-    room = _one_axes_layout(fig, ax, caption) if fixed else None
+    state = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
     if fixed:
-        _one_axes_layout(fig, ax, caption, room, ax.texts[n0:])
+        _one_axes_layout(fig, ax, caption, state, ax.texts[n0:])
     elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
@@ -2203,10 +2206,10 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
         cap += f" No CAP (not drawn): {', '.join(missing)}."
     caption = _caption(fig, cap)
     n0 = len(ax.texts)
-    room = _one_axes_layout(fig, ax, caption) if fixed else None
+    state = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
     if fixed:
-        _one_axes_layout(fig, ax, caption, room, ax.texts[n0:])
+        _one_axes_layout(fig, ax, caption, state, ax.texts[n0:])
     elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
