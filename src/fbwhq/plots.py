@@ -1696,7 +1696,8 @@ def _deciding_quantity(cases, mode: str) -> str:
 
 #: The superscript characters a plain-text power of ten is written with (DejaVu Sans has each glyph).
 _SUPERSCRIPTS = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
-#: matplotlib's log tick labels (``LogFormatterSciNotation``): ``$\mathdefault{[-][c\times]b^{e}}$``, ``$\mathdefault{x}$``.
+#: matplotlib's log tick labels (``LogFormatterSciNotation``): ``$\mathdefault{[-][c\times]b^{e}}$``,
+#: ``$\mathdefault{x}$``.
 _MATH_POWER = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}\}\$")
 _MATH_NUMBER = re.compile(r"\$\\mathdefault\{(-?)([0-9.]+)\}\$")
 
