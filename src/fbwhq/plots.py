@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import textwrap
 import threading
 from pathlib import Path
@@ -1693,6 +1694,142 @@ def _deciding_quantity(cases, mode: str) -> str:
     return default if default in best else best[0]
 
 
+#: The superscript characters a plain-text power of ten is written with (DejaVu Sans has each glyph).
+_SUPERSCRIPTS = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+#: matplotlib's log tick labels (``LogFormatterSciNotation``): ``$\mathdefault{[-][c\times]b^{e}}$``,
+#: ``$\mathdefault{x}$``.
+_MATH_POWER = re.compile(r"\$\\mathdefault\{(-?)(?:([0-9.]+)\\times)?([0-9.]+)\^\{(-?[0-9]+)\}\}\$")
+_MATH_NUMBER = re.compile(r"\$\\mathdefault\{(-?)([0-9.]+)\}\$")
+
+
+def _plain_math(s: str) -> str:
+    """A log tick label of matplotlib's (mathtext) as plain text: ``$\\mathdefault{10^{-1}}$`` -> ``10⁻¹``,
+    ``$\\mathdefault{2\\times10^{1}}$`` -> ``2×10¹``, ``$\\mathdefault{0.5}$`` -> ``0.5`` (a leading minus
+    as mathtext draws it, U+2212); any other string unchanged (then drawn by mathtext, as before)."""
+    m = _MATH_POWER.fullmatch(s)
+    if m:
+        sign, coeff, base, exp = m.groups()
+        return f"{'−' if sign else ''}{coeff + '×' if coeff else ''}{base}{exp.translate(_SUPERSCRIPTS)}"
+    m = _MATH_NUMBER.fullmatch(s)
+    if m:
+        return ("−" if m.group(1) else "") + m.group(2)
+    return s
+
+
+class _PlainLogFormatter(matplotlib.ticker.LogFormatterSciNotation):
+    """matplotlib's log-axis formatter whose tick labels are plain text (:func:`_plain_math`): the same
+    numbers at the same ticks (minor ones too, where matplotlib labels them), drawn without a mathtext
+    parse (~6-10 ms per string and renderer; matplotlib caches the parses per renderer only). The data
+    formats (cursor read-outs) are the parent's."""
+
+    def __call__(self, x, pos=None):
+        return _plain_math(super().__call__(x, pos))
+
+    def format_data(self, value):
+        saved, self.labelOnlyBase = self.labelOnlyBase, False
+        try:
+            return matplotlib.cbook.strip_math(matplotlib.ticker.LogFormatterSciNotation.__call__(self, value))
+        finally:
+            self.labelOnlyBase = saved
+
+
+def _plain_log_labels(*axes) -> None:
+    """Give every log axis of ``axes`` (Axes or Axis) whose tick formatters are matplotlib's defaults
+    (``LogFormatterSciNotation``, also inside an :class:`_AllLocsFormatter`) a :class:`_PlainLogFormatter`
+    with the same settings (base, labelOnlyBase, minor thresholds, linthresh), major and minor. Call it
+    once the scale is set (``set_xscale`` / ``semilogx`` put the defaults back)."""
+    axs = [a for x in axes for a in ((x.xaxis, x.yaxis) if hasattr(x, "xaxis") else (x,))]
+    for axis in axs:
+        if axis.get_scale() != "log":
+            continue
+        for ticker in (axis.major, axis.minor):
+            f = ticker.formatter
+            host = f if isinstance(f, _AllLocsFormatter) else None
+            inner = host.inner if host is not None else f
+            if type(inner) is not matplotlib.ticker.LogFormatterSciNotation:
+                continue
+            new = _PlainLogFormatter(base=inner._base, labelOnlyBase=inner.labelOnlyBase,
+                                     minor_thresholds=inner.minor_thresholds, linthresh=inner._linthresh)
+            if host is not None:
+                new.set_axis(axis)
+                host.inner = new
+                axis.stale = True
+            elif ticker is axis.major:
+                axis.set_major_formatter(new)
+            else:
+                axis.set_minor_formatter(new)
+
+
+def _one_axes_extras(ax) -> list:
+    """The artists of ``ax`` that constrained layout counts in its tight box beyond the texts
+    :func:`_decorations` measures: its legend, its texts (annotations) and its unclipped lines (markers
+    drawn over the axes' edge)."""
+    out = [ax.get_legend()] if ax.get_legend() is not None else []
+    out += [t for t in ax.texts if t.get_visible() and t.get_text() and t.get_in_layout()]
+    out += [ln for ln in ax.lines if ln.get_visible() and not ln.get_clip_on() and ln.get_in_layout()]
+    return out
+
+
+def _one_axes_reach(ax, artists, margins, renderer) -> list:
+    """How far (left, right, bottom, top) [px] ``artists`` reach beyond ``ax``'s box and its texts' ``margins``."""
+    box = ax.bbox
+    L, R, B, T = margins
+    need = [0.0, 0.0, 0.0, 0.0]
+    with _save_memos(ax.figure):        # (text layouts memoised as in a save)
+        for a in artists:
+            bb = a.get_window_extent(renderer)
+            if not (np.isfinite(bb.x0) and np.isfinite(bb.x1) and bb.width > 0 and bb.height > 0):
+                continue
+            need = [max(need[0], box.x0 - bb.x0 - L), max(need[1], bb.x1 - box.x1 - R),
+                    max(need[2], box.y0 - bb.y0 - B), max(need[3], bb.y1 - box.y1 - T)]
+    return need
+
+
+def _one_axes_layout(fig, ax, caption=None, state=None, added=(), passes: int = 3) -> dict:
+    """Lay out a figure of one axes (the index's ladders, Dutch-roll plane and CAP chart) once, spaced as
+    constrained layout spaces it, with :func:`_grid_layout` (margins from the texts the axes draws): the
+    caption (``fig.supxlabel``) ``h_pad`` above the bottom edge with the room it takes kept free below the
+    axes (``2 h_pad`` around it), ``w_pad`` / ``h_pad`` (3 pt) at the figure's edges and around the axes'
+    texts; the legend, annotations and unclipped markers (:func:`_one_axes_extras`) given room where they
+    reach beyond those texts (constrained layout counts them in the axes' tight box). :func:`_grid_layout`
+    keeps room only at the right and the top: room at the left and the bottom is kept at the top / right
+    and the axes moved by it (its texts, measured for its size, move with it). Returns the state to call
+    it again with (``state``) after adding labels placed in data coordinates (``added``): only where they
+    reach further is the axes placed again (at most ``passes`` times, all extras measured again), the
+    labels moving with it, as constrained layout is run again on main. For an axes without a fixed aspect."""
+    from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    renderer = fig.canvas.get_renderer()
+    pad = 0.04167 * fig.dpi                 # constrained layout's default w_pad = h_pad [px]
+    W, H = fig.bbox.width, fig.bbox.height
+    if state is not None:
+        need = _one_axes_reach(ax, added, state["margins"], renderer)
+        if all(n <= r + 0.5 for n, r in zip(need, state["room"])):
+            return state
+        room, cap = [max(r, n) for r, n in zip(state["room"], need)], state["cap"]
+    else:
+        room, cap = [0.0, 0.0, 0.0, 0.0], 0.0
+        if caption is not None:
+            caption.set_y(pad / H)
+            caption.set_verticalalignment("bottom")
+            with _save_memos(fig):
+                cap = caption.get_window_extent(renderer).height + 2 * pad
+    for k in range(passes + 1):
+        margins = tuple(m[0] for m in _grid_layout(fig, [ax], 1, 1, edge=pad, gap=0.0, right=room[0] + room[1],
+                                                    top=room[2] + room[3] + cap))
+        p = ax.get_position()
+        ax.set_position(Bbox.from_bounds(p.x0 + room[0] / W, p.y0 + (room[2] + cap) / H, p.width, p.height))
+        if k == passes:
+            break
+        need = _one_axes_reach(ax, _one_axes_extras(ax), margins, renderer)
+        if all(n <= r + 0.5 for n, r in zip(need, room)):
+            break
+        room = [max(r, n) for r, n in zip(room, need)]
+    return {"room": room, "cap": cap, "margins": margins}
+
+
 def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: str | None = None):
     """One mode across cases: the quantity per case against the spec's level boundaries.
 
@@ -1719,6 +1856,9 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
     q = quantity or _deciding_quantity(cases, mode)
     own = ax is None
     fig, ax = _figure(ax, figsize=(max(7.5, 0.45 * len(cases) + 3.0), 4.6))
+    fixed = own and _FIXED_LAYOUTS      # laid out once (_one_axes_layout), else by constrained layout
+    if fixed:
+        fig.set_layout_engine(None)
     xs = np.arange(len(cases))
     vals = [_value(a, mode, q) for a in cases]
     finite = [v for v in vals if v is not None and math.isfinite(v)]
@@ -1737,6 +1877,7 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
 
     if log:
         ax.set_yscale("log")
+        _plain_log_labels(ax)
     ax.set_ylim(lo, hi)
     ax.set_xlim(-0.6, len(cases) - 0.4 + 1.5)
 
@@ -1800,9 +1941,12 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
                else "▼ n/a: quantity undefined (e.g. a split, divergent mode); ") + cap
     if other:
         cap += f". Marker colour = graded level, which also uses {', '.join(other)}"
-    _caption(fig, cap + ".")
+    caption = _caption(fig, cap + ".")
     # boundary labels last, once the layout is settled, so that they can be spread apart
-    _execute_layout(fig)
+    if fixed:
+        state = _one_axes_layout(fig, ax, caption)
+    else:
+        _execute_layout(fig)
     marks = [(x, v if (v is not None and math.isfinite(v)) else hi) for x, v in zip(xs, vals)]
     taken: list[tuple] = []
     n0 = len(ax.texts)
@@ -1811,7 +1955,9 @@ def level_ladder_plot(assessments: Sequence, mode: str, ax=None, *, quantity: st
             _stacked_labels(ax, j + 0.47, labels, ha="left", above=False)
         else:
             _labels_clear_of_markers(ax, labels, [k - 0.45 for k in range(i, j + 1)] + [j + 0.1], marks, taken)
-    if own:
+    if fixed:
+        _one_axes_layout(fig, ax, caption, state, ax.texts[n0:])
+    elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
 
@@ -1879,6 +2025,9 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     bounds = spec_level_bounds(spec, "dutch_roll", cls, category)
     own = ax is None
     fig, ax = _figure(ax, figsize=(7.0, 5.2))
+    fixed = own and _FIXED_LAYOUTS      # laid out once (_one_axes_layout), else by constrained layout
+    if fixed:
+        fig.set_layout_engine(None)
     pts = [(a.case, a.values["dutch_roll"].get("zeta"), a.values["dutch_roll"].get("omega_n"),
             a.levels.get("dutch_roll")) for a in cases]
     zs = [p[1] for p in pts if p[1] is not None]
@@ -1940,12 +2089,15 @@ def dutch_roll_plane_plot(assessments: Sequence, spec, category: str, ax=None, *
     ax.set_title(f"Dutch roll, class {cls}, category {category}: {spec.id} levels", fontsize=10)
     ax.legend(fontsize=7, loc="upper right", framealpha=0.85)
     inc = any(b["increment"] for L in bounds for b in bounds[L])
-    _caption(fig, "Boundaries: " + "; ".join(sources) + "."
-             + (" Regions drawn without the ωn²|φ/β| increment of the ζωn minima; marker colour is the graded "
-                "level, which includes it." if inc else ""))
+    caption = _caption(fig, "Boundaries: " + "; ".join(sources) + "."
+                       + (" Regions drawn without the ωn²|φ/β| increment of the ζωn minima; marker colour is the "
+                          "graded level, which includes it." if inc else ""))
     n0 = len(ax.texts)
+    state = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
-    if own:
+    if fixed:
+        _one_axes_layout(fig, ax, caption, state, ax.texts[n0:])
+    elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
 
@@ -1989,6 +2141,9 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
     sp_b = spec_level_bounds(spec, "short_period", cls, category)
     own = ax is None
     fig, ax = _figure(ax, figsize=(7.0, 5.2))
+    fixed = own and _FIXED_LAYOUTS      # laid out once (_one_axes_layout), else by constrained layout
+    if fixed:
+        fig.set_layout_engine(None)
     pts = []
     for a in cases:
         z = (a.values.get("short_period") or {}).get("zeta")
@@ -2038,6 +2193,7 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
         drawn.append((name, z, c))
     missing = [p[0] for p in pts if p[1] is None or p[2] is None or not p[2] > 0]
     ax.set_yscale("log")
+    _plain_log_labels(ax)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_xlabel("short-period damping ratio ζsp [-]")
@@ -2049,10 +2205,13 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
           "graded short-period and CAP levels."
     if missing:
         cap += f" No CAP (not drawn): {', '.join(missing)}."
-    _caption(fig, cap)
+    caption = _caption(fig, cap)
     n0 = len(ax.texts)
+    state = _one_axes_layout(fig, ax, caption) if fixed else None
     _label_points(ax, drawn)
-    if own:
+    if fixed:
+        _one_axes_layout(fig, ax, caption, state, ax.texts[n0:])
+    elif own:
         _freeze(fig, ax.texts[n0:])
     return fig
 
@@ -2745,6 +2904,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         for a_ in (am, ap):
             a_.set_xlabel("ω [rad/s]")
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _plain_log_labels(am, ap)
         _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
         _light_major_tick_lines(am, ap, an)
@@ -2842,6 +3002,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.set_ylim(lo - pad, hi + pad)
             a_.set_xlim(w[0], w[-1])
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
+        _plain_log_labels(ag, ap)
         _light_log_minor_ticks(ag, ap)
         _light_major_tick_lines(ag, ap)
         _in_view_major_ticks(ag, ap)
