@@ -893,11 +893,12 @@ def _measurer(fig, renderer):
     return measure
 
 
-def _tick_labels_drawn(axis):
-    """([(pixel position along the axis, label)], offset text) of the tick labels ``axis`` will draw where
-    it is now: its locators and formatters called as ``Axis._update_ticks`` calls them (all locations
-    formatted together), kept where the location lies in the view, without making Tick objects; the
-    offset text as the major formatter gives it then."""
+def _tick_labels_drawn(axis, *, minor_flag: bool = False):
+    """([(pixel position along the axis, label)], offset text) of the tick labels ``axis`` will draw
+    where it is now: its locators and formatters called as ``Axis._update_ticks`` calls them (all locations
+    formatted together, the minor locations on a major one left out), kept where the location lies in the
+    view, without making Tick objects; the offset text as the major formatter gives it then. ``minor_flag``:
+    each label with a third item, whether it is a minor tick's."""
     from matplotlib.ticker import NullLocator  # noqa: PLC0415
 
     lo, hi = sorted(axis.get_view_interval())
@@ -905,25 +906,50 @@ def _tick_labels_drawn(axis):
     tlo, thi = sorted(float(v) for v in tr.transform([lo, hi]))
     tol = 1e-10 * max(thi - tlo, 1e-300)
     out = []
+    major_tl = None
     for t in (axis.major, axis.minor):
         if isinstance(t.locator, NullLocator):
             continue
         locs = np.asarray(t.locator(), dtype=float)
-        labels = t.formatter.format_ticks(locs)
         tl = np.asarray(tr.transform(locs), dtype=float) if locs.size else locs
+        if t is axis.minor and major_tl is not None and major_tl.size and locs.size and axis.remove_overlapping_locs:
+            # (the minor locations on a major one are not drawn: Axis.get_minorticklocs' rule and tolerance)
+            dup = np.isclose(tl[:, None], major_tl[None, :], atol=(thi - tlo) * 1e-5, rtol=0).any(axis=1)
+            locs, tl = locs[~dup], tl[~dup]
+        if t is axis.major:
+            major_tl = tl
+        labels = t.formatter.format_ticks(locs)
         to_px = axis.axes.transData
         for loc, tloc, lab in zip(locs, tl, labels):
             if tlo - tol <= tloc <= thi + tol and lab:
                 pt = to_px.transform((loc, 1.0) if axis.axis_name == "x" else (1.0, loc))
-                out.append((float(pt[0] if axis.axis_name == "x" else pt[1]), lab))
+                pos = float(pt[0] if axis.axis_name == "x" else pt[1])
+                out.append((pos, lab, t is axis.minor) if minor_flag else (pos, lab))
     major = axis.major.formatter
     return out, (major.get_offset() if not isinstance(axis.major.locator, NullLocator) else "")
+
+
+def _axis_tick_labels(axis, measure):
+    """The tick labels ``axis`` draws at its default side (label1: left / bottom) with their sizes, as
+    (position [px], (w, h) [px], offset from the spine [px]) and its offset text: the visible labels of the
+    major and of the minor ticks (each kind its own tick padding), from :func:`_tick_labels_drawn`."""
+    k = axis.axes.figure.dpi / 72.0
+    labs, offset = _tick_labels_drawn(axis, minor_flag=True)
+    major = axis.majorTicks[0]
+    minor = axis.minorTicks[0] if any(m for _, _, m in labs) else None
+    out = []
+    for p, s, m in labs:
+        tick = minor if m else major
+        if tick.label1.get_visible():
+            out.append((p, measure(tick.label1, s), (tick.get_tick_padding() + tick.get_pad()) * k))
+    return out, labs, offset
 
 
 def _decorations(ax, measure) -> tuple:
     """(left, right, bottom, top [px], tick labels) that ``ax``'s tick labels, axis labels, offset texts
     and title take beyond its (active) box, from the strings it will draw (:func:`_tick_labels_drawn`) as
-    matplotlib places them: tick labels ``tick padding + pad`` off the spine, the axis label
+    matplotlib places them: tick labels ``tick padding + pad`` off the spine (the minor ones by the minor
+    ticks' padding; labels switched off, as a shared axis' inner ones, not counted), the axis label
     ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box). For
     axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
     laid out by :func:`_grid_layout` have them."""
@@ -934,14 +960,10 @@ def _decorations(ax, measure) -> tuple:
     ya, xa = ax.yaxis, ax.xaxis
     texts = []
     if ya.get_visible():
-        tick = ya.majorTicks[0]
-        off = (tick.get_tick_padding() + tick.get_pad()) * k
-        labs, offset = _tick_labels_drawn(ya)
-        texts.append((tuple(t for _, t in labs), offset))
-        sizes = [measure(tick.label1, s) for _, s in labs]
-        w = max((s[0] for s in sizes), default=0.0)
-        left = off + w
-        for (p, _), (_, h) in zip(labs, sizes):        # half a label above the top / below the bottom
+        sized, labs, offset = _axis_tick_labels(ya, measure)
+        texts.append((tuple(t for _, t, _ in labs), offset))
+        left = max((off + w for _, (w, _), off in sized), default=0.0)
+        for p, (_, h), _ in sized:        # half a label above the top / below the bottom
             top = max(top, p + h / 2 - box.y1)
             bottom = max(bottom, box.y0 - (p - h / 2))
         lw, _ = measure(ya.label)
@@ -951,14 +973,10 @@ def _decorations(ax, measure) -> tuple:
         if oy:
             top = max(top, ya.OFFSETTEXTPAD * k + oy)
     if xa.get_visible():
-        tick = xa.majorTicks[0]
-        off = (tick.get_tick_padding() + tick.get_pad()) * k
-        labs, offset = _tick_labels_drawn(xa)
-        texts.append((tuple(t for _, t in labs), offset))
-        sizes = [measure(tick.label1, s) for _, s in labs]
-        h = max((s[1] for s in sizes), default=0.0)
-        below = off + h
-        for (p, _), (w, _) in zip(labs, sizes):
+        sized, labs, offset = _axis_tick_labels(xa, measure)
+        texts.append((tuple(t for _, t, _ in labs), offset))
+        below = max((off + h for _, (_, h), off in sized), default=0.0)
+        for p, (w, _), _ in sized:
             left = max(left, box.x0 - (p - w / 2))
             right = max(right, p + w / 2 - box.x1)
         _, lh = measure(xa.label)
@@ -972,6 +990,38 @@ def _decorations(ax, measure) -> tuple:
         lift = ya.OFFSETTEXTPAD * k + oy if oy and tb.x0 < box.x0 + ow_y else 0.0
         top = max(top, tb.y1 - box.y1 + lift)
     return left, right, bottom, top, texts
+
+
+def _fully_clipped(a, ax) -> bool:
+    """``a`` is drawn clipped to ``ax``'s box (so it takes no room outside it): the rule of
+    ``Artist._fully_clipped_to_axes`` by public getters."""
+    from matplotlib.transforms import TransformedPatchPath  # noqa: PLC0415
+
+    clip_box, clip_path = a.get_clip_box(), a.get_clip_path()
+    return (a.get_clip_on() and (clip_box is not None or clip_path is not None)
+            and (clip_box is None or np.all(np.asarray(clip_box.bounds) == np.asarray(ax.bbox.bounds)))
+            and (clip_path is None or (isinstance(clip_path, TransformedPatchPath)
+                                       and getattr(clip_path, "_patch", None) is ax.patch)))
+
+
+def _extra_overhangs(ax, renderer) -> tuple:
+    """(left, right, bottom, top [px]) that ``ax``'s other artists in the layout take beyond its box: those
+    ``Axes.get_tightbbox(for_layout_only=True)`` counts besides the axes' axis, spines and titles (visible,
+    in the layout, not drawn clipped to the axes: texts, annotations with their arrows, legends, the tick
+    marks of :class:`_MajorTickLines`), each measured by its own ``get_tightbbox``."""
+    box = ax.bbox
+    skip = {id(a) for a in (ax.xaxis, ax.yaxis, ax.title, getattr(ax, "_left_title", None),
+                            getattr(ax, "_right_title", None), ax.patch, *ax.spines.values())}
+    left = right = bottom = top = 0.0
+    for a in ax.get_children():
+        if id(a) in skip or not a.get_visible() or not a.get_in_layout() or _fully_clipped(a, ax):
+            continue
+        bb = a.get_tightbbox(renderer)
+        if bb is None or not (0 < bb.width < np.inf and 0 < bb.height < np.inf):
+            continue
+        left, right = max(left, box.x0 - bb.x0), max(right, bb.x1 - box.x1)
+        bottom, top = max(bottom, box.y0 - bb.y0), max(top, bb.y1 - box.y1)
+    return left, right, bottom, top
 
 
 class _InViewLocator(matplotlib.ticker.Locator):
@@ -1059,19 +1109,22 @@ def _ticks_in_view(ax, *, log: bool = False) -> None:
 
 
 def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: float = 0.0,
-                 top: float = 0.0, uniform: bool = False, guess=(60.0, 8.0, 42.0, 22.0), passes: int = 4):
+                 top: float = 0.0, uniform: bool = False, guess=(60.0, 8.0, 42.0, 22.0), passes: int = 4,
+                 bottom: float = 0.0, extras: bool = False):
     """Place ``axs`` (row-major, ``nrows`` x ``ncols``) on the figure, every axes of a column as wide and
     every axes of a row as tall as the others, each cell's margins the space its texts take
     (:func:`_decorations`), ``edge`` [px] from the figure's edges, ``gap`` [px] (or (between columns,
-    between rows)) between neighbouring cells' texts, ``right`` / ``top`` [px] kept free for a figure
-    legend / title. ``uniform``: one margin for all columns (rows), as ``tight_layout`` gives. An axes with
-    a fixed aspect is placed in its cell and shrunk by matplotlib as usual (``apply_aspect``); its margins
-    are what its texts take beyond the cell (none where the shrunk box leaves room), as constrained layout
-    counts them. The texts depend on the axes' sizes (tick locators): the axes are first placed with the
-    margins ``guess`` (left, right, bottom, top) [px], then with the measured ones until a measurement
-    gives the same tick labels and margins (to 0.25 px) as the one the axes were placed by (at most
-    ``passes`` measurements). The axes make Tick objects only for the ticks they draw
-    (:func:`_ticks_in_view`). Returns the margins the axes were placed by."""
+    between rows)) between neighbouring cells' texts, ``right`` / ``top`` / ``bottom`` [px] kept free for a
+    figure legend / title / caption. ``uniform``: one margin for all columns (rows), as ``tight_layout``
+    gives. ``extras``: the axes' other artists in the layout (texts, annotations, legends inside or beside
+    the axes, tick marks: :func:`_extra_overhangs`) count too, as constrained layout counts them. An axes
+    with a fixed aspect is placed in its cell and shrunk by matplotlib as usual (``apply_aspect``); its
+    margins are what its texts take beyond the cell (none where the shrunk box leaves room), as
+    constrained layout counts them. The texts depend on the axes' sizes (tick locators): the axes are
+    first placed with the margins ``guess`` (left, right, bottom, top) [px] (or one such per row), then
+    with the measured ones until a measurement gives the same tick labels and margins (to 0.25 px) as the
+    one the axes were placed by (at most ``passes`` measurements). The axes make Tick objects only for
+    the ticks they draw (:func:`_ticks_in_view`). Returns the margins the axes were placed by."""
     from matplotlib.transforms import Bbox  # noqa: PLC0415
 
     renderer = fig.canvas.get_renderer()
@@ -1082,7 +1135,9 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
 
     def place(L, R, B, T):
         inner_w = (W - right - 2 * edge - (ncols - 1) * gx - sum(L) - sum(R)) / ncols
-        inner_h = (H - top - 2 * edge - (nrows - 1) * gy - sum(B) - sum(T)) / nrows
+        inner_h = (H - top - bottom - 2 * edge - (nrows - 1) * gy - sum(B) - sum(T)) / nrows
+        if inner_w <= 0 or inner_h <= 0:
+            raise ValueError(f"figure of {W:.0f} x {H:.0f} px too small for its axes' texts (margins {L, R, B, T})")
         for ax, (i, j) in zip(axs, cells):
             x0 = edge + sum(L[:j]) + sum(R[:j]) + j * (inner_w + gx) + L[j]
             y1 = H - top - edge - sum(T[:i]) - sum(B[:i]) - i * (inner_h + gy) - T[i]
@@ -1091,7 +1146,11 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
 
     for ax in axs:
         _ticks_in_view(ax)
-    margins = ([guess[0]] * ncols, [guess[1]] * ncols, [guess[2]] * nrows, [guess[3]] * nrows)
+    g = np.broadcast_to(np.asarray(guess, float), (nrows, 4)) if np.ndim(guess) == 2 else None
+    if g is None:
+        margins = ([guess[0]] * ncols, [guess[1]] * ncols, [guess[2]] * nrows, [guess[3]] * nrows)
+    else:
+        margins = ([float(g[:, 0].max())] * ncols, [float(g[:, 1].max())] * ncols, list(g[:, 2]), list(g[:, 3]))
     place(*margins)
     seen = None
     with _save_memos(fig):
@@ -1099,6 +1158,9 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
             dec, labels = [], []
             for ax in axs:
                 d = _decorations(ax, measure)
+                if extras:
+                    e = _extra_overhangs(ax, renderer)
+                    d = (*(max(a, b) for a, b in zip(d[:4], e)), d[4])
                 act, orig = ax.bbox, fig.transFigure.transform_bbox(ax.get_position(original=True))
                 dec.append((max(0.0, d[0] - (act.x0 - orig.x0)), max(0.0, d[1] - (orig.x1 - act.x1)),
                             max(0.0, d[2] - (act.y0 - orig.y0)), max(0.0, d[3] - (orig.y1 - act.y1))))
@@ -1114,6 +1176,48 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
             seen, margins = labels, new
             place(*margins)
     return margins
+
+
+def _constrained_pads(fig, nrows: int, ncols: int) -> tuple:
+    """(edge, (gap between columns, between rows)) [px] of constrained layout's default pads for an
+    ``nrows`` x ``ncols`` grid: ``w_pad`` / ``h_pad`` at the figure's edges, and between neighbouring
+    cells twice the larger of the pad and the half ``wspace`` / ``hspace`` share of a cell
+    (``get_margin_from_padding``; the rcParams' ``figure.constrained_layout.*``, 0.04167 in and 0.02)."""
+    rc = matplotlib.rcParams
+    dpi, W, H = fig.dpi, fig.bbox.width, fig.bbox.height
+    w_pad, h_pad = float(rc["figure.constrained_layout.w_pad"]) * dpi, float(rc["figure.constrained_layout.h_pad"]) * dpi
+    wsp, hsp = float(rc["figure.constrained_layout.wspace"] or 0.0), float(rc["figure.constrained_layout.hspace"] or 0.0)
+    return w_pad, (2 * max(w_pad, wsp / 2 / ncols * W), 2 * max(h_pad, hsp / 2 / nrows * H))
+
+
+def _constrained_grid(fig, axs, *, title=None, caption=None, guess=(63.0, 4.0, 19.0, 46.0)) -> None:
+    """Lay the regular grid ``axs`` (rows x cols) of a figure made for constrained layout out once, where
+    constrained layout puts it (its grid model and default pads, :func:`_constrained_pads`), from the texts
+    the axes will draw (:func:`_grid_layout` with ``extras``: no tight boxes, no Tick objects for the
+    layout), and take the engine off (matplotlib's placeholder: saving lays nothing out). ``title`` /
+    ``caption``: the figure's suptitle and supxlabel, put ``h_pad`` from the top / bottom edge and kept
+    clear of the grid by ``h_pad``, as constrained layout puts them. ``guess``: the margins [px] (or one
+    such per row) the axes are first placed by. With :data:`_FIXED_LAYOUTS` False: constrained layout run
+    once and frozen (:func:`_freeze`: the reference path)."""
+    if not _FIXED_LAYOUTS:
+        _freeze(fig, laid_out=False)
+        return
+    axs = np.atleast_2d(np.asarray(axs, dtype=object))
+    nrows, ncols = axs.shape
+    edge, gap = _constrained_pads(fig, nrows, ncols)
+    h_pad = float(matplotlib.rcParams["figure.constrained_layout.h_pad"]) * fig.dpi
+    renderer = fig.canvas.get_renderer()
+    H = fig.bbox.height
+    room = []
+    for t, y in ((title, 1.0 - h_pad / H), (caption, h_pad / H)):
+        if t is None or not t.get_text():
+            room.append(0.0)
+            continue
+        t.set_y(y)
+        room.append(t.get_window_extent(renderer).height + 2 * h_pad)
+    _grid_layout(fig, list(axs.flat), nrows, ncols, edge=edge, gap=gap, top=room[0], bottom=room[1],
+                 guess=guess, extras=True)
+    fig.set_layout_engine("none")
 
 
 def fixed_tight_layout(fig, axs, nrows: int, ncols: int) -> None:
@@ -2552,103 +2656,6 @@ def _in_view_major_ticks(*axes) -> None:
         _ticks_in_view(ax, log=True)
 
 
-def _grid_ticks(axs) -> list:
-    """The major tick locations of each axes' x and y axis at its current place (the locators' answer:
-    what the next drawing labels)."""
-    return [(tuple(ax.xaxis.get_majorticklocs()), tuple(ax.yaxis.get_majorticklocs())) for ax in axs.flat]
-
-
-def _grid_put(fig, axs, over, top, bottom, pads) -> None:
-    """Put the axes of the grid ``axs`` where constrained layout's grid model puts them for the
-    decoration overhangs ``over`` (pixels beyond each axes' box: left, right, top, bottom, shape
-    rows x cols x 4) and the heights ``top`` / ``bottom`` [px] of the figure-level title and caption:
-    each column as wide as its widest left and right overhang plus the pads, each row likewise, every
-    axes of the grid the same size, the title ``h_pad`` below the top edge, the caption ``h_pad`` above
-    the bottom (pads: the figure's constrained-layout parameters, in px and as figure fractions)."""
-    nr, nc = axs.shape
-    W, H = fig.bbox.width, fig.bbox.height
-    w_pad, h_pad, wsp, hsp = pads
-    # the per-cell pads of constrained layout (``get_margin_from_padding``): w_pad / h_pad, or half the
-    # wspace / hspace fraction shared among the columns / rows between neighbouring cells where larger
-    lcb = np.full(nc, w_pad); rcb = np.full(nc, w_pad)
-    tcb = np.full(nr, h_pad); bcb = np.full(nr, h_pad)
-    if wsp / 2 / nc * W > w_pad:
-        lcb[1:] = rcb[:-1] = wsp / 2 / nc * W
-    if hsp / 2 / nr * H > h_pad:
-        tcb[1:] = bcb[:-1] = hsp / 2 / nr * H
-    left = over[:, :, 0].max(axis=0) + lcb
-    right = over[:, :, 1].max(axis=0) + rcb
-    tops = over[:, :, 2].max(axis=1) + tcb
-    bots = over[:, :, 3].max(axis=1) + bcb
-    ft = top + 2 * h_pad if top else 0.0
-    fb = bottom + 2 * h_pad if bottom else 0.0
-    aw = (W - left.sum() - right.sum()) / nc
-    ah = (H - ft - fb - tops.sum() - bots.sum()) / nr
-    if aw <= 0 or ah <= 0:
-        raise ValueError(f"figure of {W:.0f} x {H:.0f} px too small for its axes' decorations")
-    x0 = np.concatenate([[0.0], np.cumsum(left + aw + right)[:-1]]) + left
-    y1 = H - ft - np.concatenate([[0.0], np.cumsum(tops + ah + bots)[:-1]]) - tops
-    for (i, j), ax in np.ndenumerate(axs):
-        ax.set_position([x0[j] / W, (y1[i] - ah) / H, aw / W, ah / H])
-        ax.set_in_layout(True)           # (set_position takes an axes out of the layout; it is laid out here)
-
-
-def _grid_place(fig, axs, *, top=None, bottom=None, guess=(45.0, 3.0, 14.0, 33.0), max_passes: int = 4) -> int:
-    """Lay the regular grid of axes ``axs`` (rows x cols, one gridspec, no spans) of a figure made with
-    constrained layout out ONCE, as the engine would, and take the engine off (matplotlib's placeholder:
-    saving lays nothing out).
-
-    Constrained layout measures every axes' decorations (``Axes.get_tightbbox(for_layout_only=True)``:
-    tick labels, axis labels, title) twice, first at matplotlib's default subplot geometry, then where
-    the first pass put them, and places the axes from the second measurement. Here the axes are first
-    put where the overhangs ``guess`` (points: left, right, top, bottom, what these figures typically
-    have) would put them, measured there once, and put where that measurement says
-    (:func:`_grid_put`, constrained layout's grid model and pads). The decorations' sizes depend on
-    the axes' size only through the tick locations (the locators' tick space), so the measurement
-    holds where every axis has the same major tick locations at the final place as where it was
-    measured; where one differs it is measured again at the new place (at most ``max_passes``; from
-    the second measurement on, each overhang is the largest measured, so the places settle).
-    ``top`` / ``bottom``: the figure's title and caption texts (kept clear above / below the grid,
-    ``h_pad`` from the edge, as constrained layout puts a suptitle and supxlabel).
-    Returns the number of measurements made."""
-    axs = np.atleast_2d(np.asarray(axs, dtype=object))
-    eng = fig.get_layout_engine()
-    par = eng.get() if eng is not None and hasattr(eng, "get") else {}
-    W_in, H_in = fig.get_size_inches()
-    dpi = fig.dpi
-    w_pad = float(par.get("w_pad", matplotlib.rcParams["figure.constrained_layout.w_pad"])) * dpi
-    h_pad = float(par.get("h_pad", matplotlib.rcParams["figure.constrained_layout.h_pad"])) * dpi
-    wsp = float(par.get("wspace", matplotlib.rcParams["figure.constrained_layout.wspace"]) or 0.0)
-    hsp = float(par.get("hspace", matplotlib.rcParams["figure.constrained_layout.hspace"]) or 0.0)
-    pads = (w_pad, h_pad, wsp, hsp)
-    if top is not None:
-        top.set_y(1.0 - h_pad / fig.bbox.height)
-    if bottom is not None:
-        bottom.set_y(h_pad / fig.bbox.height)
-    renderer = fig.canvas.get_renderer()
-    g = np.broadcast_to(np.asarray(guess, float) * dpi / 72.0, axs.shape + (4,))
-    with _save_memos(fig):                 # (tick updates and text layouts memoised, as in a layout or save)
-        th = top.get_window_extent(renderer).height if top is not None and top.get_text() else 0.0
-        bh = bottom.get_window_extent(renderer).height if bottom is not None and bottom.get_text() else 0.0
-        _grid_put(fig, axs, g, th, bh, pads)
-        passes, most = 0, None
-        while True:
-            ticks = _grid_ticks(axs)
-            over = np.zeros(axs.shape + (4,))
-            for (i, j), ax in np.ndenumerate(axs):
-                box, tb = ax.bbox, ax.get_tightbbox(renderer, for_layout_only=True)
-                over[i, j] = (box.x0 - tb.x0, tb.x1 - box.x1, tb.y1 - box.y1, box.y0 - tb.y0)
-            passes += 1
-            # from a second measurement on, the largest overhangs seen: the margins only grow, so the places
-            # settle (no back and forth between two sets of ticks), and room is left for every set measured
-            most = over if most is None else np.maximum(most, over)
-            _grid_put(fig, axs, over if passes == 1 else most, th, bh, pads)
-            if passes >= max_passes or _grid_ticks(axs) == ticks:
-                break
-    fig.set_layout_engine("none")
-    return passes
-
-
 def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500):
     """Bode (magnitude, phase) and Nichols chart of each loop broken at an actuator input, the other
     loops closed, with its margins marked.
@@ -2679,7 +2686,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
     loop = broken_loop_of(obj, controller)
     names = list(loop.inputs)
     k = len(names)
-    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")   # laid out once, by _grid_place
+    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")   # laid out once, by _constrained_grid
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(k, 3, squeeze=False))
     w_lo, w_hi = frequency_range(loop.A, loop.closed_loop())
@@ -2759,8 +2766,8 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
                   "▼ GM: the factor by which the loop gain may rise before instability; ▲ GM: may fall (a negative "
                   "dB value: the loop needs at least that much of its gain). ● PM at the gain crossover, arrow to "
                   "-180°. Curves: python-control frequency_response; margins: fbwhq.loops.margins.", width=150)
-    _grid_place(fig, axs, top=sup, bottom=fig.texts[-1] if len(fig.texts) > n_texts else None,
-                guess=(47.0, 3.0, 13.7, 33.0))     # (points: the overhangs these loop figures have)
+    _constrained_grid(fig, axs, title=sup, caption=fig.texts[-1] if len(fig.texts) > n_texts else None,
+                      guess=(65.3, 4.2, 45.8, 19.0))     # (px: the margins these loop figures have)
     return fig
 
 
@@ -2815,7 +2822,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     if not docs:
         raise ValueError(f"no LOES fit with a frequency response among {list(fits)}")
     n = len(docs)
-    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")   # laid out once, by _grid_place
+    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")   # laid out once, by _constrained_grid
     FigureCanvasAgg(fig)
     axs = np.atleast_2d(fig.subplots(2, n, squeeze=False, sharex="col"))
     for j, (axis, d) in enumerate(docs.items()):
@@ -2886,8 +2893,8 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                   "coefficients via C. Regan LoesBound.m and a second public MATLAB source; MIL-STD-1797A itself "
                   "not read): the HOS should stay inside. The mismatch guidance 10 is not a published bound.",
              width=60 * n + 40)
-    _grid_place(fig, axs, top=sup, bottom=fig.texts[-1] if len(fig.texts) > n_texts else None,
-                guess=[[(46.0, 3.0, 13.7, 4.0)], [(50.0, 9.0, 0.0, 33.0)]])   # (points: gain row, phase row)
+    _constrained_grid(fig, axs, title=sup, caption=fig.texts[-1] if len(fig.texts) > n_texts else None,
+                      guess=[(63.9, 4.2, 5.6, 19.0), (69.4, 12.5, 45.8, 0.0)])   # (px: gain row, phase row)
     return fig
 
 
@@ -2918,7 +2925,7 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     spec = _spec(spec)
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
     own = ax is None
-    if own:     # laid out once, by _grid_place (a given axes stays with its figure's layout)
+    if own:     # laid out once, by _constrained_grid (a given axes stays with its figure's layout)
         fig = Figure(figsize=(6.0, 4.4), dpi=100, layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
@@ -2968,6 +2975,6 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     _caption(fig, "Level regions lie right of (higher ω_BW) and below (lower τp) each curve. Curves: " + src
              + ("; " + shown[0].note if shown and shown[0].note else "") + "." + note, width=95)
     if own:
-        _grid_place(fig, [[ax]], bottom=fig.texts[-1] if len(fig.texts) > n_texts else None,
-                    guess=(50.0, 0.0, 27.0, 32.0))     # (points: the overhangs of this chart)
+        _constrained_grid(fig, [[ax]], caption=fig.texts[-1] if len(fig.texts) > n_texts else None,
+                          guess=(69.4, 0.0, 44.4, 37.5))     # (px: the margins of this chart)
     return fig
