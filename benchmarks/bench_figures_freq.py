@@ -36,7 +36,7 @@ from fbwhq import plots
 from fbwhq.criteria import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
-BEFORE = "221bb31"
+BEFORE = "0b668c0"
 
 
 def _old_plots(before=None):
@@ -73,6 +73,28 @@ def _make(mod, kind, cid, d):
     return mod.loop_plots(d, title=f"Case {cid}: loops broken at the actuator inputs")
 
 
+#: the function that lays each version's frequency figures out (session 7: ``_grid_place``; session 8: ``_constrained_grid``)
+LAYOUTS = ("_grid_place", "_constrained_grid")
+
+
+def _time_layout(mod, acc: list) -> None:
+    """Wrap ``mod``'s layout function so that each call adds its CPU seconds to ``acc[0]``."""
+    for name in LAYOUTS:
+        fn = getattr(mod, name, None)
+        if fn is None:
+            continue
+
+        def timed(*a, _fn=fn, **kw):
+            t0 = time.process_time()
+            try:
+                return _fn(*a, **kw)
+            finally:
+                acc[0] += time.process_time() - t0
+
+        setattr(mod, name, timed)
+        return
+
+
 def _differing(a: Path, b: Path) -> float:
     from PIL import Image
 
@@ -94,6 +116,9 @@ def main(argv=None):
         doc = json.loads(Path(f).read_text())
         designs[doc["case"]] = doc["result"]
     old = _old_plots(a.before)
+    lay = {"old": [0.0], "new": [0.0]}
+    _time_layout(old, lay["old"])
+    _time_layout(plots, lay["new"])
     tmp = Path(tempfile.mkdtemp())
     for kind in a.kinds.split(","):          # warm both (imports, fonts, the text memos' self-check)
         for name, mod in (("old", old), ("new", plots)):
@@ -103,9 +128,10 @@ def main(argv=None):
     for kind in a.kinds.split(","):
         for cid in a.cases.split(","):
             d = designs[cid]
-            t = {"old": ([], []), "new": ([], [])}
+            t = {"old": ([], [], []), "new": ([], [], [])}
             for _ in range(a.repeats):
                 for name, mod in (("old", old), ("new", plots)):
+                    lay[name][0] = 0.0
                     t0 = time.process_time()
                     fig = _make(mod, kind, cid, d)
                     t1 = time.process_time()
@@ -113,10 +139,12 @@ def main(argv=None):
                     t2 = time.process_time()
                     t[name][0].append(t1 - t0)
                     t[name][1].append(t2 - t0)
+                    t[name][2].append(lay[name][0])
             diff = _differing(tmp / "old.png", tmp / "new.png")
-            med = {k: (statistics.median(v[0]), statistics.median(v[1])) for k, v in t.items()}
+            med = {k: tuple(statistics.median(x) for x in v) for k, v in t.items()}
             rows.append((kind, cid, med["old"], med["new"], diff))
-            print(f"{kind:9s} {cid}: build {med['old'][0]:.3f} -> {med['new'][0]:.3f} s, build+save "
+            print(f"{kind:9s} {cid}: layout {1000 * med['old'][2]:.1f} -> {1000 * med['new'][2]:.1f} ms, "
+                  f"build {med['old'][0]:.3f} -> {med['new'][0]:.3f} s, build+save "
                   f"{med['old'][1]:.3f} -> {med['new'][1]:.3f} s ({med['old'][1] / med['new'][1]:.2f}x), "
                   f"differing pixels {100 * diff:.2f} %", flush=True)
     load1 = os.getloadavg()
@@ -126,16 +154,21 @@ def main(argv=None):
              f"{a.before}, loaded beside the current module; medians of {a.repeats} alternating runs per figure "
              f"(time.process_time); 2 shared CPU cores, load average {load0[0]:.1f} -> {load1[0]:.1f} (seconds are "
              "inflated by the load; compare the ratios).", "",
-             "| figure | case | build before [s] | build now [s] | build+save before [s] | build+save now [s] "
-             "| before/now | PNG pixels differing |", "|---|---|---|---|---|---|---|---|"]
+             "Layout: the CPU of the layout call alone (before `_grid_place`, now `_constrained_grid`; the texts it "
+             "measures go into the text memos the save then reads, so part of it is not extra).", "",
+             "| figure | case | layout before [ms] | layout now [ms] | build before [s] | build now [s] "
+             "| build+save before [s] | build+save now [s] | before/now | PNG pixels differing |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for kind, cid, mo, mn, diff in rows:
-        lines.append(f"| {kind} | {cid} | {mo[0]:.3f} | {mn[0]:.3f} | {mo[1]:.3f} | {mn[1]:.3f} | "
-                     f"{mo[1] / mn[1]:.2f}x | {100 * diff:.2f} % |")
+        lines.append(f"| {kind} | {cid} | {1000 * mo[2]:.1f} | {1000 * mn[2]:.1f} | {mo[0]:.3f} | {mn[0]:.3f} | "
+                     f"{mo[1]:.3f} | {mn[1]:.3f} | {mo[1] / mn[1]:.2f}x | {100 * diff:.2f} % |")
     for kind in dict.fromkeys(r[0] for r in rows):
         sel = [r for r in rows if r[0] == kind]
         so, sn = sum(r[2][1] for r in sel), sum(r[3][1] for r in sel)
         bo, bn = sum(r[2][0] for r in sel), sum(r[3][0] for r in sel)
-        lines.append(f"| {kind}, all cases above | | {bo:.3f} | {bn:.3f} | {so:.3f} | {sn:.3f} | {so / sn:.2f}x | |")
+        lo, ln = sum(r[2][2] for r in sel) / len(sel), sum(r[3][2] for r in sel) / len(sel)
+        lines.append(f"| {kind}, all cases above (layout: mean) | | {1000 * lo:.1f} | {1000 * ln:.1f} | {bo:.3f} | "
+                     f"{bn:.3f} | {so:.3f} | {sn:.3f} | {so / sn:.2f}x | |")
     Path(a.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {a.out}")
 

@@ -1,6 +1,7 @@
 """The frequency-domain figures of every designed page (loop Bode/Nichols, LOES fit, pitch bandwidth) on all 18
 bundled cases, designed as the campaign designs them (``fbwhq report --all --design``: robust, the c.g. partner),
-laid out the fast way (``plots._grid_place``: one measurement, no layout engine; the major ticks' lines drawn by
+laid out the fast way (``plots._constrained_grid`` on ``plots._grid_layout``: constrained layout's grid from the
+texts the axes will draw, no tight boxes, no layout engine; the major ticks' lines drawn by
 ``plots._MajorTickLines``; Ticks made only for the view, ``plots._InViewLocator``) and checked as pictures:
 
 * nothing clipped: every text drawn lies inside the canvas;
@@ -161,7 +162,7 @@ def test_every_designed_case_laid_out_unclipped_apart_and_saying_what_main_says(
     for cid in CASES:
         d = designs[cid]
         with monkeypatch.context() as m:      # main's figure: ticks drawing their own lines, constrained layout once
-            m.setattr(plots, "_grid_place", lambda fig, axs, **kw: plots._freeze(fig, laid_out=False) or 0)
+            m.setattr(plots, "_FIXED_LAYOUTS", False)   # constrained layout once (plots._freeze): the reference path
             m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
             m.setattr(plots, "_in_view_major_ticks", lambda *axes: None)
             ref = _make(kind, cid, d)

@@ -5,8 +5,8 @@ Fast: the unlabelled minor ticks of each log x axis as one artist (``plots._LogM
 gridline path, one tick-mark line), the major ticks' gridlines and marks likewise (``plots._MajorTickLines``,
 the ticks keep their labels), Tick objects made only for the ticks in the view (``plots._InViewLocator``)
 and the figure laid out once when it is built, by
-``plots._grid_place``: constrained layout's grid model from one measurement of every axes' decorations
-at (about) the final place, then no layout engine. Reference: what the figures were drawn with before
+``plots._constrained_grid``: constrained layout's grid model and pads from the texts the axes will draw
+(``plots._grid_layout``: no tight boxes, no Tick objects for the layout), then no layout engine. Reference: what the figures were drawn with before
 (matplotlib's ``Tick`` objects drawing their own lines, constrained layout run at every save), recreated here by switching
 the two fast paths off; and main's layout at 221bb31 (constrained layout run once, ``plots._freeze``).
 Checked: the curves and their gids with the same data, axes positions within a pixel of constrained
@@ -41,14 +41,14 @@ def _reference(monkeypatch):
         m.setattr(plots, "_light_log_minor_ticks", lambda *axes: [False] * len(axes))
         m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
         m.setattr(plots, "_in_view_major_ticks", lambda *axes: None)
-        m.setattr(plots, "_grid_place", lambda fig, axs, **kw: 0)   # the constrained engine kept: at every save
+        m.setattr(plots, "_constrained_grid", lambda fig, axs, **kw: None)   # the constrained engine kept: at every save
         yield
 
 
 def _constrained_once(fig, axs, **kw):
-    """main's layout at 221bb31: constrained layout run once, then frozen (``plots._freeze``)."""
+    """main's layout at 221bb31: constrained layout run once, then frozen (``plots._freeze``; the reference path
+    ``plots._FIXED_LAYOUTS = False``)."""
     plots._freeze(fig, laid_out=False)
-    return 0
 
 
 def _fits():
@@ -154,20 +154,34 @@ def _differing(a, b) -> float:
     return float((x != y).any(axis=-1).mean())
 
 
+def _count_measurements(monkeypatch):
+    """Count the measurements :func:`plots._grid_layout` makes (one :func:`plots._decorations` per axes each)."""
+    calls = []
+    orig = plots._decorations
+    monkeypatch.setattr(plots, "_decorations", lambda ax, measure: calls.append(ax) or orig(ax, measure))
+    return calls
+
+
 @pytest.mark.parametrize("kind", list(MAKERS))
-def test_grid_place_lands_where_constrained_layout_lands(kind, monkeypatch, tmp_path):
-    """The fast layout against main's (constrained layout run once and frozen): the same axes places to a pixel and,
-    nearly the same pixels."""
+def test_constrained_grid_lands_where_constrained_layout_lands(kind, monkeypatch, tmp_path):
+    """The fast layout against main's (constrained layout run once and frozen: the reference path
+    ``_FIXED_LAYOUTS = False``): the same axes places to a pixel and nearly the same pixels; no tight box measured
+    (no ``Axes.get_tightbbox`` call) and at most 3 measurements of the texts (2: the guess, then the confirmation)."""
     with monkeypatch.context() as m:
-        m.setattr(plots, "_grid_place", _constrained_once)
+        m.setattr(plots, "_FIXED_LAYOUTS", False)
         ref = MAKERS[kind]()
         plots.save_png(ref, tmp_path / "ref.png")
-    passes = []
-    orig = plots._grid_place
-    monkeypatch.setattr(plots, "_grid_place", lambda *a, **kw: passes.append(orig(*a, **kw)) or passes[-1])
-    fast = MAKERS[kind]()
+    from matplotlib.axes import Axes
+
+    with monkeypatch.context() as m:
+        calls = _count_measurements(m)
+        tight = []
+        orig = Axes.get_tightbbox
+        m.setattr(Axes, "get_tightbbox", lambda self, *a, **kw: tight.append(self) or orig(self, *a, **kw))
+        fast = MAKERS[kind]()
     plots.save_png(fast, tmp_path / "fast.png")
-    assert len(passes) == 1 and 1 <= passes[0] <= 2      # (a second measurement where the ticks moved)
+    assert not tight
+    assert len(calls) % len(fast.axes) == 0 and 1 <= len(calls) // len(fast.axes) <= 3
     assert plots._is_placeholder(ref) and plots._is_placeholder(fast)
     w, h = fast.bbox.width, fast.bbox.height
     for a, b in zip(fast.axes, ref.axes, strict=True):
@@ -177,32 +191,16 @@ def test_grid_place_lands_where_constrained_layout_lands(kind, monkeypatch, tmp_
     assert _differing(tmp_path / "fast.png", tmp_path / "ref.png") <= 0.03
 
 
-def _remeasured_places(fig, axs, top=None, bottom=None):
-    """Where plots._grid_put puts the axes for their decorations measured where they are now [px]."""
-    r = _draw(fig)
-    w, h = fig.bbox.width, fig.bbox.height
-    over = np.zeros(axs.shape + (4,))
-    for (i, j), ax in np.ndenumerate(axs):
-        box, tb = ax.bbox, ax.get_tightbbox(r, for_layout_only=True)
-        over[i, j] = (box.x0 - tb.x0, tb.x1 - box.x1, tb.y1 - box.y1, box.y0 - tb.y0)
-    th = top.get_window_extent(r).height if top is not None else 0.0
-    bh = bottom.get_window_extent(r).height if bottom is not None else 0.0
-    before = [np.array(ax.get_position().bounds) * [w, h, w, h] for ax in axs.flat]
-    pad = 3 / 72 * fig.dpi
-    plots._grid_put(fig, axs, over, th, bh, (pad, pad, 0.02, 0.02))
-    after = [np.array(ax.get_position().bounds) * [w, h, w, h] for ax in axs.flat]
-    return np.array(before), np.array(after)
-
-
-def test_grid_place_measures_again_where_the_ticks_moved():
-    """A guess far from the final place (no overhangs at all): the tick locations measured there are not the final
-    ones, so the grid is measured again (at most 4 times); with a guess near the final place one measurement holds:
-    measured again where the axes ended up, the grid model puts them where they are (to a pixel). Both
-    layouts keep every decoration inside the canvas and apart."""
+def test_constrained_grid_measures_again_where_the_ticks_moved(monkeypatch):
+    """A guess far from the final place (no margins at all): the tick labels measured there are not the final ones,
+    so the grid is measured again (at most 4 times); with a guess near the final place fewer do (the last one
+    confirms the place: this grid alternates between two sets of x tick labels, 0.00 0.25 ... 1.00 on a narrower
+    and 0.0 0.5 1.0 on a wider axes, and settles with the room of the wider labels). Both land where constrained layout lands (to a pixel), and keep every decoration
+    inside the canvas and apart."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    def make(guess):
+    def make(guess, fixed=True):
         fig = Figure(figsize=(9.0, 6.0), dpi=100, layout="constrained")
         FigureCanvasAgg(fig)
         axs = fig.subplots(2, 3, squeeze=False)
@@ -211,15 +209,22 @@ def test_grid_place_measures_again_where_the_ticks_moved():
             ax.set_title(f"panel {k}")
             ax.set_ylabel("y [-]")
         sup = fig.suptitle("a title")
-        return fig, axs, sup, plots._grid_place(fig, axs, top=sup, guess=guess)
+        with monkeypatch.context() as m:
+            m.setattr(plots, "_FIXED_LAYOUTS", fixed)
+            calls = _count_measurements(m)
+            plots._constrained_grid(fig, axs, title=sup, guess=guess)
+        return fig, len(calls) // 6
 
-    far, axs_far, _, n_far = make((0.0, 0.0, 0.0, 0.0))
-    near, axs_near, sup, n_near = make((45.0, 3.0, 14.0, 18.0))
-    assert 2 <= n_far <= 4 and n_near == 1
-    before, after = _remeasured_places(near, axs_near, top=sup)
-    np.testing.assert_allclose(after, before, rtol=0, atol=1.0)   # (edge tick labels overhang by a share of the width)
-    _inside_and_apart(far)
-    _inside_and_apart(near)
+    far, n_far = make((0.0, 0.0, 0.0, 0.0))
+    near, n_near = make((45.0, 3.0, 18.0, 20.0))
+    ref, _ = make(None, fixed=False)
+    assert 2 <= n_near <= n_far <= 4 and n_near <= 3
+    W, H = ref.bbox.width, ref.bbox.height
+    for fig in (far, near):
+        for a, b in zip(fig.axes, ref.axes, strict=True):
+            np.testing.assert_allclose(np.array(a.get_position().bounds) * [W, H, W, H],
+                                       np.array(b.get_position().bounds) * [W, H, W, H], rtol=0, atol=1.0)
+        _inside_and_apart(fig)
 
 
 def _inside_and_apart(fig):

@@ -1110,14 +1110,18 @@ def _ticks_in_view(ax, *, log: bool = False) -> None:
 
 def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: float = 0.0,
                  top: float = 0.0, uniform: bool = False, guess=(60.0, 8.0, 42.0, 22.0), passes: int = 4,
-                 bottom: float = 0.0, extras: bool = False):
+                 bottom: float = 0.0, extras: bool = False, grow: bool = False):
     """Place ``axs`` (row-major, ``nrows`` x ``ncols``) on the figure, every axes of a column as wide and
     every axes of a row as tall as the others, each cell's margins the space its texts take
     (:func:`_decorations`), ``edge`` [px] from the figure's edges, ``gap`` [px] (or (between columns,
     between rows)) between neighbouring cells' texts, ``right`` / ``top`` / ``bottom`` [px] kept free for a
     figure legend / title / caption. ``uniform``: one margin for all columns (rows), as ``tight_layout``
     gives. ``extras``: the axes' other artists in the layout (texts, annotations, legends inside or beside
-    the axes, tick marks: :func:`_extra_overhangs`) count too, as constrained layout counts them. An axes
+    the axes, tick marks: :func:`_extra_overhangs`) count too, as constrained layout counts them. ``grow``:
+    from the second measurement on, each margin is the largest measured since (not the one measured at the
+    guess): the places settle where two sets of ticks alternate (a narrower axes, fewer and narrower tick
+    labels, a wider axes, ...) and leave room for every set measured; the measurement stops once it gives
+    the margins the axes were placed by (it was made where they stay). An axes
     with a fixed aspect is placed in its cell and shrunk by matplotlib as usual (``apply_aspect``); its
     margins are what its texts take beyond the cell (none where the shrunk box leaves room), as
     constrained layout counts them. The texts depend on the axes' sizes (tick locators): the axes are
@@ -1152,9 +1156,9 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
     else:
         margins = ([float(g[:, 0].max())] * ncols, [float(g[:, 1].max())] * ncols, list(g[:, 2]), list(g[:, 3]))
     place(*margins)
-    seen = None
+    seen, most = None, None
     with _save_memos(fig):
-        for _ in range(passes):
+        for n in range(passes):
             dec, labels = [], []
             for ax in axs:
                 d = _decorations(ax, measure)
@@ -1171,7 +1175,11 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
                    [max([d[3] for d, (r, c) in zip(dec, cells) if r == i], default=0.0) for i in range(nrows)])
             if uniform:
                 new = tuple([max(v)] * len(v) for v in new)
-            if labels == seen and all(abs(a - b) <= 0.25 for u, v in zip(new, margins) for a, b in zip(u, v)):
+            if grow and n >= 1:
+                most = new if most is None else tuple([max(a, b) for a, b in zip(u, v)] for u, v in zip(most, new))
+                new = most
+            same = all(abs(a - b) <= 0.25 for u, v in zip(new, margins) for a, b in zip(u, v))
+            if same and (grow or labels == seen):   # (grow: this measurement was made where the axes stay)
                 break
             seen, margins = labels, new
             place(*margins)
@@ -1190,18 +1198,19 @@ def _constrained_pads(fig, nrows: int, ncols: int) -> tuple:
     return w_pad, (2 * max(w_pad, wsp / 2 / ncols * W), 2 * max(h_pad, hsp / 2 / nrows * H))
 
 
-def _constrained_grid(fig, axs, *, title=None, caption=None, guess=(63.0, 4.0, 19.0, 46.0)) -> None:
+def _constrained_grid(fig, axs, *, title=None, caption=None, guess=(63.0, 4.0, 19.0, 46.0)):
     """Lay the regular grid ``axs`` (rows x cols) of a figure made for constrained layout out once, where
     constrained layout puts it (its grid model and default pads, :func:`_constrained_pads`), from the texts
     the axes will draw (:func:`_grid_layout` with ``extras``: no tight boxes, no Tick objects for the
     layout), and take the engine off (matplotlib's placeholder: saving lays nothing out). ``title`` /
     ``caption``: the figure's suptitle and supxlabel, put ``h_pad`` from the top / bottom edge and kept
     clear of the grid by ``h_pad``, as constrained layout puts them. ``guess``: the margins [px] (or one
-    such per row) the axes are first placed by. With :data:`_FIXED_LAYOUTS` False: constrained layout run
-    once and frozen (:func:`_freeze`: the reference path)."""
+    such per row) the axes are first placed by. Returns the margins [px] they were placed by (left, right per
+    column; bottom, top per row). With :data:`_FIXED_LAYOUTS` False: constrained layout run once and frozen
+    (:func:`_freeze`: the reference path; returns None)."""
     if not _FIXED_LAYOUTS:
         _freeze(fig, laid_out=False)
-        return
+        return None
     axs = np.atleast_2d(np.asarray(axs, dtype=object))
     nrows, ncols = axs.shape
     edge, gap = _constrained_pads(fig, nrows, ncols)
@@ -1209,15 +1218,17 @@ def _constrained_grid(fig, axs, *, title=None, caption=None, guess=(63.0, 4.0, 1
     renderer = fig.canvas.get_renderer()
     H = fig.bbox.height
     room = []
-    for t, y in ((title, 1.0 - h_pad / H), (caption, h_pad / H)):
-        if t is None or not t.get_text():
-            room.append(0.0)
-            continue
-        t.set_y(y)
-        room.append(t.get_window_extent(renderer).height + 2 * h_pad)
-    _grid_layout(fig, list(axs.flat), nrows, ncols, edge=edge, gap=gap, top=room[0], bottom=room[1],
-                 guess=guess, extras=True)
+    with _save_memos(fig):      # (texts measured as in a save, into the memos the save then reads)
+        for t, y in ((title, 1.0 - h_pad / H), (caption, h_pad / H)):
+            if t is None or not t.get_text():
+                room.append(0.0)
+                continue
+            t.set_y(y)
+            room.append(t.get_window_extent(renderer).height + 2 * h_pad)
+        margins = _grid_layout(fig, list(axs.flat), nrows, ncols, edge=edge, gap=gap, top=room[0],
+                               bottom=room[1], guess=guess, extras=True, grow=True)
     fig.set_layout_engine("none")
+    return margins
 
 
 def fixed_tight_layout(fig, axs, nrows: int, ncols: int) -> None:
