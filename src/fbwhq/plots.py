@@ -862,11 +862,13 @@ _FIXED_LAYOUTS = True
 def _measurer(fig, renderer):
     """``measure(text, s=None) -> (w, h)`` [px]: the window extent of Text ``text`` (with the string ``s``
     instead of its own, when given), by matplotlib's own text layout on ``renderer`` (a stand-in Text of
-    the same font, rotation and line spacing); each string measured once per font."""
+    the same font, rotation and line spacing); each string measured once per font. ``measure.extent(text,
+    s)``: the box about the text's anchor by its alignment."""
     from matplotlib.text import Text  # noqa: PLC0415
 
     scratch: dict = {}
     sizes: dict = {}
+    # (the two kinds of stand-in keyed apart: a size key has 4 items before the string, an extent key 7)
 
     def measure(text, s=None):
         if s is None:
@@ -889,7 +891,32 @@ def _measurer(fig, renderer):
             hit = sizes[key] = (bb.width, bb.height)
         return hit
 
+    boxes: dict = {}
+
+    def extent(text, s):
+        """(x0, x1, y0, y1) [px] of Text ``text``'s box with the string ``s`` about its anchor point, by its
+        alignment (``ha``, ``va``) and rotation: where the box lies around the point it is drawn at."""
+        from matplotlib.transforms import IdentityTransform  # noqa: PLC0415
+
+        key = (hash(text.get_fontproperties()), text.get_fontproperties().get_size_in_points(), text.get_rotation(),
+               text.get_linespacing(), text.get_horizontalalignment(), text.get_verticalalignment(),
+               text.get_rotation_mode(), s)
+        hit = boxes.get(key)
+        if hit is None:
+            t = scratch.get(key[:7])
+            if t is None:
+                t = scratch[key[:7]] = Text(0, 0, "", fontproperties=text.get_fontproperties(),
+                                            rotation=text.get_rotation(), linespacing=text.get_linespacing(),
+                                            ha=key[4], va=key[5], rotation_mode=key[6],
+                                            transform=IdentityTransform())
+                t.set_figure(fig)
+            t.set_text(s)
+            bb = t.get_window_extent(renderer)
+            hit = boxes[key] = (bb.x0, bb.x1, bb.y0, bb.y1)
+        return hit
+
     measure.renderer = renderer
+    measure.extent = extent
     return measure
 
 
@@ -945,13 +972,14 @@ def _axis_tick_labels(axis, measure):
     return out, labs, offset
 
 
-def _decorations(ax, measure) -> tuple:
+def _decorations(ax, measure, *, aligned: bool = False) -> tuple:
     """(left, right, bottom, top [px], tick labels) that ``ax``'s tick labels, axis labels, offset texts
     and title take beyond its (active) box, from the strings it will draw (:func:`_tick_labels_drawn`) as
     matplotlib places them: tick labels ``tick padding + pad`` off the spine (the minor ones by the minor
     ticks' padding; labels switched off, as a shared axis' inner ones, not counted), the axis label
-    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box). For
-    axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
+    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box);
+    ``aligned``: the y tick labels' boxes where their vertical alignment puts them (else centred on the
+    tick). For axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
     laid out by :func:`_grid_layout` have them."""
     fig = ax.figure
     k = fig.dpi / 72.0
@@ -963,9 +991,16 @@ def _decorations(ax, measure) -> tuple:
         sized, labs, offset = _axis_tick_labels(ya, measure)
         texts.append((tuple(t for _, t, _ in labs), offset))
         left = max((off + w for _, (w, _), off in sized), default=0.0)
-        for p, (_, h), _ in sized:        # half a label above the top / below the bottom
-            top = max(top, p + h / 2 - box.y1)
-            bottom = max(bottom, box.y0 - (p - h / 2))
+        if aligned:                      # each label's box where its alignment (center_baseline) puts it
+            tick = ya.majorTicks[0]
+            for p, s_, m in labs:
+                if tick.label1.get_visible():
+                    _, _, e0, e1 = measure.extent(ya.minorTicks[0].label1 if m else tick.label1, s_)
+                    top, bottom = max(top, p + e1 - box.y1), max(bottom, box.y0 - (p + e0))
+        else:
+            for p, (_, h), _ in sized:        # half a label above the top / below the bottom
+                top = max(top, p + h / 2 - box.y1)
+                bottom = max(bottom, box.y0 - (p - h / 2))
         lw, _ = measure(ya.label)
         if lw:
             left += ya.labelpad * k + lw
@@ -1117,7 +1152,8 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
     between rows)) between neighbouring cells' texts, ``right`` / ``top`` / ``bottom`` [px] kept free for a
     figure legend / title / caption. ``uniform``: one margin for all columns (rows), as ``tight_layout``
     gives. ``extras``: the axes' other artists in the layout (texts, annotations, legends inside or beside
-    the axes, tick marks: :func:`_extra_overhangs`) count too, as constrained layout counts them. ``grow``:
+    the axes, tick marks: :func:`_extra_overhangs`) count too, as constrained layout counts them, and the
+    y tick labels' boxes where their alignment puts them (:func:`_decorations` ``aligned``). ``grow``:
     from the second measurement on, each margin is the largest measured since (not the one measured at the
     guess): the places settle where two sets of ticks alternate (a narrower axes, fewer and narrower tick
     labels, a wider axes, ...) and leave room for every set measured; the measurement stops once it gives
@@ -1161,7 +1197,7 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
         for n in range(passes):
             dec, labels = [], []
             for ax in axs:
-                d = _decorations(ax, measure)
+                d = _decorations(ax, measure, aligned=extras)
                 if extras:
                     e = _extra_overhangs(ax, renderer)
                     d = (*(max(a, b) for a, b in zip(d[:4], e)), d[4])
