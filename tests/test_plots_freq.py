@@ -158,7 +158,7 @@ def _count_measurements(monkeypatch):
     """Count the measurements :func:`plots._grid_layout` makes (one :func:`plots._decorations` per axes each)."""
     calls = []
     orig = plots._decorations
-    monkeypatch.setattr(plots, "_decorations", lambda ax, measure: calls.append(ax) or orig(ax, measure))
+    monkeypatch.setattr(plots, "_decorations", lambda ax, measure, **kw: calls.append(ax) or orig(ax, measure, **kw))
     return calls
 
 

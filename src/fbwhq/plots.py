@@ -859,15 +859,30 @@ def _save_figure_reference(fig: Figure, path: str | os.PathLike, dpi: int = 100,
 _FIXED_LAYOUTS = True
 
 
+#: Sizes and boxes of strings measured by :func:`_measurer`, kept across the figures of the process (the
+#: report's figures share most of their tick labels, axis labels and titles): keyed on the renderer's kind and
+#: dpi, the rcParams that change text metrics, the font (FontProperties' hash: family, style, weight, size,
+#: math font family) and every Text property the measurement takes; at most ``_MEASURED_MAX`` entries (then
+#: it starts again).
+_MEASURED: dict = {}
+_MEASURED_MAX = 20_000
+
+
 def _measurer(fig, renderer):
     """``measure(text, s=None) -> (w, h)`` [px]: the window extent of Text ``text`` (with the string ``s``
     instead of its own, when given), by matplotlib's own text layout on ``renderer`` (a stand-in Text of
-    the same font, rotation and line spacing); each string measured once per font. ``measure.extent(text,
-    s)``: the box about the text's anchor by its alignment."""
+    the same font, rotation and line spacing); each string measured once per font and renderer kind and dpi
+    in the process (:data:`_MEASURED`). ``measure.extent(text, s)``: the box about the text's anchor by its
+    alignment."""
     from matplotlib.text import Text  # noqa: PLC0415
 
     scratch: dict = {}
-    sizes: dict = {}
+    rc = matplotlib.rcParams
+    where = (type(renderer).__name__, float(renderer.dpi), rc["text.hinting"], rc["text.hinting_factor"],
+             rc["text.kerning_factor"], rc["text.usetex"], rc["text.parse_math"])
+    if len(_MEASURED) >= _MEASURED_MAX:
+        _MEASURED.clear()
+    sizes = boxes = _MEASURED
     # (the two kinds of stand-in keyed apart: a size key has 4 items before the string, an extent key 7)
 
     def measure(text, s=None):
@@ -878,7 +893,7 @@ def _measurer(fig, renderer):
         if not s:
             return 0.0, 0.0
         key = (hash(text.get_fontproperties()), text.get_fontproperties().get_size_in_points(),
-               text.get_rotation(), text.get_linespacing(), s)
+               text.get_rotation(), text.get_linespacing(), s, where)
         hit = sizes.get(key)
         if hit is None:
             t = scratch.get(key[:4])
@@ -891,8 +906,6 @@ def _measurer(fig, renderer):
             hit = sizes[key] = (bb.width, bb.height)
         return hit
 
-    boxes: dict = {}
-
     def extent(text, s):
         """(x0, x1, y0, y1) [px] of Text ``text``'s box with the string ``s`` about its anchor point, by its
         alignment (``ha``, ``va``) and rotation: where the box lies around the point it is drawn at."""
@@ -900,7 +913,7 @@ def _measurer(fig, renderer):
 
         key = (hash(text.get_fontproperties()), text.get_fontproperties().get_size_in_points(), text.get_rotation(),
                text.get_linespacing(), text.get_horizontalalignment(), text.get_verticalalignment(),
-               text.get_rotation_mode(), s)
+               text.get_rotation_mode(), s, where)
         hit = boxes.get(key)
         if hit is None:
             t = scratch.get(key[:7])
@@ -946,12 +959,14 @@ def _tick_labels_drawn(axis, *, minor_flag: bool = False):
         if t is axis.major:
             major_tl = tl
         labels = t.formatter.format_ticks(locs)
-        to_px = axis.axes.transData
-        for loc, tloc, lab in zip(locs, tl, labels):
-            if tlo - tol <= tloc <= thi + tol and lab:
-                pt = to_px.transform((loc, 1.0) if axis.axis_name == "x" else (1.0, loc))
-                pos = float(pt[0] if axis.axis_name == "x" else pt[1])
-                out.append((pos, lab, t is axis.minor) if minor_flag else (pos, lab))
+        keep = [i for i, (tloc, lab) in enumerate(zip(tl, labels)) if tlo - tol <= tloc <= thi + tol and lab]
+        if not keep:
+            continue
+        xy = np.ones((len(keep), 2))
+        xy[:, 0 if axis.axis_name == "x" else 1] = locs[keep]
+        px = axis.axes.transData.transform(xy)[:, 0 if axis.axis_name == "x" else 1]
+        for i, pos in zip(keep, px.tolist()):
+            out.append((pos, labels[i], t is axis.minor) if minor_flag else (pos, labels[i]))
     major = axis.major.formatter
     return out, (major.get_offset() if not isinstance(axis.major.locator, NullLocator) else "")
 
@@ -1039,18 +1054,22 @@ def _fully_clipped(a, ax) -> bool:
                                        and getattr(clip_path, "_patch", None) is ax.patch)))
 
 
-def _extra_overhangs(ax, renderer) -> tuple:
-    """(left, right, bottom, top [px]) that ``ax``'s other artists in the layout take beyond its box: those
-    ``Axes.get_tightbbox(for_layout_only=True)`` counts besides the axes' axis, spines and titles (visible,
-    in the layout, not drawn clipped to the axes: texts, annotations with their arrows, legends, the tick
-    marks of :class:`_MajorTickLines`), each measured by its own ``get_tightbbox``."""
-    box = ax.bbox
+def _layout_extras(ax) -> list:
+    """``ax``'s artists that ``Axes.get_tightbbox(for_layout_only=True)`` counts besides its axis, spines and
+    titles: visible, in the layout, not drawn clipped to the axes (texts, annotations with their arrows,
+    legends, the tick marks of :class:`_MajorTickLines`)."""
     skip = {id(a) for a in (ax.xaxis, ax.yaxis, ax.title, getattr(ax, "_left_title", None),
                             getattr(ax, "_right_title", None), ax.patch, *ax.spines.values())}
+    return [a for a in ax.get_children()
+            if id(a) not in skip and a.get_visible() and a.get_in_layout() and not _fully_clipped(a, ax)]
+
+
+def _extra_overhangs(ax, renderer, artists=None) -> tuple:
+    """(left, right, bottom, top [px]) that ``ax``'s other artists in the layout (``artists``, by default
+    :func:`_layout_extras`) take beyond its box, each measured by its own ``get_tightbbox``."""
+    box = ax.bbox
     left = right = bottom = top = 0.0
-    for a in ax.get_children():
-        if id(a) in skip or not a.get_visible() or not a.get_in_layout() or _fully_clipped(a, ax):
-            continue
+    for a in (_layout_extras(ax) if artists is None else artists):
         bb = a.get_tightbbox(renderer)
         if bb is None or not (0 < bb.width < np.inf and 0 < bb.height < np.inf):
             continue
@@ -1186,6 +1205,7 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
 
     for ax in axs:
         _ticks_in_view(ax)
+    others = [_layout_extras(ax) for ax in axs] if extras else [None] * len(axs)
     g = np.broadcast_to(np.asarray(guess, float), (nrows, 4)) if np.ndim(guess) == 2 else None
     if g is None:
         margins = ([guess[0]] * ncols, [guess[1]] * ncols, [guess[2]] * nrows, [guess[3]] * nrows)
@@ -1196,10 +1216,10 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
     with _save_memos(fig):
         for n in range(passes):
             dec, labels = [], []
-            for ax in axs:
+            for ax, more in zip(axs, others):
                 d = _decorations(ax, measure, aligned=extras)
                 if extras:
-                    e = _extra_overhangs(ax, renderer)
+                    e = _extra_overhangs(ax, renderer, more)
                     d = (*(max(a, b) for a, b in zip(d[:4], e)), d[4])
                 act, orig = ax.bbox, fig.transFigure.transform_bbox(ax.get_position(original=True))
                 dec.append((max(0.0, d[0] - (act.x0 - orig.x0)), max(0.0, d[1] - (orig.x1 - act.x1)),
