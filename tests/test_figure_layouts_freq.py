@@ -6,6 +6,7 @@ texts the axes will draw, no tight boxes, no layout engine; the major ticks' lin
 
 * nothing clipped: every text drawn lies inside the canvas;
 * no text over another text, no text over an axes other than its own, no two axes' decorations overlapping;
+* the fast layout measures no ``Axes.get_tightbbox`` (the layout is made from the texts, not from tight boxes);
 * the picture says what main's says (221bb31: constrained layout run once, ``plots._freeze``, and the ticks
   drawing their own lines; the reference, recreated by switching the three fast paths off): the same curves and markers (gid data), axis ranges, tick labels
   and texts; every axes within a pixel of its place there; the fraction of differing PNG pixels small (a panel
@@ -18,6 +19,8 @@ import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
+
+from matplotlib.axes import Axes  # noqa: E402
 
 from fbwhq import plots  # noqa: E402
 from fbwhq.criteria import load_spec  # noqa: E402
@@ -166,7 +169,12 @@ def test_every_designed_case_laid_out_unclipped_apart_and_saying_what_main_says(
             m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
             m.setattr(plots, "_in_view_major_ticks", lambda *axes: None)
             ref = _make(kind, cid, d)
-        fast = _make(kind, cid, d)
+        with monkeypatch.context() as m:      # the fast layout measures no tight box (no Tick objects for it)
+            tight = []
+            orig = Axes.get_tightbbox
+            m.setattr(Axes, "get_tightbbox", lambda self, *a, **kw: tight.append(self) or orig(self, *a, **kw))
+            fast = _make(kind, cid, d)
+        assert not tight, cid
         assert plots._is_placeholder(ref) and plots._is_placeholder(fast)   # both saved without a layout
         problems = layout_problems(fast, monkeypatch)
         assert not problems, (cid, problems[:5])
@@ -200,3 +208,78 @@ def test_the_checks_can_fail(monkeypatch):
     assert any(p.startswith("clipped") for p in found)
     assert any("over another axes" in p for p in found)
     assert any(p.startswith("axes decorations overlap") for p in found)
+
+
+# --------------------------------------------------------------------------- the one layout helper's measurements
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+def _axes(log_x, lo, span, width, minor_on=True):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, 3.0), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.15, 0.2, 0.8, 0.7))
+    if log_x:
+        ax.set_xscale("log")
+        ax.set_xlim(10.0 ** lo, 10.0 ** (lo + span))
+    else:
+        ax.set_xlim(lo, lo + span)
+    ax.set_ylim(-span * 7.0, span * 13.0)
+    if minor_on and not log_x:
+        ax.minorticks_on()
+    return fig, ax
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(log_x=st.booleans(), lo=st.floats(-3.0, 2.0), span=st.floats(0.3, 5.0), width=st.floats(2.5, 9.0),
+       minor_on=st.booleans())
+def test_tick_labels_drawn_are_the_labels_matplotlib_draws_where_it_draws_them(log_x, lo, span, width, minor_on):
+    """plots._tick_labels_drawn (locators and formatters called without Tick objects) against the axis' own drawing
+    (``Axis._update_ticks``, the ticks' label1 texts and their x / y positions in pixels), major and minor, log axes
+    with labelled minor ticks (a decade or less) and linear axes with minor ticks on: the same labels at the same
+    places, the minor locations on a major one left out as matplotlib leaves them out."""
+    fig, ax = _axes(log_x, lo, span, width, minor_on)
+    fig.canvas.draw()
+    for axis in (ax.xaxis, ax.yaxis):
+        ticks = axis._update_ticks()
+        want = []
+        for t in ticks:
+            if t.label1.get_visible() and t.label1.get_text():
+                x, y = ax.transData.transform((t.get_loc(), 1.0) if axis is ax.xaxis else (1.0, t.get_loc()))
+                want.append((round(float(x if axis is ax.xaxis else y), 6), t.label1.get_text()))
+        got, offset = plots._tick_labels_drawn(axis)
+        assert [(round(p, 6), s) for p, s in got] == want
+        assert offset == axis.major.formatter.get_offset()
+
+
+@settings(max_examples=25, deadline=None)
+@given(s=st.text(st.sampled_from("0123456789abcdefxyzABCXYZ −+.,:;()[]/°ωζτθαβ_^"), min_size=1, max_size=14),
+       size=st.sampled_from([6.5, 7.0, 8.0, 9.5, 10.0]), rotation=st.sampled_from([0.0, 90.0]),
+       va=st.sampled_from(["center_baseline", "center", "top", "baseline"]))
+def test_measured_text_boxes_are_matplotlibs_and_kept_across_figures(s, size, rotation, va):
+    """plots._measurer's sizes and boxes (kept across figures, plots._MEASURED) against a fresh Text's window extent
+    on a new figure's renderer: the same to float precision, from the memo as on first measurement."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.text import Text
+    from matplotlib.transforms import IdentityTransform
+
+    s = s.replace("$", "")
+    if not s.strip():
+        return
+    for _ in range(2):                       # (the second figure reads the kept sizes)
+        fig = Figure(figsize=(4.0, 3.0), dpi=100)
+        FigureCanvasAgg(fig)
+        r = fig.canvas.get_renderer()
+        t = fig.text(0.3, 0.4, s, fontsize=size, rotation=rotation, va=va)
+        measure = plots._measurer(fig, r)
+        bb = t.get_window_extent(r)
+        np.testing.assert_allclose(measure(t), (bb.width, bb.height), rtol=0, atol=1e-9)
+        ref = Text(0, 0, s, fontsize=size, rotation=rotation, va=va, transform=IdentityTransform())
+        ref.set_figure(fig)
+        e = ref.get_window_extent(r)
+        np.testing.assert_allclose(measure.extent(t, s), (e.x0, e.x1, e.y0, e.y1), rtol=0, atol=1e-9)
