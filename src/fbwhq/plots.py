@@ -971,30 +971,31 @@ def _tick_labels_drawn(axis, *, minor_flag: bool = False):
     return out, (major.get_offset() if not isinstance(axis.major.locator, NullLocator) else "")
 
 
-def _axis_tick_labels(axis, measure):
+def _axis_tick_labels(axis, measure, exact: bool):
     """The tick labels ``axis`` draws at its default side (label1: left / bottom) with their sizes, as
-    (position [px], (w, h) [px], offset from the spine [px]) and its offset text: the visible labels of the
-    major and of the minor ticks (each kind its own tick padding), from :func:`_tick_labels_drawn`."""
+    (position [px], (w, h) [px], offset from the spine [px]), all labels (:func:`_tick_labels_drawn`) and its
+    offset text. ``exact``: only the visible labels (a shared axis' inner ones are switched off), each
+    kind (major, minor) off the spine by its own ticks' padding; else every label by the major ticks'."""
     k = axis.axes.figure.dpi / 72.0
     labs, offset = _tick_labels_drawn(axis, minor_flag=True)
     major = axis.majorTicks[0]
-    minor = axis.minorTicks[0] if any(m for _, _, m in labs) else None
+    minor = axis.minorTicks[0] if exact and any(m for _, _, m in labs) else None
     out = []
     for p, s, m in labs:
-        tick = minor if m else major
-        if tick.label1.get_visible():
+        tick = minor if exact and m else major
+        if not exact or tick.label1.get_visible():
             out.append((p, measure(tick.label1, s), (tick.get_tick_padding() + tick.get_pad()) * k))
-    return out, labs, offset
+    return out, labs, offset, (major.get_tick_padding() + major.get_pad()) * k
 
 
-def _decorations(ax, measure, *, aligned: bool = False) -> tuple:
+def _decorations(ax, measure, *, exact: bool = False) -> tuple:
     """(left, right, bottom, top [px], tick labels) that ``ax``'s tick labels, axis labels, offset texts
     and title take beyond its (active) box, from the strings it will draw (:func:`_tick_labels_drawn`) as
-    matplotlib places them: tick labels ``tick padding + pad`` off the spine (the minor ones by the minor
-    ticks' padding; labels switched off, as a shared axis' inner ones, not counted), the axis label
-    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box);
-    ``aligned``: the y tick labels' boxes where their vertical alignment puts them (else centred on the
-    tick). For axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
+    matplotlib places them: tick labels ``tick padding + pad`` off the spine, the axis label
+    ``labelpad`` beyond the tick labels, the title where it is (``axes.titlepad`` above the box).
+    ``exact``: labels switched off (a shared axis' inner ones) not counted, the minor ones off the spine by
+    the minor ticks' padding, the y tick labels' boxes where their vertical alignment (center_baseline)
+    puts them (else: every label, by the major ticks' padding, centred on its tick). For axes with matplotlib's default sides (y ticks and label at the left, x at the bottom), as the figures
     laid out by :func:`_grid_layout` have them."""
     fig = ax.figure
     k = fig.dpi / 72.0
@@ -1003,14 +1004,15 @@ def _decorations(ax, measure, *, aligned: bool = False) -> tuple:
     ya, xa = ax.yaxis, ax.xaxis
     texts = []
     if ya.get_visible():
-        sized, labs, offset = _axis_tick_labels(ya, measure)
+        sized, labs, offset, off0 = _axis_tick_labels(ya, measure, exact)
         texts.append((tuple(t for _, t, _ in labs), offset))
-        left = max((off + w for _, (w, _), off in sized), default=0.0)
-        if aligned:                      # each label's box where its alignment (center_baseline) puts it
+        left = max((off + w for _, (w, _), off in sized), default=0.0 if exact else off0)
+        if exact:                      # each label's box where its alignment (center_baseline) puts it
             tick = ya.majorTicks[0]
             for p, s_, m in labs:
-                if tick.label1.get_visible():
-                    _, _, e0, e1 = measure.extent(ya.minorTicks[0].label1 if m else tick.label1, s_)
+                lab = ya.minorTicks[0].label1 if m else tick.label1
+                if lab.get_visible():
+                    _, _, e0, e1 = measure.extent(lab, s_)
                     top, bottom = max(top, p + e1 - box.y1), max(bottom, box.y0 - (p + e0))
         else:
             for p, (_, h), _ in sized:        # half a label above the top / below the bottom
@@ -1023,9 +1025,9 @@ def _decorations(ax, measure, *, aligned: bool = False) -> tuple:
         if oy:
             top = max(top, ya.OFFSETTEXTPAD * k + oy)
     if xa.get_visible():
-        sized, labs, offset = _axis_tick_labels(xa, measure)
+        sized, labs, offset, off0 = _axis_tick_labels(xa, measure, exact)
         texts.append((tuple(t for _, t, _ in labs), offset))
-        below = max((off + h for _, (_, h), off in sized), default=0.0)
+        below = max((off + h for _, (_, h), off in sized), default=0.0 if exact else off0)
         for p, (w, _), _ in sized:
             left = max(left, box.x0 - (p - w / 2))
             right = max(right, p + w / 2 - box.x1)
@@ -1172,7 +1174,7 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
     figure legend / title / caption. ``uniform``: one margin for all columns (rows), as ``tight_layout``
     gives. ``extras``: the axes' other artists in the layout (texts, annotations, legends inside or beside
     the axes, tick marks: :func:`_extra_overhangs`) count too, as constrained layout counts them, and the
-    y tick labels' boxes where their alignment puts them (:func:`_decorations` ``aligned``). ``grow``:
+    tick labels are measured as drawn (:func:`_decorations` ``exact``). ``grow``:
     from the second measurement on, each margin is the largest measured since (not the one measured at the
     guess): the places settle where two sets of ticks alternate (a narrower axes, fewer and narrower tick
     labels, a wider axes, ...) and leave room for every set measured; the measurement stops once it gives
@@ -1217,7 +1219,7 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
         for n in range(passes):
             dec, labels = [], []
             for ax, more in zip(axs, others):
-                d = _decorations(ax, measure, aligned=extras)
+                d = _decorations(ax, measure, exact=extras)
                 if extras:
                     e = _extra_overhangs(ax, renderer, more)
                     d = (*(max(a, b) for a, b in zip(d[:4], e)), d[4])
