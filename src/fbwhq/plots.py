@@ -1197,8 +1197,11 @@ def _grid_layout(fig, axs, nrows: int, ncols: int, *, edge: float, gap, right: f
     def place(L, R, B, T):
         inner_w = (W - right - 2 * edge - (ncols - 1) * gx - sum(L) - sum(R)) / ncols
         inner_h = (H - top - bottom - 2 * edge - (nrows - 1) * gy - sum(B) - sum(T)) / nrows
-        if inner_w <= 0 or inner_h <= 0:
-            raise ValueError(f"figure of {W:.0f} x {H:.0f} px too small for its axes' texts (margins {L, R, B, T})")
+        if extras and (inner_w <= 0 or inner_h <= 0):
+            from .errors import FbwhqError  # noqa: PLC0415
+
+            raise FbwhqError(f"figure of {W:.0f} x {H:.0f} px too small for its axes' texts: margins {L, R, B, T} px "
+                             "leave no room for the axes (expected a larger figure or shorter texts)")
         for ax, (i, j) in zip(axs, cells):
             x0 = edge + sum(L[:j]) + sum(R[:j]) + j * (inner_w + gx) + L[j]
             y1 = H - top - edge - sum(T[:i]) - sum(B[:i]) - i * (inner_h + gy) - T[i]
@@ -1248,12 +1251,19 @@ def _constrained_pads(fig, nrows: int, ncols: int) -> tuple:
     """(edge, (gap between columns, between rows)) [px] of constrained layout's default pads for an
     ``nrows`` x ``ncols`` grid: ``w_pad`` / ``h_pad`` at the figure's edges, and between neighbouring
     cells twice the larger of the pad and the half ``wspace`` / ``hspace`` share of a cell
-    (``get_margin_from_padding``; the rcParams' ``figure.constrained_layout.*``, 0.04167 in and 0.02)."""
+    (``get_margin_from_padding``): the figure's constrained-layout engine's parameters, else the rcParams'
+    ``figure.constrained_layout.*`` (0.04167 in and 0.02). Also returns ``h_pad`` [px] (edge, gap, h_pad)."""
     rc = matplotlib.rcParams
+    eng = fig.get_layout_engine()
+    par = eng.get() if eng is not None and hasattr(eng, "get") else {}
+
+    def get(name):
+        v = par.get(name)
+        return float((rc[f"figure.constrained_layout.{name}"] if v is None else v) or 0.0)
+
     dpi, W, H = fig.dpi, fig.bbox.width, fig.bbox.height
-    w_pad, h_pad = float(rc["figure.constrained_layout.w_pad"]) * dpi, float(rc["figure.constrained_layout.h_pad"]) * dpi
-    wsp, hsp = float(rc["figure.constrained_layout.wspace"] or 0.0), float(rc["figure.constrained_layout.hspace"] or 0.0)
-    return w_pad, (2 * max(w_pad, wsp / 2 / ncols * W), 2 * max(h_pad, hsp / 2 / nrows * H))
+    w_pad, h_pad, wsp, hsp = get("w_pad") * dpi, get("h_pad") * dpi, get("wspace"), get("hspace")
+    return w_pad, (2 * max(w_pad, wsp / 2 / ncols * W), 2 * max(h_pad, hsp / 2 / nrows * H)), h_pad
 
 
 def _constrained_grid(fig, axs, *, title=None, caption=None, guess=(63.0, 4.0, 19.0, 46.0)):
@@ -1271,8 +1281,7 @@ def _constrained_grid(fig, axs, *, title=None, caption=None, guess=(63.0, 4.0, 1
         return None
     axs = np.atleast_2d(np.asarray(axs, dtype=object))
     nrows, ncols = axs.shape
-    edge, gap = _constrained_pads(fig, nrows, ncols)
-    h_pad = float(matplotlib.rcParams["figure.constrained_layout.h_pad"]) * fig.dpi
+    edge, gap, h_pad = _constrained_pads(fig, nrows, ncols)
     renderer = fig.canvas.get_renderer()
     H = fig.bbox.height
     room = []
