@@ -974,11 +974,19 @@ def _tick_labels_drawn(axis, *, minor_flag: bool = False):
 def _axis_tick_labels(axis, measure, exact: bool):
     """The tick labels ``axis`` draws at its default side (label1: left / bottom) with their sizes, as
     (position [px], (w, h) [px], offset from the spine [px]), all labels (:func:`_tick_labels_drawn`) and its
-    offset text. ``exact``: only the visible labels (a shared axis' inner ones are switched off), each
-    kind (major, minor) off the spine by its own ticks' padding; else every label by the major ticks'."""
+    offset text. ``exact``: only the visible labels (a shared axis' inner ones are switched off) and a
+    visible offset text, each kind (major, minor) off the spine by its own ticks' padding; else every label
+    by the major ticks'."""
+    from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
     k = axis.axes.figure.dpi / 72.0
-    labs, offset = _tick_labels_drawn(axis, minor_flag=True)
     major = axis.majorTicks[0]
+    if exact and not major.label1.get_visible() and isinstance(axis.minor.locator, NullLocator):
+        # (no label drawn, as on a shared axis' inner side: the locators are not asked)
+        return [], [], "", (major.get_tick_padding() + major.get_pad()) * k
+    labs, offset = _tick_labels_drawn(axis, minor_flag=True)
+    if exact and not axis.offsetText.get_visible():
+        offset = ""
     minor = axis.minorTicks[0] if exact and any(m for _, _, m in labs) else None
     out = []
     for p, s, m in labs:
