@@ -181,7 +181,7 @@ _MEMO_LOCAL = threading.local()
 #: glyph bitmaps only, each keyed on the FT2Font object matplotlib hands out for the font (held in the
 #: entry, so its id is not reused) and every argument of the call. Which memos are on (tests switch
 #: them one by one); ``_TEXT_MEMO_MAX`` entries per memo at most (then it starts again).
-_TEXT_MEMOS: dict = {"metrics": {}, "layout": {}, "glyph": {}}
+_TEXT_MEMOS: dict = {"metrics": {}, "layout": {}, "glyph": {}, "text": {}}
 _TEXT_MEMO_KINDS = frozenset(_TEXT_MEMOS)
 _TEXT_MEMO_MAX = 50_000
 _TEXT_MEMO_CHECK: dict = {}
@@ -259,6 +259,145 @@ def _metrics_key(kind, font, size, dpi, s, flags):
     return (kind, id(font), size, dpi, s, flags)
 
 
+_TEXT_MATRICES: dict = {}
+
+
+def _text_matrix(angle):
+    """FreeType's transform matrix of a text at ``angle`` [deg] (no slant, no extend), computed as
+    ``RendererAgg._draw_text_glyphs_and_boxes`` computes it: (cos, sin, matrix array, matrix tuple)."""
+    hit = _TEXT_MATRICES.get(angle)
+    if hit is None:
+        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        m = (0x10000 * np.array([[cos, -sin], [sin, cos]]) @ [[1, 0], [0, 1]]).round().astype(int)
+        hit = _memo_put(_TEXT_MATRICES, angle, (cos, sin, m, tuple(m.ravel().tolist())))
+    return hit
+
+
+class _TextImage:
+    """A plain text's Agg pixels for one sub-pixel placement: its glyph bitmaps composed into coverage
+    images (``layers``: (image, left, top) in whole pixels from the first glyph's pixel, FreeType's y
+    upwards), each drawn with one ``draw_text_image`` call. A pixel covered by one glyph is in the first
+    layer; where glyphs cover a pixel in common, the second glyph's cover is in the second layer (and
+    so on): drawn in order, each pixel gets the covers of its glyphs blended one after the other in
+    the order matplotlib draws the glyphs (a zero cover leaves a pixel as it is), so the same bytes.
+    ``fonts``: the fonts the entry holds (their ids are then not reused) and ``last`` the glyph whose
+    place is each font's last transform (the state ``RendererAgg`` leaves the font in)."""
+    __slots__ = ("fonts", "layers", "last")
+
+    def __init__(self, fonts, layers, last):
+        self.fonts, self.layers, self.last = fonts, layers, last
+
+
+def _glyph_bitmaps(items, size, dpi, matrix, mkey, places, flags, mode):
+    """[(bitmap, left, top)] of the glyphs ``items`` ((font, glyph index, x, y)) at the 26.6 places
+    ``places``, as ``RendererAgg._draw_text_glyphs_and_boxes`` renders them, through the glyph memo
+    (:class:`_GlyphFont`'s, same keys); blank bitmaps left out (a zero cover draws nothing). Also
+    ({font id: font}, {font id: index of its last glyph})."""
+    memo = _TEXT_MEMOS["glyph"]
+    on = "glyph" in _TEXT_MEMO_KINDS
+    sz = (size, dpi)
+    parts, fonts, last = [], {}, {}
+    for i, ((font, glyph_index, _gx, _gy), (px, py)) in enumerate(zip(items, places)):
+        fid = id(font)
+        fonts[fid], last[fid] = font, i
+        key = (fid, sz, mkey, px & 63, py & 63, int(glyph_index), flags, mode)
+        hit = memo.get(key) if on else None
+        if hit is not None and hit[0] is font:
+            parts.append((hit[1], hit[2] + (px >> 6), hit[3] + (py >> 6)))
+            continue
+        font.set_size(size, dpi)
+        font._set_transform(matrix, [px, py])
+        bm = font._render_glyph(glyph_index, flags, mode)
+        buf = np.array(bm.buffer, copy=True)
+        if buf.size and buf.any():
+            if on:
+                _memo_put(memo, key, (font, buf, bm.left - (px >> 6), bm.top - (py >> 6)))
+            parts.append((buf, bm.left, bm.top))
+    return parts, fonts, last
+
+
+def _compose_text(items, size, dpi, matrix, mkey, places, bx, by, flags, mode, antialiased):
+    """:class:`_TextImage` of the glyphs ``items`` at the 26.6 places ``places``, relative to the whole
+    pixel (``bx``, ``by``) of the first glyph."""
+    parts, fonts, last = _glyph_bitmaps(items, size, dpi, matrix, mkey, places, flags, mode)
+    if not antialiased:
+        parts = [(b * 0xff, left, top) for b, left, top in parts]     # (as RendererAgg: MONO bitmaps are 0/1)
+    parts = [(b, left - bx, top - by) for b, left, top in parts]
+    if len(parts) <= 1:
+        return _TextImage(tuple(fonts.values()), tuple(parts), last)
+    x0 = min(left for _b, left, _t in parts)
+    x1 = max(left + b.shape[1] for b, left, _t in parts)
+    y0 = max(top for _b, _l, top in parts)
+    y1 = min(top - b.shape[0] for b, _l, top in parts)
+    shape = (y0 - y1, x1 - x0)
+    layers = [np.zeros(shape, np.uint8)]
+    depth = np.zeros(shape, np.uint8)
+    for b, left, top in parts:
+        rows, cols = slice(y0 - top, y0 - top + b.shape[0]), slice(left - x0, left - x0 + b.shape[1])
+        nz = b != 0
+        d = depth[rows, cols]
+        if not (d[nz]).any():              # (no pixel of this glyph covered yet: all in the first layer)
+            layers[0][rows, cols] |= b
+        else:
+            for level in range(int(d[nz].max()) + 1):
+                m = nz & (d == level)
+                if level == len(layers):
+                    layers.append(np.zeros(shape, np.uint8))
+                view = layers[level][rows, cols]
+                view[m] = b[m]
+        d += nz
+    out = [(layers[0], x0, y0)]
+    for img in layers[1:]:                 # (cropped to what they cover)
+        r, c = np.nonzero(img.any(axis=1))[0], np.nonzero(img.any(axis=0))[0]
+        out.append((np.ascontiguousarray(img[r[0]:r[-1] + 1, c[0]:c[-1] + 1]), x0 + c[0], y0 - r[0]))
+    return _TextImage(tuple(fonts.values()), tuple(out), last)
+
+
+def _blit_text(renderer, gc, x, y, angle, size, items, key):
+    """``RendererAgg._draw_text_glyphs_and_boxes`` of a plain text (the glyphs ``items`` of its layout,
+    memo key ``key``) from the text memo (:data:`_TEXT_MEMOS` ``"text"``): per text, angle, render mode
+    and the 26.6 places of its glyphs relative to the first glyph's whole pixel (so the same pixels,
+    shifted), one ``draw_text_image`` of the composed image (:class:`_TextImage`). Each font is left in
+    the state matplotlib leaves it in (size, transform of its last glyph). The same bytes as
+    matplotlib's (tests/test_plots_save.py; :func:`_text_memos_ok` checks sample texts)."""
+    from matplotlib.backends.backend_agg import get_hinting_flag
+    from matplotlib.ft2font import RenderMode
+
+    cos, sin, matrix, mkey = _text_matrix(angle)
+    height = renderer.height
+    places = [(round(0x40 * (x + dx * cos - dy * sin)), round(0x40 * (height - y + dx * sin + dy * cos)))
+              for _f, _g, dx, dy in items]
+    if not places:
+        return
+    bx, by = places[0][0] >> 6, places[0][1] >> 6
+    flags = get_hinting_flag()
+    antialiased = bool(gc.get_antialiased())
+    mode = RenderMode.NORMAL if antialiased else RenderMode.MONO
+    tkey = (key, mkey, flags, antialiased, tuple((px - (bx << 6), py - (by << 6)) for px, py in places))
+    memo = _TEXT_MEMOS["text"]
+    hit = memo.get(tkey)
+    if hit is None or any(f is not it[0] for f, it in zip(hit.fonts, _first_of_each_font(items))):
+        hit = _memo_put(memo, tkey, _compose_text(items, size, renderer.dpi, matrix, mkey, places, bx, by, flags,
+                                                  mode, antialiased))
+    draw = renderer._renderer.draw_text_image
+    h = int(height)
+    for img, left, top in hit.layers:
+        draw(img, left + bx, h - (top + by) + img.shape[0], 0, gc)
+    for font in hit.fonts:
+        font.set_size(size, renderer.dpi)
+        font._set_transform(matrix, list(places[hit.last[id(font)]]))
+
+
+def _first_of_each_font(items):
+    """The first glyph item of each font of ``items``, in order of first use."""
+    seen, out = set(), []
+    for it in items:
+        if id(it[0]) not in seen:
+            seen.add(id(it[0]))
+            out.append(it)
+    return out
+
+
 def _serving() -> bool:
     return getattr(_MEMO_LOCAL, "fig", None) is not None
 
@@ -311,6 +450,8 @@ def _text_memo_methods(orig):
         if hit is None or hit[0] is not font:
             items = font._layout(s, flags=flags, features=features, language=language)
             hit = _memo_put(memo, key, (font, tuple((it.ft_object, it.glyph_index, it.x, it.y) for it in items)))
+        if "text" in _TEXT_MEMO_KINDS:
+            return _blit_text(self, gc, x, y, angle, size, hit[1], key)
         self._draw_text_glyphs_and_boxes(gc, x, y, angle,
                                          ((f, size, g, 0, 1, gx, gy) for f, g, gx, gy in hit[1]), [])
 
