@@ -15,6 +15,11 @@ draws (bundled cases; the LOES fit from the synthetic pitch system of tests/test
   ``plots.tight_layout``, session 6) change no byte either (the makers are built with the memos
   switched off too);
 - the same figure twice gives the same bytes, and both files are complete (PNG chunks, SVG XML);
+- (session 8) a plain text's Agg pixels composed once per font, string, angle and sub-pixel places and drawn
+  with one image per layer of glyph covers (``plots._blit_text``): matplotlib's bytes (random texts, overlapping
+  glyphs, every figure kind; a wrong key fails); the SVG writer's fast start/element and the colour memo: the
+  SVG bytes of matplotlib's writer and ``to_hex`` (random element sequences, every figure kind; a wrong writer
+  fails its check and is not used);
 - (session 7) both files come from one drawing (``plots._PngAndSvg``), checked against the two-draw path of
   session 6 (``plots._save_figure_two_draws``): the PNG byte for byte; the SVG with the same elements and
   texts, every curve within 0.01 pt of the two-draw SVG's, every text (legends included) at the PNG's anchor
@@ -469,7 +474,7 @@ def _cold_and_warm(makers, kind, tmp_path, kinds, tag):
     return cold, warm, hits
 
 
-@pytest.mark.parametrize("memo", ("metrics", "layout", "glyph"))
+@pytest.mark.parametrize("memo", ("metrics", "layout", "glyph", "text"))
 @pytest.mark.parametrize("kind", TEXT_MEMO_KINDS)
 def test_each_text_memo_alone_changes_no_byte_cold_or_warm(tmp_path, makers, kind, memo):
     """Each text memo on its own against matplotlib's path (all three off), on a figure saved with
@@ -743,3 +748,210 @@ def test_a_rasterised_artist_goes_into_the_svg_as_the_two_draw_paths_image(tmp_p
     images = re.findall(rb"<image[^>]*>", svg)
     assert len(images) == 1 and re.sub(rb' id="[^"]*"', b"", images[0]) == \
         re.sub(rb' id="[^"]*"', b"", re.findall(rb"<image[^>]*>", ref)[0])
+
+
+# ---------------------------------------------------------------- session 8: text pixels composed once, SVG writer
+#
+# A plain text's Agg pixels are composed once per (font, size, string, angle, antialiasing, the 26.6 places of its
+# glyphs relative to the first glyph's whole pixel) and drawn with one draw_text_image per layer of covers
+# (plots._blit_text, plots._TextImage); matplotlib's own path (one draw_text_image per glyph) is the reference. The
+# SVG writer's start/element write each start tag at once, with memoised escaping (plots._fast_xml_methods; the
+# reference: matplotlib's writer, plots._FAST_SVG_WRITER = False); the SVG backend's colours from a memo of
+# matplotlib.colors.to_hex (plots._hex_memo).
+
+def _agg_texts(draw, texts, w=260, h=200):
+    """Pixels of ``texts`` ((s, size, angle, x, y, antialiased)) drawn with ``draw`` on one RendererAgg."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+
+    r = RendererAgg(w, h, 100)
+    gc = r.new_gc()
+    for s, size, angle, x, y, aa in texts:
+        gc.set_antialiased(aa)
+        draw(r, gc, x, y, s, FontProperties(size=size), angle, False)
+    gc.restore()
+    return bytes(r.buffer_rgba())
+
+
+def _memo_draw_text(kinds):
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    orig = {n: getattr(c, a) for n, (c, a) in plots._text_memo_targets().items()}
+    memo = plots._text_memo_methods(orig)
+    assert orig["draw_text"] is RendererAgg.draw_text
+
+    def draw(r, gc, x, y, s, prop, angle, ismath):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(plots._MEMO_LOCAL, "fig", True, raising=False)
+            mp.setattr(plots, "_TEXT_MEMO_KINDS", frozenset(kinds))
+            memo["draw_text"](r, gc, x, y, s, prop, angle, ismath)
+    return draw
+
+
+_OVERLAP_TEXT = "AVAWTyfij/rr"
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.text(_FONT_TEXT + _OVERLAP_TEXT + " ", min_size=1, max_size=9), st.floats(5.0, 14.0),
+                          st.sampled_from([0.0, 90.0, 30.0, -45.0, 180.0]), st.floats(-20.0, 250.0),
+                          st.floats(-20.0, 210.0), st.booleans()), min_size=1, max_size=6),
+       st.integers(0, 3))
+def test_a_texts_composed_pixels_are_matplotlibs_per_glyph_pixels(texts, shift):
+    """Random strings (overlapping glyph pairs among them), sizes, rotations, places (partly outside the
+    canvas), antialiasing: drawn by the text memo cold, then warm with every text moved by whole pixels
+    (answered from the memo), the bytes of matplotlib's RendererAgg.draw_text (one image per glyph)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    moved = [(s, size, a, x + shift, y - 2 * shift, aa) for s, size, a, x, y, aa in texts]
+    with _text_memos(("text",)):
+        cold = _agg_texts(_memo_draw_text(("text",)), texts)
+        assert cold == _agg_texts(RendererAgg.draw_text, texts)
+        n = len(plots._TEXT_MEMOS["text"])
+        warm = _agg_texts(_memo_draw_text(("text",)), moved)
+        assert len(plots._TEXT_MEMOS["text"]) == n            # (every text from the memo)
+        assert warm == _agg_texts(RendererAgg.draw_text, moved)
+
+
+def test_overlapping_glyph_covers_go_in_a_second_layer_and_keep_the_bytes():
+    """Where two glyphs cover a pixel in common the blend is not the sum of the covers: the text memo
+    draws the second glyph's cover in a second layer; drawn as one summed image, the bytes would differ
+    (so the test above can fail)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    texts = [("AVAWTy Te", 8.0, 90.0, 20.0 + 0.13 * k, 190.0 - 0.29 * k, True) for k in range(8)]
+    with _text_memos(("text",)):
+        got = _agg_texts(_memo_draw_text(("text",)), texts)
+        layered = [e for e in plots._TEXT_MEMOS["text"].values() if len(e.layers) > 1]
+        assert layered and got == _agg_texts(RendererAgg.draw_text, texts)
+        for e in layered:                  # one image of summed covers instead
+            img, left, top = e.layers[0]
+            img = img.astype(int)
+            for extra, l2, t2 in e.layers[1:]:
+                img[top - t2:top - t2 + extra.shape[0], l2 - left:l2 - left + extra.shape[1]] += extra
+            e.layers = ((np.minimum(img, 255).astype(np.uint8), left, top),)
+        assert _agg_texts(_memo_draw_text(("text",)), texts) != got
+
+
+def test_the_text_memo_serves_the_figures_and_changes_no_byte(tmp_path, makers):
+    """The report's figure kinds (rotated axis labels, legends, log-axis labels, Greek) saved with the
+    text memo on (empty, then filled by other figures) give the bytes of matplotlib's path, and the memo
+    is what drew them (entries made, fewer draw_text_image calls than glyphs)."""
+    for kind in TEXT_MEMO_KINDS:
+        with _text_memos(()):
+            plain = _save(plots.save_figure, makers[kind](), tmp_path / f"{kind}-plain.png")
+        cold, warm, sizes = _cold_and_warm(makers, kind, tmp_path, ("text", "glyph"), f"{kind}-text")
+        assert sizes["text"] > 0 and sizes["layout"] == 0
+        assert cold == plain and warm == plain
+
+
+def test_a_wrong_text_image_key_changes_bytes_and_fails_the_check(tmp_path, makers):
+    """With a text memo key that drops the glyphs' sub-pixel places, the figure's bytes change and the
+    check run before the memos are used rejects it (the save then takes matplotlib's path)."""
+    kind = "splane"              # (tick labels of one string at several sub-pixel places)
+    with _text_memos(()):
+        plain = _save(plots.save_figure, makers[kind](), tmp_path / "plain.png")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_text_image_key", lambda key, matrix, flags, aa, places, bx, by: (key, matrix, flags, aa))
+        mp.setattr(plots, "_TEXT_MEMO_CHECK", {"of": tuple(
+            getattr(c, a) for c, a in plots._text_memo_targets().values()), "ok": True})   # check skipped
+        _, warm, _ = _cold_and_warm(makers, kind, tmp_path, ("text",), "bad")
+        assert warm != plain
+        mp.setattr(plots, "_TEXT_MEMO_CHECK", {})                                         # check run
+        _, warm, _ = _cold_and_warm(makers, kind, tmp_path, ("text",), "checked")
+        assert plots._TEXT_MEMO_CHECK["ok"] is False
+        assert warm == plain
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_fast_svg_writer_and_colour_memo_write_matplotlibs_svg(tmp_path, makers, kind):
+    """Every figure kind's SVG (and PNG) with the fast writer and the colour memo as with matplotlib's
+    writer and to_hex: the same bytes; the writer was used (its start is the fast one)."""
+    used = []
+    real = plots._fast_xml_writer
+
+    def watch(svg):
+        real(svg)
+        used.append(vars(svg.writer).get("start") is not None)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_FAST_SVG_WRITER", False)
+        mp.setattr(plots, "_hex_memo", lambda to_hex: to_hex)
+        ref = _save(plots.save_figure, makers[kind](), tmp_path / "ref.png")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_fast_xml_writer", watch)
+        plots._HEX_MEMO.clear()
+        cold = _save(plots.save_figure, makers[kind](), tmp_path / "cold.png")
+        warm = _save(plots.save_figure, makers[kind](), tmp_path / "warm.png")
+    assert used and all(used)
+    assert cold == ref and warm == ref
+
+
+_XML_TEXT = st.text("ab<>&'\" =-#.;:()/ζ0", max_size=12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["g", "path", "text", "a&b", "use"]),
+                          st.dictionaries(st.sampled_from(["d", "style", "x", "clip-path", "k&"]),
+                                          st.one_of(_XML_TEXT, st.text("M 0.5 L", min_size=150, max_size=400)),
+                                          max_size=4),
+                          st.one_of(st.none(), _XML_TEXT), st.sampled_from(["element", "start", "end", "comment"])),
+                min_size=1, max_size=12))
+def test_the_fast_svg_writer_writes_what_matplotlibs_writes(ops):
+    """Random element sequences (attributes needing each kind of quoting, long path data, text, nested
+    starts, comments) written by matplotlib's writer and by the fast writer (twice: from its memo): the
+    same text."""
+    import matplotlib.backends.backend_svg as mod
+
+    def run(writer):
+        writer.start("svg")
+        for tag, attrib, text, op in ops:
+            if op == "element":
+                writer.element(tag, text, attrib)
+            elif op == "start":
+                writer.start(tag, attrib, **({"id": text} if text else {}))
+            elif op == "end" and len(writer._XMLWriter__tags) > 1:
+                writer.end()
+            elif op == "comment":
+                writer.comment(text or "")
+        writer.close(0)
+
+    ref, new = io.StringIO(), io.StringIO()
+    run(mod._XMLWriter(ref))
+    for _ in range(2):
+        w = mod._XMLWriter(new)
+        w.start, w.element = plots._fast_xml_methods(w, mod)
+        run(w)
+    assert new.getvalue() == ref.getvalue() * 2
+
+
+def test_a_wrong_fast_svg_writer_fails_its_check_and_is_not_used(tmp_path, makers):
+    """A fast writer that writes other text (tags upper-cased) fails the check on a sample, and the save
+    then writes with matplotlib's writer (the same SVG as with the fast writer switched off)."""
+    import matplotlib.backends.backend_svg as mod
+
+    def wrong(writer, m):
+        start, element = good(writer, m)
+        return (lambda tag, attrib=None, **extra: start(tag.upper(), attrib, **extra)), element
+
+    good = plots._fast_xml_methods
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_fast_xml_methods", wrong)
+        mp.setattr(plots, "_XML_CHECK", {})
+        assert plots._fast_xml_ok(mod) is False
+        fig = makers["ladder"]()
+        svg = _save(plots.save_figure, fig, tmp_path / "a.png")[1]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_FAST_SVG_WRITER", False)
+        ref = _save(plots.save_figure, makers["ladder"](), tmp_path / "b.png")[1]
+    assert svg == ref
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(0.0, 1.0), min_size=3, max_size=4), st.booleans(), st.sampled_from([tuple, list, np.array]))
+def test_the_colour_memo_is_to_hex(c, keep_alpha, kind):
+    import matplotlib.colors as mcolors
+
+    memo = plots._hex_memo(mcolors.to_hex)
+    for _ in range(2):
+        assert memo(kind(c), keep_alpha) == mcolors.to_hex(kind(c), keep_alpha)
+    assert memo("C1") == mcolors.to_hex("C1") and memo("red", True) == mcolors.to_hex("red", True)

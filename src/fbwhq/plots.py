@@ -353,6 +353,13 @@ def _compose_text(items, size, dpi, matrix, mkey, places, bx, by, flags, mode, a
     return _TextImage(tuple(fonts.values()), tuple(out), last)
 
 
+def _text_image_key(key, matrix, flags, antialiased, places, bx, by):
+    """The text memo's key: the layout memo's ``key`` (font, size, dpi, string, ...), the transform
+    ``matrix``, load flags, antialiasing and the glyphs' 26.6 places relative to the first glyph's whole
+    pixel (``bx``, ``by``)."""
+    return (key, matrix, flags, antialiased, tuple((px - (bx << 6), py - (by << 6)) for px, py in places))
+
+
 def _blit_text(renderer, gc, x, y, angle, size, items, key):
     """``RendererAgg._draw_text_glyphs_and_boxes`` of a plain text (the glyphs ``items`` of its layout,
     memo key ``key``) from the text memo (:data:`_TEXT_MEMOS` ``"text"``): per text, angle, render mode
@@ -373,7 +380,7 @@ def _blit_text(renderer, gc, x, y, angle, size, items, key):
     flags = get_hinting_flag()
     antialiased = bool(gc.get_antialiased())
     mode = RenderMode.NORMAL if antialiased else RenderMode.MONO
-    tkey = (key, mkey, flags, antialiased, tuple((px - (bx << 6), py - (by << 6)) for px, py in places))
+    tkey = _text_image_key(key, mkey, flags, antialiased, places, bx, by)
     memo = _TEXT_MEMOS["text"]
     hit = memo.get(tkey)
     if hit is None or any(f is not it[0] for f, it in zip(hit.fonts, _first_of_each_font(items))):
@@ -433,8 +440,10 @@ def _text_memo_methods(orig):
         return hit[1]
 
     def agg_draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-        # RendererAgg.draw_text with the font's layout of ``s`` (glyphs and their offsets) from the memo
-        if ismath or not _serving() or "layout" not in _TEXT_MEMO_KINDS:
+        # RendererAgg.draw_text with the font's layout of ``s`` (glyphs and their offsets) from the memo,
+        # and (text memo) the text's pixels composed once per sub-pixel place (_blit_text)
+        kinds = _TEXT_MEMO_KINDS
+        if ismath or not _serving() or ("layout" not in kinds and "text" not in kinds):
             return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
         font = self._prepare_font(prop)
         flags = get_hinting_flag()
@@ -444,13 +453,15 @@ def _text_memo_methods(orig):
         memo = _TEXT_MEMOS["layout"]
         try:
             key = _layout_key(font, size, self.dpi, s, flags, features, language)
-            hit = memo.get(key)
+            hit = memo.get(key) if "layout" in kinds else None
         except TypeError:                  # (features or language not hashable)
             return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
         if hit is None or hit[0] is not font:
             items = font._layout(s, flags=flags, features=features, language=language)
-            hit = _memo_put(memo, key, (font, tuple((it.ft_object, it.glyph_index, it.x, it.y) for it in items)))
-        if "text" in _TEXT_MEMO_KINDS:
+            hit = (font, tuple((it.ft_object, it.glyph_index, it.x, it.y) for it in items))
+            if "layout" in kinds:
+                _memo_put(memo, key, hit)
+        if "text" in kinds:
             return _blit_text(self, gc, x, y, angle, size, hit[1], key)
         self._draw_text_glyphs_and_boxes(gc, x, y, angle,
                                          ((f, size, g, 0, 1, gx, gy) for f, g, gx, gy in hit[1]), [])
@@ -495,7 +506,8 @@ def _text_memo_sample(draw_text, metrics):
             ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("ωn [rad/s]", 8.0, 90.0, True, False),
             ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("Level 3", 6.5, 30.0, False, False),
             ("$10^{-1}$", 8.0, 0.0, True, True), ("a", 9.0, 0.0, True, False), ("10", 8.0, 0.0, True, False),
-            ("100", 8.0, 0.0, True, False), ("10", 9.5, 0.0, True, False))):
+            ("100", 8.0, 0.0, True, False), ("10", 9.5, 0.0, True, False),
+            ("AVAWTy Te", 8.0, 90.0, True, False))):     # (glyph covers overlapping: a second layer)
         prop = FontProperties(size=size)
         gc.set_antialiased(aa)
         for dx in (0.0, 0.37, 1.0, 5.37):
@@ -574,6 +586,30 @@ def _text_key(text, renderer):
             text._parse_math, text.get_transform_rotates_text())
 
 
+#: ``matplotlib.colors.to_hex`` of numeric colours (tuples, lists, arrays of 3 or 4 numbers), kept
+#: across saves: the SVG backend formats a colour per element (``rgb2hex``), most of them the same few.
+_HEX_MEMO: dict = {}
+
+
+def _hex_memo(to_hex):
+    """``to_hex`` (matplotlib's) answered from :data:`_HEX_MEMO` for numeric colours (a pure function of
+    the numbers: no colour cycle, no names); any other colour goes to ``to_hex`` itself."""
+    def rgb2hex(c, keep_alpha=False):
+        if isinstance(c, (tuple, list, np.ndarray)) and len(c) in (3, 4):
+            try:
+                key = (tuple([float(v) for v in c]), bool(keep_alpha))
+            except (TypeError, ValueError):
+                return to_hex(c, keep_alpha)
+            hit = _HEX_MEMO.get(key)
+            if hit is None:
+                hit = _memo_put(_HEX_MEMO, key, to_hex(c, keep_alpha))
+            return hit
+        return to_hex(c, keep_alpha)
+
+    rgb2hex.__wrapped__ = to_hex
+    return rgb2hex
+
+
 @contextlib.contextmanager
 def _save_memos(fig):
     """Within the block, the tick updates and text layouts of ``fig`` (and only of ``fig``, only in
@@ -639,6 +675,12 @@ def _save_memos(fig):
                 for name, (cls, attr) in targets.items():
                     if _is_matplotlibs(orig[name]):      # (a method someone else replaced stays theirs)
                         setattr(cls, attr, memo[name])
+            import matplotlib.backends.backend_svg as backend_svg
+            import matplotlib.colors as mcolors
+
+            _MEMO_STATE["hex"] = backend_svg.rgb2hex
+            if backend_svg.rgb2hex is mcolors.to_hex:  # (matplotlib's own: its memo; else left as it is)
+                backend_svg.rgb2hex = _hex_memo(mcolors.to_hex)
         _MEMO_STATE["depth"] += 1
     _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
     try:
@@ -652,6 +694,9 @@ def _save_memos(fig):
                 targets, orig = _MEMO_STATE["text"]
                 for name, (cls, attr) in targets.items():
                     setattr(cls, attr, orig[name])
+                import matplotlib.backends.backend_svg as backend_svg
+
+                backend_svg.rgb2hex = _MEMO_STATE["hex"]
 
 
 def _execute_layout(fig: Figure) -> None:
@@ -734,6 +779,105 @@ class _SvgText:
 
     def __getattr__(self, name):
         return getattr(self._text, name)
+
+
+#: Escaped SVG names and quoted attribute values (``backend_svg._escape_cdata``,
+#: ``_quote_escape_attrib``) of strings up to ``_XML_MEMO_LEN`` characters, kept across saves.
+_XML_MEMO: dict = {"cdata": {}, "attrib": {}}
+_XML_MEMO_LEN = 160
+_XML_CHECK: dict = {}
+
+
+def _fast_xml_methods(writer, mod):
+    """(start, element) for the SVG writer ``writer`` (``mod._XMLWriter``, matplotlib's): the same text
+    written as its own ``start`` and ``element`` write it, each start tag in one ``write`` and the
+    escaping of names and short attribute values taken from :data:`_XML_MEMO`."""
+    esc, quote = mod._escape_cdata, mod._quote_escape_attrib
+    write, flush, tags = writer._XMLWriter__write, writer._XMLWriter__flush, writer._XMLWriter__tags
+    indentation = writer._XMLWriter__indentation
+    cdata, attrs, longest = _XML_MEMO["cdata"], _XML_MEMO["attrib"], _XML_MEMO_LEN
+    data, end = writer.data, writer.end
+
+    def start(tag, attrib=None, **extra):
+        flush()
+        t = cdata.get(tag)
+        if t is None:
+            t = _memo_put(cdata, tag, esc(tag))
+        writer._XMLWriter__data = []
+        tags.append(t)
+        out = [indentation[:len(tags) - 1], "<", t]
+        items = ({**attrib, **extra} if attrib else extra).items() if extra else (attrib.items() if attrib else ())
+        for k, v in items:
+            if v:
+                ek = cdata.get(k)
+                if ek is None:
+                    ek = _memo_put(cdata, k, esc(k))
+                if len(v) <= longest:
+                    qv = attrs.get(v)
+                    if qv is None:
+                        qv = _memo_put(attrs, v, quote(v))
+                else:
+                    qv = quote(v)
+                out.append(f" {ek}={qv}")
+        write("".join(out))
+        writer._XMLWriter__open = 1
+        return len(tags) - 1
+
+    def element(tag, text=None, attrib=None, **extra):
+        start(tag, {} if attrib is None else attrib, **extra)
+        if text:
+            data(text)
+        end(indent=False)
+
+    return start, element
+
+
+def _xml_sample(writer):
+    w = writer
+    w.start("svg", {"xmlns": "http://www.w3.org/2000/svg", "width": "10pt", "e": ""}, version="1.1")
+    w.comment("a -- b & <c>")
+    w.start("g", id="a&b")
+    w.element("path", d="M 0 0 L 1 1 " * 30, style="fill: #ff0000; stroke: 'x'", **{"clip-path": 'url(#p"1)'})
+    w.element("text", "ζ < 1 & \"q\"", {"x": "1", "y": "2", "style": "font: 'DejaVu Sans'"})
+    w.start("defs")
+    w.end("defs")
+    w.element("rect", attrib={"a": "b\"'c"})
+    w.data("x & y")
+    w.end("g")
+    w.close(0)
+
+
+def _fast_xml_ok(mod) -> bool:
+    """Whether :func:`_fast_xml_methods` write a sample (attributes quoted each way, escapes, long and
+    short values, comments, text, nested and empty elements) as matplotlib's writer does: once per
+    writer class; where not, the writer's own methods."""
+    import io
+
+    cls = getattr(mod, "_XMLWriter", None)
+    if _XML_CHECK.get("of") != (cls, getattr(cls, "start", None), getattr(cls, "element", None)):
+        _XML_CHECK.clear()
+        _XML_CHECK["of"] = (cls, getattr(cls, "start", None), getattr(cls, "element", None))
+        try:
+            ref, new = io.StringIO(), io.StringIO()
+            _xml_sample(cls(ref))
+            w = cls(new)
+            w.start, w.element = _fast_xml_methods(w, mod)
+            _xml_sample(w)
+            _xml_sample(w)              # (again: from the memo)
+            _xml_sample(cls(ref))
+            _XML_CHECK["ok"] = ref.getvalue() == new.getvalue()
+        except Exception:                  # (another matplotlib: its own writer)
+            _XML_CHECK["ok"] = False
+    return _XML_CHECK["ok"]
+
+
+def _fast_xml_writer(svg) -> None:
+    """The SVG renderer ``svg``'s writer given :func:`_fast_xml_methods` (on that writer object only)
+    where :func:`_fast_xml_ok`."""
+    import matplotlib.backends.backend_svg as mod  # noqa: PLC0415
+
+    if isinstance(svg.writer, getattr(mod, "_XMLWriter", ())) and _fast_xml_ok(mod):
+        svg.writer.start, svg.writer.element = _fast_xml_methods(svg.writer, mod)
 
 
 class _PngAndSvg:
@@ -876,11 +1020,15 @@ class _PngAndSvg:
                 attrib = {**(attrib or {}), "textLength": _svg_number(width), "lengthAdjust": "spacingAndGlyphs"}
             return element(tag, text, attrib, **extra)
 
+        own = vars(writer).get("element")      # (the writer's fast element, if it has one)
         writer.element = with_length
         try:
             svg.draw_text(self._gc(gc), x * k, y * k, s, prop, angle, ismath=ismath, mtext=m)
         finally:
-            del writer.element
+            if own is None:
+                del writer.element
+            else:
+                writer.element = own
 
 
 def _svg_number(x: float) -> str:
@@ -894,6 +1042,11 @@ def _one_draw_possible(fig: Figure) -> bool:
     rc = matplotlib.rcParams
     return (rc["savefig.bbox"] is None and not rc["savefig.transparent"]
             and all(str(rc[f"savefig.{c}"]) == "auto" for c in ("facecolor", "edgecolor")))
+
+
+#: The one-drawing save writes its SVG with :func:`_fast_xml_writer` (False: matplotlib's writer as it is;
+#: the same bytes: tests/test_plots_save.py).
+_FAST_SVG_WRITER = True
 
 
 def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
@@ -923,6 +1076,8 @@ def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
             try:
                 with open(svg_path, "w", encoding="utf-8") as fh:
                     svg = RendererSVG(w * 72, h * 72, fh, image_dpi=dpi, metadata=dict(_SVG_METADATA))
+                    if _FAST_SVG_WRITER:
+                        _fast_xml_writer(svg)
                     fig.draw(_PngAndSvg(agg, svg, dpi))
                     svg.finalize()
             finally:
