@@ -5,9 +5,9 @@
 The figures are the ones ``fbwhq report CASE ... --design`` draws (every kind of fbwhq.report.build:
 s-planes, c.g. loci, design s-plane, steps, LOES fit, bandwidth chart, and the index's ladders,
 Dutch-roll planes, CAP charts), built by ``build_report`` from the robust designs stored in a design
-cache (``{"case": id, "result": DesignResult.to_dict()}`` files; default /tmp/s6/designs, cases
-1a 1d 2e 2g). The revision's plots.py (``git show REV:src/fbwhq/plots.py``, default 9923d4a, the
-session-6 base) is loaded beside this tree's as ``fbwhq._plots_rev``.
+cache (``{"case": id, "result": DesignResult.to_dict()}`` files; default /tmp/s8/cache, cases
+1a 1d 2e 2g). The revision's plots.py (``git show REV:src/fbwhq/plots.py``, default 0b668c0, the
+session-8 base) is loaded beside this tree's as ``fbwhq._plots_rev``.
 
 Default: the figures are captured (pickled) just before they are saved; each is then unpickled afresh
 and saved alternately by the revision's ``save_figure`` and by this tree's, ``--repeat`` times
@@ -163,8 +163,8 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cases", nargs="*", default=["1a", "1d", "2e", "2g"])
-    ap.add_argument("--cache", default="/tmp/s6/designs", help="design cache folder (read only)")
-    ap.add_argument("--rev", default="9923d4a", help="git revision of the plots.py to compare with")
+    ap.add_argument("--cache", default="/tmp/s8/cache", help="design cache folder (read only)")
+    ap.add_argument("--rev", default="0b668c0", help="git revision of the plots.py to compare with")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--draw", action="store_true", help="whole build_report runs instead of the saves alone")
     ap.add_argument("--out", default=None, help="write the Markdown table here")

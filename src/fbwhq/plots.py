@@ -177,18 +177,20 @@ def _layout_kept(fig: Figure):
 _MEMO_LOCK = threading.RLock()
 _MEMO_STATE = {"depth": 0, "saved": None}
 _MEMO_LOCAL = threading.local()
-#: Text measured and drawn, kept across the saves of this process (:func:`_save_memos`): numbers and
-#: glyph bitmaps only, each keyed on the FT2Font object matplotlib hands out for the font (held in the
-#: entry, so its id is not reused) and every argument of the call. Which memos are on (tests switch
-#: them one by one); ``_TEXT_MEMO_MAX`` entries per memo at most (then it starts again).
+#: Text measured and drawn, kept across the saves of this process (:func:`_save_memos`): numbers,
+#: glyph bitmaps and texts' composed pixels ("text", :class:`_TextImage`) only, each keyed on the FT2Font
+#: object matplotlib hands out for the font (held in the entry, so its id is not reused) and every
+#: argument of the call. Which memos are on (tests switch them one by one); ``_TEXT_MEMO_MAX`` entries
+#: per memo at most (then it starts again; ``_TEXT_IMAGE_MAX`` for the texts' pixels: ~1 kB each).
 _TEXT_MEMOS: dict = {"metrics": {}, "layout": {}, "glyph": {}, "text": {}}
 _TEXT_MEMO_KINDS = frozenset(_TEXT_MEMOS)
 _TEXT_MEMO_MAX = 50_000
+_TEXT_IMAGE_MAX = 20_000
 _TEXT_MEMO_CHECK: dict = {}
 
 
-def _memo_put(memo: dict, key, value):
-    if len(memo) >= _TEXT_MEMO_MAX:
+def _memo_put(memo: dict, key, value, most: int | None = None):
+    if len(memo) >= (_TEXT_MEMO_MAX if most is None else most):
         memo.clear()
     memo[key] = value
     return value
@@ -364,7 +366,8 @@ def _blit_text(renderer, gc, x, y, angle, size, items, key):
     """``RendererAgg._draw_text_glyphs_and_boxes`` of a plain text (the glyphs ``items`` of its layout,
     memo key ``key``) from the text memo (:data:`_TEXT_MEMOS` ``"text"``): per text, angle, render mode
     and the 26.6 places of its glyphs relative to the first glyph's whole pixel (so the same pixels,
-    shifted), one ``draw_text_image`` of the composed image (:class:`_TextImage`). Each font is left in
+    shifted), one ``draw_text_image`` per layer of the composed covers (:class:`_TextImage`; one layer
+    but where glyphs overlap) instead of one per glyph. Each font is left in
     the state matplotlib leaves it in (size, transform of its last glyph). The same bytes as
     matplotlib's (tests/test_plots_save.py; :func:`_text_memos_ok` checks sample texts)."""
     from matplotlib.backends.backend_agg import get_hinting_flag
@@ -385,7 +388,7 @@ def _blit_text(renderer, gc, x, y, angle, size, items, key):
     hit = memo.get(tkey)
     if hit is None or any(f is not it[0] for f, it in zip(hit.fonts, _first_of_each_font(items))):
         hit = _memo_put(memo, tkey, _compose_text(items, size, renderer.dpi, matrix, mkey, places, bx, by, flags,
-                                                  mode, antialiased))
+                                                  mode, antialiased), _TEXT_IMAGE_MAX)
     draw = renderer._renderer.draw_text_image
     h = int(height)
     for img, left, top in hit.layers:
@@ -621,7 +624,9 @@ def _save_memos(fig):
     Also while a save runs, text measured and drawn is kept across the saves of the process
     (:data:`_TEXT_MEMOS`, in this thread, for any figure: values that depend only on the font and the
     call's arguments): the Agg and ``TextToPath`` (SVG) extents of a string, Agg's glyph layout of a
-    string (``FT2Font._layout``) and each glyph's bitmap per sub-pixel offset (:class:`_GlyphFont`);
+    string (``FT2Font._layout``), each glyph's bitmap per sub-pixel offset (:class:`_GlyphFont`) and a
+    plain text's composed pixels per sub-pixel place of its glyphs (:func:`_blit_text`); the SVG
+    backend's colour strings (:func:`_hex_memo`);
     matplotlib keeps none of these beyond one renderer (one figure and format), and the report's
     figures share most of their strings (tick labels, legends, axis labels). They replace matplotlib's
     methods only where these are matplotlib's own and only after a check that they draw and measure
@@ -779,105 +784,6 @@ class _SvgText:
 
     def __getattr__(self, name):
         return getattr(self._text, name)
-
-
-#: Escaped SVG names and quoted attribute values (``backend_svg._escape_cdata``,
-#: ``_quote_escape_attrib``) of strings up to ``_XML_MEMO_LEN`` characters, kept across saves.
-_XML_MEMO: dict = {"cdata": {}, "attrib": {}}
-_XML_MEMO_LEN = 160
-_XML_CHECK: dict = {}
-
-
-def _fast_xml_methods(writer, mod):
-    """(start, element) for the SVG writer ``writer`` (``mod._XMLWriter``, matplotlib's): the same text
-    written as its own ``start`` and ``element`` write it, each start tag in one ``write`` and the
-    escaping of names and short attribute values taken from :data:`_XML_MEMO`."""
-    esc, quote = mod._escape_cdata, mod._quote_escape_attrib
-    write, flush, tags = writer._XMLWriter__write, writer._XMLWriter__flush, writer._XMLWriter__tags
-    indentation = writer._XMLWriter__indentation
-    cdata, attrs, longest = _XML_MEMO["cdata"], _XML_MEMO["attrib"], _XML_MEMO_LEN
-    data, end = writer.data, writer.end
-
-    def start(tag, attrib=None, **extra):
-        flush()
-        t = cdata.get(tag)
-        if t is None:
-            t = _memo_put(cdata, tag, esc(tag))
-        writer._XMLWriter__data = []
-        tags.append(t)
-        out = [indentation[:len(tags) - 1], "<", t]
-        items = ({**attrib, **extra} if attrib else extra).items() if extra else (attrib.items() if attrib else ())
-        for k, v in items:
-            if v:
-                ek = cdata.get(k)
-                if ek is None:
-                    ek = _memo_put(cdata, k, esc(k))
-                if len(v) <= longest:
-                    qv = attrs.get(v)
-                    if qv is None:
-                        qv = _memo_put(attrs, v, quote(v))
-                else:
-                    qv = quote(v)
-                out.append(f" {ek}={qv}")
-        write("".join(out))
-        writer._XMLWriter__open = 1
-        return len(tags) - 1
-
-    def element(tag, text=None, attrib=None, **extra):
-        start(tag, {} if attrib is None else attrib, **extra)
-        if text:
-            data(text)
-        end(indent=False)
-
-    return start, element
-
-
-def _xml_sample(writer):
-    w = writer
-    w.start("svg", {"xmlns": "http://www.w3.org/2000/svg", "width": "10pt", "e": ""}, version="1.1")
-    w.comment("a -- b & <c>")
-    w.start("g", id="a&b")
-    w.element("path", d="M 0 0 L 1 1 " * 30, style="fill: #ff0000; stroke: 'x'", **{"clip-path": 'url(#p"1)'})
-    w.element("text", "ζ < 1 & \"q\"", {"x": "1", "y": "2", "style": "font: 'DejaVu Sans'"})
-    w.start("defs")
-    w.end("defs")
-    w.element("rect", attrib={"a": "b\"'c"})
-    w.data("x & y")
-    w.end("g")
-    w.close(0)
-
-
-def _fast_xml_ok(mod) -> bool:
-    """Whether :func:`_fast_xml_methods` write a sample (attributes quoted each way, escapes, long and
-    short values, comments, text, nested and empty elements) as matplotlib's writer does: once per
-    writer class; where not, the writer's own methods."""
-    import io
-
-    cls = getattr(mod, "_XMLWriter", None)
-    if _XML_CHECK.get("of") != (cls, getattr(cls, "start", None), getattr(cls, "element", None)):
-        _XML_CHECK.clear()
-        _XML_CHECK["of"] = (cls, getattr(cls, "start", None), getattr(cls, "element", None))
-        try:
-            ref, new = io.StringIO(), io.StringIO()
-            _xml_sample(cls(ref))
-            w = cls(new)
-            w.start, w.element = _fast_xml_methods(w, mod)
-            _xml_sample(w)
-            _xml_sample(w)              # (again: from the memo)
-            _xml_sample(cls(ref))
-            _XML_CHECK["ok"] = ref.getvalue() == new.getvalue()
-        except Exception:                  # (another matplotlib: its own writer)
-            _XML_CHECK["ok"] = False
-    return _XML_CHECK["ok"]
-
-
-def _fast_xml_writer(svg) -> None:
-    """The SVG renderer ``svg``'s writer given :func:`_fast_xml_methods` (on that writer object only)
-    where :func:`_fast_xml_ok`."""
-    import matplotlib.backends.backend_svg as mod  # noqa: PLC0415
-
-    if isinstance(svg.writer, getattr(mod, "_XMLWriter", ())) and _fast_xml_ok(mod):
-        svg.writer.start, svg.writer.element = _fast_xml_methods(svg.writer, mod)
 
 
 class _PngAndSvg:
@@ -1044,6 +950,105 @@ def _one_draw_possible(fig: Figure) -> bool:
             and all(str(rc[f"savefig.{c}"]) == "auto" for c in ("facecolor", "edgecolor")))
 
 
+#: Escaped SVG names and quoted attribute values (``backend_svg._escape_cdata``,
+#: ``_quote_escape_attrib``) of strings up to ``_XML_MEMO_LEN`` characters, kept across saves.
+_XML_MEMO: dict = {"cdata": {}, "attrib": {}}
+_XML_MEMO_LEN = 160
+_XML_CHECK: dict = {}
+
+
+def _fast_xml_methods(writer, mod):
+    """(start, element) for the SVG writer ``writer`` (``mod._XMLWriter``, matplotlib's): the same text
+    written as its own ``start`` and ``element`` write it, each start tag in one ``write`` and the
+    escaping of names and short attribute values taken from :data:`_XML_MEMO`."""
+    esc, quote = mod._escape_cdata, mod._quote_escape_attrib
+    write, flush, tags = writer._XMLWriter__write, writer._XMLWriter__flush, writer._XMLWriter__tags
+    indentation = writer._XMLWriter__indentation
+    cdata, attrs, longest = _XML_MEMO["cdata"], _XML_MEMO["attrib"], _XML_MEMO_LEN
+    data, end = writer.data, writer.end
+
+    def start(tag, attrib=None, **extra):
+        flush()
+        t = cdata.get(tag)
+        if t is None:
+            t = _memo_put(cdata, tag, esc(tag))
+        writer._XMLWriter__data = []
+        tags.append(t)
+        out = [indentation[:len(tags) - 1], "<", t]
+        items = ({**attrib, **extra} if attrib else extra).items() if extra else (attrib.items() if attrib else ())
+        for k, v in items:
+            if v:
+                ek = cdata.get(k)
+                if ek is None:
+                    ek = _memo_put(cdata, k, esc(k))
+                if len(v) <= longest:
+                    qv = attrs.get(v)
+                    if qv is None:
+                        qv = _memo_put(attrs, v, quote(v))
+                else:
+                    qv = quote(v)
+                out.append(f" {ek}={qv}")
+        write("".join(out))
+        writer._XMLWriter__open = 1
+        return len(tags) - 1
+
+    def element(tag, text=None, attrib=None, **extra):
+        start(tag, {} if attrib is None else attrib, **extra)
+        if text:
+            data(text)
+        end(indent=False)
+
+    return start, element
+
+
+def _xml_sample(writer):
+    w = writer
+    w.start("svg", {"xmlns": "http://www.w3.org/2000/svg", "width": "10pt", "e": ""}, version="1.1")
+    w.comment("a -- b & <c>")
+    w.start("g", id="a&b")
+    w.element("path", d="M 0 0 L 1 1 " * 30, style="fill: #ff0000; stroke: 'x'", **{"clip-path": 'url(#p"1)'})
+    w.element("text", "ζ < 1 & \"q\"", {"x": "1", "y": "2", "style": "font: 'DejaVu Sans'"})
+    w.start("defs")
+    w.end("defs")
+    w.element("rect", attrib={"a": "b\"'c"})
+    w.data("x & y")
+    w.end("g")
+    w.close(0)
+
+
+def _fast_xml_ok(mod) -> bool:
+    """Whether :func:`_fast_xml_methods` write a sample (attributes quoted each way, escapes, long and
+    short values, comments, text, nested and empty elements) as matplotlib's writer does: once per
+    writer class; where not, the writer's own methods."""
+    import io
+
+    cls = getattr(mod, "_XMLWriter", None)
+    if _XML_CHECK.get("of") != (cls, getattr(cls, "start", None), getattr(cls, "element", None)):
+        _XML_CHECK.clear()
+        _XML_CHECK["of"] = (cls, getattr(cls, "start", None), getattr(cls, "element", None))
+        try:
+            ref, new = io.StringIO(), io.StringIO()
+            _xml_sample(cls(ref))
+            w = cls(new)
+            w.start, w.element = _fast_xml_methods(w, mod)
+            _xml_sample(w)
+            _xml_sample(w)              # (again: from the memo)
+            _xml_sample(cls(ref))
+            _XML_CHECK["ok"] = ref.getvalue() == new.getvalue()
+        except Exception:                  # (another matplotlib: its own writer)
+            _XML_CHECK["ok"] = False
+    return _XML_CHECK["ok"]
+
+
+def _fast_xml_writer(svg) -> None:
+    """The SVG renderer ``svg``'s writer given :func:`_fast_xml_methods` (on that writer object only)
+    where :func:`_fast_xml_ok`."""
+    import matplotlib.backends.backend_svg as mod  # noqa: PLC0415
+
+    if isinstance(svg.writer, getattr(mod, "_XMLWriter", ())) and _fast_xml_ok(mod):
+        svg.writer.start, svg.writer.element = _fast_xml_methods(svg.writer, mod)
+
+
 #: The one-drawing save writes its SVG with :func:`_fast_xml_writer` (False: matplotlib's writer as it is;
 #: the same bytes: tests/test_plots_save.py).
 _FAST_SVG_WRITER = True
@@ -1098,8 +1103,9 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bo
     :func:`save_png` writes, and the SVG is the same picture (every artist where the PNG drew it, each
     plain text given the width the PNG drew it at). The layout engine (constrained layout) runs once,
     measuring each text as the larger of the PNG's and the SVG's extent (:func:`_layout_renderer`). Tick
-    updates, text layouts and parsed mathtext are reused within the save (:func:`_save_memos`,
-    byte-neutral). Where one drawing cannot serve both (a rasterised artist, an Agg filter, or savefig
+    updates, text layouts and parsed mathtext are reused within the save, text extents, glyphs and a
+    text's pixels across saves (:func:`_save_memos`, byte-neutral); the SVG's writer is
+    :func:`_fast_xml_writer`'s (the same text). Where one drawing cannot serve both (a rasterised artist, an Agg filter, or savefig
     settings that change the figure: :func:`_one_draw_possible`) the two formats are drawn one after the
     other (:func:`_save_figure_two_draws`, the path of session 6). ``_save_figure_reference`` is the path
     before session 5 (each format laid out by its own renderer); tests/test_plots_save.py compares the
