@@ -14,8 +14,8 @@ and saved alternately by the revision's ``save_figure`` and by this tree's, ``--
 (medians per figure, summed per kind, CPU seconds). This tree's text memos, kept across the saves
 of a process, are emptied at the start of each pass over the figures (a worker's first figure).
 ``--draw``: whole ``build_report`` runs of the cases (building every figure, its layouts and both
-saves), the revision's plots module and this tree's alternately, the text memos emptied before each
-run; CPU seconds, medians. Both compare every PNG and SVG byte for byte (the answer must be: all equal).
+saves), the revision's plots module and this tree's alternately, both modules' text memos emptied
+before each run; CPU seconds, medians. Both compare every PNG and SVG byte for byte (the answer must be: all equal).
 Seconds on shared cores are inflated by the load beside them: compare ratios.
 """
 
@@ -146,6 +146,7 @@ def draw(cases, cache: Path, old, repeat: int):
                     mod = old if which == "old" else plots
                     fbwhq.plots, sys.modules["fbwhq.plots"] = mod, mod
                     _clear_text_memos(plots)
+                    _clear_text_memos(old)   # (both: the revision's memos stayed warm across its runs before)
                     out = Path(tmp) / which
                     t0 = time.process_time()
                     build.build_report(list(cases), out, design=True, robust=True, quiet=True, force=True)
