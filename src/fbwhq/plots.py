@@ -302,7 +302,7 @@ def _glyph_bitmaps(items, size, dpi, matrix, mkey, places, flags, mode):
     for i, ((font, glyph_index, _gx, _gy), (px, py)) in enumerate(zip(items, places)):
         fid = id(font)
         fonts[fid], last[fid] = font, i
-        key = (fid, sz, mkey, px & 63, py & 63, int(glyph_index), flags, mode)
+        key = _glyph_key(font, sz, mkey, px, py, glyph_index, flags, mode)
         hit = memo.get(key) if on else None
         if hit is not None and hit[0] is font:
             parts.append((hit[1], hit[2] + (px >> 6), hit[3] + (py >> 6)))
