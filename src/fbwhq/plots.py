@@ -178,18 +178,20 @@ def _layout_kept(fig: Figure):
 _MEMO_LOCK = threading.RLock()
 _MEMO_STATE = {"depth": 0, "saved": None}
 _MEMO_LOCAL = threading.local()
-#: Text measured and drawn, kept across the saves of this process (:func:`_save_memos`): numbers and
-#: glyph bitmaps only, each keyed on the FT2Font object matplotlib hands out for the font (held in the
-#: entry, so its id is not reused) and every argument of the call. Which memos are on (tests switch
-#: them one by one); ``_TEXT_MEMO_MAX`` entries per memo at most (then it starts again).
-_TEXT_MEMOS: dict = {"metrics": {}, "layout": {}, "glyph": {}}
+#: Text measured and drawn, kept across the saves of this process (:func:`_save_memos`): numbers,
+#: glyph bitmaps and texts' composed pixels ("text", :class:`_TextImage`) only, each keyed on the FT2Font
+#: object matplotlib hands out for the font (held in the entry, so its id is not reused) and every
+#: argument of the call. Which memos are on (tests switch them one by one); ``_TEXT_MEMO_MAX`` entries
+#: per memo at most (then it starts again; ``_TEXT_IMAGE_MAX`` for the texts' pixels: ~1 kB each).
+_TEXT_MEMOS: dict = {"metrics": {}, "layout": {}, "glyph": {}, "text": {}}
 _TEXT_MEMO_KINDS = frozenset(_TEXT_MEMOS)
 _TEXT_MEMO_MAX = 50_000
+_TEXT_IMAGE_MAX = 20_000
 _TEXT_MEMO_CHECK: dict = {}
 
 
-def _memo_put(memo: dict, key, value):
-    if len(memo) >= _TEXT_MEMO_MAX:
+def _memo_put(memo: dict, key, value, most: int | None = None):
+    if len(memo) >= (_TEXT_MEMO_MAX if most is None else most):
         memo.clear()
     memo[key] = value
     return value
@@ -260,6 +262,153 @@ def _metrics_key(kind, font, size, dpi, s, flags):
     return (kind, id(font), size, dpi, s, flags)
 
 
+_TEXT_MATRICES: dict = {}
+
+
+def _text_matrix(angle):
+    """FreeType's transform matrix of a text at ``angle`` [deg] (no slant, no extend), computed as
+    ``RendererAgg._draw_text_glyphs_and_boxes`` computes it: (cos, sin, matrix array, matrix tuple)."""
+    hit = _TEXT_MATRICES.get(angle)
+    if hit is None:
+        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        m = (0x10000 * np.array([[cos, -sin], [sin, cos]]) @ [[1, 0], [0, 1]]).round().astype(int)
+        hit = _memo_put(_TEXT_MATRICES, angle, (cos, sin, m, tuple(m.ravel().tolist())))
+    return hit
+
+
+class _TextImage:
+    """A plain text's Agg pixels for one sub-pixel placement: its glyph bitmaps composed into coverage
+    images (``layers``: (image, left, top) in whole pixels from the first glyph's pixel, FreeType's y
+    upwards), each drawn with one ``draw_text_image`` call. A pixel covered by one glyph is in the first
+    layer; where glyphs cover a pixel in common, the second glyph's cover is in the second layer (and
+    so on): drawn in order, each pixel gets the covers of its glyphs blended one after the other in
+    the order matplotlib draws the glyphs (a zero cover leaves a pixel as it is), so the same bytes.
+    ``fonts``: the fonts the entry holds (their ids are then not reused) and ``last`` the glyph whose
+    place is each font's last transform (the state ``RendererAgg`` leaves the font in)."""
+    __slots__ = ("fonts", "layers", "last")
+
+    def __init__(self, fonts, layers, last):
+        self.fonts, self.layers, self.last = fonts, layers, last
+
+
+def _glyph_bitmaps(items, size, dpi, matrix, mkey, places, flags, mode):
+    """[(bitmap, left, top)] of the glyphs ``items`` ((font, glyph index, x, y)) at the 26.6 places
+    ``places``, as ``RendererAgg._draw_text_glyphs_and_boxes`` renders them, through the glyph memo
+    (:class:`_GlyphFont`'s, same keys); blank bitmaps left out (a zero cover draws nothing). Also
+    ({font id: font}, {font id: index of its last glyph})."""
+    memo = _TEXT_MEMOS["glyph"]
+    on = "glyph" in _TEXT_MEMO_KINDS
+    sz = (size, dpi)
+    parts, fonts, last = [], {}, {}
+    for i, ((font, glyph_index, _gx, _gy), (px, py)) in enumerate(zip(items, places)):
+        fid = id(font)
+        fonts[fid], last[fid] = font, i
+        key = _glyph_key(font, sz, mkey, px, py, glyph_index, flags, mode)
+        hit = memo.get(key) if on else None
+        if hit is not None and hit[0] is font:
+            parts.append((hit[1], hit[2] + (px >> 6), hit[3] + (py >> 6)))
+            continue
+        font.set_size(size, dpi)
+        font._set_transform(matrix, [px, py])
+        bm = font._render_glyph(glyph_index, flags, mode)
+        buf = np.array(bm.buffer, copy=True)
+        if buf.size and buf.any():
+            if on:
+                _memo_put(memo, key, (font, buf, bm.left - (px >> 6), bm.top - (py >> 6)))
+            parts.append((buf, bm.left, bm.top))
+    return parts, fonts, last
+
+
+def _compose_text(items, size, dpi, matrix, mkey, places, bx, by, flags, mode, antialiased):
+    """:class:`_TextImage` of the glyphs ``items`` at the 26.6 places ``places``, relative to the whole
+    pixel (``bx``, ``by``) of the first glyph."""
+    parts, fonts, last = _glyph_bitmaps(items, size, dpi, matrix, mkey, places, flags, mode)
+    if not antialiased:
+        parts = [(b * 0xff, left, top) for b, left, top in parts]     # (as RendererAgg: MONO bitmaps are 0/1)
+    parts = [(b, left - bx, top - by) for b, left, top in parts]
+    if len(parts) <= 1:
+        return _TextImage(tuple(fonts.values()), tuple(parts), last)
+    x0 = min(left for _b, left, _t in parts)
+    x1 = max(left + b.shape[1] for b, left, _t in parts)
+    y0 = max(top for _b, _l, top in parts)
+    y1 = min(top - b.shape[0] for b, _l, top in parts)
+    shape = (y0 - y1, x1 - x0)
+    layers = [np.zeros(shape, np.uint8)]
+    depth = np.zeros(shape, np.uint8)
+    for b, left, top in parts:
+        rows, cols = slice(y0 - top, y0 - top + b.shape[0]), slice(left - x0, left - x0 + b.shape[1])
+        nz = b != 0
+        d = depth[rows, cols]
+        if not (d[nz]).any():              # (no pixel of this glyph covered yet: all in the first layer)
+            layers[0][rows, cols] |= b
+        else:
+            for level in range(int(d[nz].max()) + 1):
+                m = nz & (d == level)
+                if level == len(layers):
+                    layers.append(np.zeros(shape, np.uint8))
+                view = layers[level][rows, cols]
+                view[m] = b[m]
+        d += nz
+    out = [(layers[0], x0, y0)]
+    for img in layers[1:]:                 # (cropped to what they cover)
+        r, c = np.nonzero(img.any(axis=1))[0], np.nonzero(img.any(axis=0))[0]
+        out.append((np.ascontiguousarray(img[r[0]:r[-1] + 1, c[0]:c[-1] + 1]), x0 + c[0], y0 - r[0]))
+    return _TextImage(tuple(fonts.values()), tuple(out), last)
+
+
+def _text_image_key(key, matrix, flags, antialiased, places, bx, by):
+    """The text memo's key: the layout memo's ``key`` (font, size, dpi, string, ...), the transform
+    ``matrix``, load flags, antialiasing and the glyphs' 26.6 places relative to the first glyph's whole
+    pixel (``bx``, ``by``)."""
+    return (key, matrix, flags, antialiased, tuple((px - (bx << 6), py - (by << 6)) for px, py in places))
+
+
+def _blit_text(renderer, gc, x, y, angle, size, items, key):
+    """``RendererAgg._draw_text_glyphs_and_boxes`` of a plain text (the glyphs ``items`` of its layout,
+    memo key ``key``) from the text memo (:data:`_TEXT_MEMOS` ``"text"``): per text, angle, render mode
+    and the 26.6 places of its glyphs relative to the first glyph's whole pixel (so the same pixels,
+    shifted), one ``draw_text_image`` per layer of the composed covers (:class:`_TextImage`; one layer
+    but where glyphs overlap) instead of one per glyph. Each font is left in
+    the state matplotlib leaves it in (size, transform of its last glyph). The same bytes as
+    matplotlib's (tests/test_plots_save.py; :func:`_text_memos_ok` checks sample texts)."""
+    from matplotlib.backends.backend_agg import get_hinting_flag
+    from matplotlib.ft2font import RenderMode
+
+    cos, sin, matrix, mkey = _text_matrix(angle)
+    height = renderer.height
+    places = [(round(0x40 * (x + dx * cos - dy * sin)), round(0x40 * (height - y + dx * sin + dy * cos)))
+              for _f, _g, dx, dy in items]
+    if not places:
+        return
+    bx, by = places[0][0] >> 6, places[0][1] >> 6
+    flags = get_hinting_flag()
+    antialiased = bool(gc.get_antialiased())
+    mode = RenderMode.NORMAL if antialiased else RenderMode.MONO
+    tkey = _text_image_key(key, mkey, flags, antialiased, places, bx, by)
+    memo = _TEXT_MEMOS["text"]
+    hit = memo.get(tkey)
+    if hit is None or any(f is not it[0] for f, it in zip(hit.fonts, _first_of_each_font(items))):
+        hit = _memo_put(memo, tkey, _compose_text(items, size, renderer.dpi, matrix, mkey, places, bx, by, flags,
+                                                  mode, antialiased), _TEXT_IMAGE_MAX)
+    draw = renderer._renderer.draw_text_image
+    h = int(height)
+    for img, left, top in hit.layers:
+        draw(img, left + bx, h - (top + by) + img.shape[0], 0, gc)
+    for font in hit.fonts:
+        font.set_size(size, renderer.dpi)
+        font._set_transform(matrix, list(places[hit.last[id(font)]]))
+
+
+def _first_of_each_font(items):
+    """The first glyph item of each font of ``items``, in order of first use."""
+    seen, out = set(), []
+    for it in items:
+        if id(it[0]) not in seen:
+            seen.add(id(it[0]))
+            out.append(it)
+    return out
+
+
 def _serving() -> bool:
     return getattr(_MEMO_LOCAL, "fig", None) is not None
 
@@ -295,8 +444,10 @@ def _text_memo_methods(orig):
         return hit[1]
 
     def agg_draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-        # RendererAgg.draw_text with the font's layout of ``s`` (glyphs and their offsets) from the memo
-        if ismath or not _serving() or "layout" not in _TEXT_MEMO_KINDS:
+        # RendererAgg.draw_text with the font's layout of ``s`` (glyphs and their offsets) from the memo,
+        # and (text memo) the text's pixels composed once per sub-pixel place (_blit_text)
+        kinds = _TEXT_MEMO_KINDS
+        if ismath or not _serving() or ("layout" not in kinds and "text" not in kinds):
             return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
         font = self._prepare_font(prop)
         flags = get_hinting_flag()
@@ -306,12 +457,16 @@ def _text_memo_methods(orig):
         memo = _TEXT_MEMOS["layout"]
         try:
             key = _layout_key(font, size, self.dpi, s, flags, features, language)
-            hit = memo.get(key)
+            hit = memo.get(key) if "layout" in kinds else None
         except TypeError:                  # (features or language not hashable)
             return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
         if hit is None or hit[0] is not font:
             items = font._layout(s, flags=flags, features=features, language=language)
-            hit = _memo_put(memo, key, (font, tuple((it.ft_object, it.glyph_index, it.x, it.y) for it in items)))
+            hit = (font, tuple((it.ft_object, it.glyph_index, it.x, it.y) for it in items))
+            if "layout" in kinds:
+                _memo_put(memo, key, hit)
+        if "text" in kinds:
+            return _blit_text(self, gc, x, y, angle, size, hit[1], key)
         self._draw_text_glyphs_and_boxes(gc, x, y, angle,
                                          ((f, size, g, 0, 1, gx, gy) for f, g, gx, gy in hit[1]), [])
 
@@ -355,7 +510,8 @@ def _text_memo_sample(draw_text, metrics):
             ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("ωn [rad/s]", 8.0, 90.0, True, False),
             ("ζ [-] 10.5 Wg", 7.5, 0.0, True, False), ("Level 3", 6.5, 30.0, False, False),
             ("$10^{-1}$", 8.0, 0.0, True, True), ("a", 9.0, 0.0, True, False), ("10", 8.0, 0.0, True, False),
-            ("100", 8.0, 0.0, True, False), ("10", 9.5, 0.0, True, False))):
+            ("100", 8.0, 0.0, True, False), ("10", 9.5, 0.0, True, False),
+            ("AVAWTy Te", 8.0, 90.0, True, False))):     # (glyph covers overlapping: a second layer)
         prop = FontProperties(size=size)
         gc.set_antialiased(aa)
         for dx in (0.0, 0.37, 1.0, 5.37):
@@ -434,6 +590,30 @@ def _text_key(text, renderer):
             text._parse_math, text.get_transform_rotates_text())
 
 
+#: ``matplotlib.colors.to_hex`` of numeric colours (tuples, lists, arrays of 3 or 4 numbers), kept
+#: across saves: the SVG backend formats a colour per element (``rgb2hex``), most of them the same few.
+_HEX_MEMO: dict = {}
+
+
+def _hex_memo(to_hex):
+    """``to_hex`` (matplotlib's) answered from :data:`_HEX_MEMO` for numeric colours (a pure function of
+    the numbers: no colour cycle, no names); any other colour goes to ``to_hex`` itself."""
+    def rgb2hex(c, keep_alpha=False):
+        if isinstance(c, (tuple, list, np.ndarray)) and len(c) in (3, 4):
+            try:
+                key = (tuple([float(v) for v in c]), bool(keep_alpha))
+            except (TypeError, ValueError):
+                return to_hex(c, keep_alpha)
+            hit = _HEX_MEMO.get(key)
+            if hit is None:
+                hit = _memo_put(_HEX_MEMO, key, to_hex(c, keep_alpha))
+            return hit
+        return to_hex(c, keep_alpha)
+
+    rgb2hex.__wrapped__ = to_hex
+    return rgb2hex
+
+
 @contextlib.contextmanager
 def _save_memos(fig):
     """Within the block, the tick updates and text layouts of ``fig`` (and only of ``fig``, only in
@@ -445,7 +625,9 @@ def _save_memos(fig):
     Also while a save runs, text measured and drawn is kept across the saves of the process
     (:data:`_TEXT_MEMOS`, in this thread, for any figure: values that depend only on the font and the
     call's arguments): the Agg and ``TextToPath`` (SVG) extents of a string, Agg's glyph layout of a
-    string (``FT2Font._layout``) and each glyph's bitmap per sub-pixel offset (:class:`_GlyphFont`);
+    string (``FT2Font._layout``), each glyph's bitmap per sub-pixel offset (:class:`_GlyphFont`) and a
+    plain text's composed pixels per sub-pixel place of its glyphs (:func:`_blit_text`); the SVG
+    backend's colour strings (:func:`_hex_memo`);
     matplotlib keeps none of these beyond one renderer (one figure and format), and the report's
     figures share most of their strings (tick labels, legends, axis labels). They replace matplotlib's
     methods only where these are matplotlib's own and only after a check that they draw and measure
@@ -499,6 +681,12 @@ def _save_memos(fig):
                 for name, (cls, attr) in targets.items():
                     if _is_matplotlibs(orig[name]):      # (a method someone else replaced stays theirs)
                         setattr(cls, attr, memo[name])
+            import matplotlib.backends.backend_svg as backend_svg
+            import matplotlib.colors as mcolors
+
+            _MEMO_STATE["hex"] = backend_svg.rgb2hex
+            if backend_svg.rgb2hex is mcolors.to_hex:  # (matplotlib's own: its memo; else left as it is)
+                backend_svg.rgb2hex = _hex_memo(mcolors.to_hex)
         _MEMO_STATE["depth"] += 1
     _MEMO_LOCAL.fig, _MEMO_LOCAL.ticks, _MEMO_LOCAL.texts = fig, {}, {}
     try:
@@ -512,6 +700,9 @@ def _save_memos(fig):
                 targets, orig = _MEMO_STATE["text"]
                 for name, (cls, attr) in targets.items():
                     setattr(cls, attr, orig[name])
+                import matplotlib.backends.backend_svg as backend_svg
+
+                backend_svg.rgb2hex = _MEMO_STATE["hex"]
 
 
 def _execute_layout(fig: Figure) -> None:
@@ -736,11 +927,15 @@ class _PngAndSvg:
                 attrib = {**(attrib or {}), "textLength": _svg_number(width), "lengthAdjust": "spacingAndGlyphs"}
             return element(tag, text, attrib, **extra)
 
+        own = vars(writer).get("element")      # (the writer's fast element, if it has one)
         writer.element = with_length
         try:
             svg.draw_text(self._gc(gc), x * k, y * k, s, prop, angle, ismath=ismath, mtext=m)
         finally:
-            del writer.element
+            if own is None:
+                del writer.element
+            else:
+                writer.element = own
 
 
 def _svg_number(x: float) -> str:
@@ -754,6 +949,110 @@ def _one_draw_possible(fig: Figure) -> bool:
     rc = matplotlib.rcParams
     return (rc["savefig.bbox"] is None and not rc["savefig.transparent"]
             and all(str(rc[f"savefig.{c}"]) == "auto" for c in ("facecolor", "edgecolor")))
+
+
+#: Escaped SVG names and quoted attribute values (``backend_svg._escape_cdata``,
+#: ``_quote_escape_attrib``) of strings up to ``_XML_MEMO_LEN`` characters, kept across saves.
+_XML_MEMO: dict = {"cdata": {}, "attrib": {}}
+_XML_MEMO_LEN = 160
+_XML_CHECK: dict = {}
+
+
+def _fast_xml_methods(writer, mod):
+    """(start, element) for the SVG writer ``writer`` (``mod._XMLWriter``, matplotlib's): the same text
+    written as its own ``start`` and ``element`` write it, each start tag in one ``write`` and the
+    escaping of names and short attribute values taken from :data:`_XML_MEMO`."""
+    esc, quote = mod._escape_cdata, mod._quote_escape_attrib
+    write, flush, tags = writer._XMLWriter__write, writer._XMLWriter__flush, writer._XMLWriter__tags
+    indentation = writer._XMLWriter__indentation
+    cdata, attrs, longest = _XML_MEMO["cdata"], _XML_MEMO["attrib"], _XML_MEMO_LEN
+    data, end = writer.data, writer.end
+
+    def start(tag, attrib=None, **extra):
+        flush()
+        t = cdata.get(tag)
+        if t is None:
+            t = _memo_put(cdata, tag, esc(tag))
+        writer._XMLWriter__data = []
+        tags.append(t)
+        out = [indentation[:len(tags) - 1], "<", t]
+        items = ({**attrib, **extra} if attrib else extra).items() if extra else (attrib.items() if attrib else ())
+        for k, v in items:
+            if v:
+                ek = cdata.get(k)
+                if ek is None:
+                    ek = _memo_put(cdata, k, esc(k))
+                if len(v) <= longest:
+                    qv = attrs.get(v)
+                    if qv is None:
+                        qv = _memo_put(attrs, v, quote(v))
+                else:
+                    qv = quote(v)
+                out.append(f" {ek}={qv}")
+        write("".join(out))
+        writer._XMLWriter__open = 1
+        return len(tags) - 1
+
+    def element(tag, text=None, attrib=None, **extra):
+        start(tag, {} if attrib is None else attrib, **extra)
+        if text:
+            data(text)
+        end(indent=False)
+
+    return start, element
+
+
+def _xml_sample(writer):
+    w = writer
+    w.start("svg", {"xmlns": "http://www.w3.org/2000/svg", "width": "10pt", "e": ""}, version="1.1")
+    w.comment("a -- b & <c>")
+    w.start("g", id="a&b")
+    w.element("path", d="M 0 0 L 1 1 " * 30, style="fill: #ff0000; stroke: 'x'", **{"clip-path": 'url(#p"1)'})
+    w.element("text", "ζ < 1 & \"q\"", {"x": "1", "y": "2", "style": "font: 'DejaVu Sans'"})
+    w.start("defs")
+    w.end("defs")
+    w.element("rect", attrib={"a": "b\"'c"})
+    w.data("x & y")
+    w.end("g")
+    w.close(0)
+
+
+def _fast_xml_ok(mod) -> bool:
+    """Whether :func:`_fast_xml_methods` write a sample (attributes quoted each way, escapes, long and
+    short values, comments, text, nested and empty elements) as matplotlib's writer does: once per
+    writer class; where not, the writer's own methods."""
+    import io
+
+    cls = getattr(mod, "_XMLWriter", None)
+    if _XML_CHECK.get("of") != (cls, getattr(cls, "start", None), getattr(cls, "element", None)):
+        _XML_CHECK.clear()
+        _XML_CHECK["of"] = (cls, getattr(cls, "start", None), getattr(cls, "element", None))
+        try:
+            ref, new = io.StringIO(), io.StringIO()
+            _xml_sample(cls(ref))
+            w = cls(new)
+            w.start, w.element = _fast_xml_methods(w, mod)
+            _xml_sample(w)
+            _xml_sample(w)              # (again: from the memo)
+            _xml_sample(cls(ref))
+            _XML_CHECK["ok"] = ref.getvalue() == new.getvalue()
+        except Exception:                  # (another matplotlib: its own writer)
+            _XML_CHECK["ok"] = False
+    return _XML_CHECK["ok"]
+
+
+def _fast_xml_writer(svg) -> None:
+    """The SVG renderer ``svg``'s writer given :func:`_fast_xml_methods` (on that writer object only)
+    where :func:`_fast_xml_ok`."""
+    import matplotlib.backends.backend_svg as mod  # noqa: PLC0415
+
+    if isinstance(svg.writer, getattr(mod, "_XMLWriter", ())) and _fast_xml_ok(mod):
+        svg.writer.start, svg.writer.element = _fast_xml_methods(svg.writer, mod)
+
+
+#: The one-drawing save writes its SVG with :func:`_fast_xml_writer` (False: matplotlib's writer as it is;
+#: the same bytes: tests/test_plots_save.py).
+_FAST_SVG_WRITER = True
 
 
 def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
@@ -783,6 +1082,8 @@ def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
             try:
                 with open(svg_path, "w", encoding="utf-8") as fh:
                     svg = RendererSVG(w * 72, h * 72, fh, image_dpi=dpi, metadata=dict(_SVG_METADATA))
+                    if _FAST_SVG_WRITER:
+                        _fast_xml_writer(svg)
                     fig.draw(_PngAndSvg(agg, svg, dpi))
                     svg.finalize()
             finally:
@@ -803,8 +1104,9 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 100, *, svg: bo
     :func:`save_png` writes, and the SVG is the same picture (every artist where the PNG drew it, each
     plain text given the width the PNG drew it at). The layout engine (constrained layout) runs once,
     measuring each text as the larger of the PNG's and the SVG's extent (:func:`_layout_renderer`). Tick
-    updates, text layouts and parsed mathtext are reused within the save (:func:`_save_memos`,
-    byte-neutral). Where one drawing cannot serve both (a rasterised artist, an Agg filter, or savefig
+    updates, text layouts and parsed mathtext are reused within the save, text extents, glyphs and a
+    text's pixels across saves (:func:`_save_memos`, byte-neutral); the SVG's writer is
+    :func:`_fast_xml_writer`'s (the same text). Where one drawing cannot serve both (a rasterised artist, an Agg filter, or savefig
     settings that change the figure: :func:`_one_draw_possible`) the two formats are drawn one after the
     other (:func:`_save_figure_two_draws`, the path of session 6). ``_save_figure_reference`` is the path
     before session 5 (each format laid out by its own renderer); tests/test_plots_save.py compares the
