@@ -1522,6 +1522,214 @@ def _crowded(groups, box, frac=0.03):
     return np.array(sorted(out, key=lambda z: (z.real, z.imag)), complex)
 
 
+#: Axes this module lays out draw their tick marks, gridlines and tick labels without one matplotlib ``Tick``
+#: per tick (:func:`_tick_free`, :class:`_TickFreeAxis`). False: matplotlib's Ticks (the reference path;
+#: tests/test_plots_ticks.py compares the PNG bytes).
+_TICK_FREE = True
+
+
+def _in_view_mask(axis, locs: np.ndarray) -> np.ndarray:
+    """Which of ``locs`` [data units] ``Axis._update_ticks`` draws a tick at: within the view, widened by
+    1e-10 of its width, in the axis' transformed coordinates (NaN: not drawn)."""
+    if not locs.size:
+        return np.zeros(0, bool)
+    tr = axis.get_transform()
+    a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
+    with np.errstate(invalid="ignore"):
+        t = np.asarray(tr.transform(locs), dtype=float)
+        slack = (b - a) * 1e-10
+        return (t >= a - slack) & (t <= b + slack)
+
+
+def _label_slot(src):
+    """A Text styled as the tick label ``src`` (what ``Axis.get_major_ticks`` copies from the first tick's
+    label to a new tick's, and the rotation mode the new tick is made with)."""
+    from matplotlib.text import Text  # noqa: PLC0415
+
+    t = Text(np.nan, np.nan, "")
+    t.update_from(src)
+    t.set_rotation_mode(src.get_rotation_mode())
+    t.set_figure(src.get_figure(root=False))
+    return t
+
+
+class _TickFreeAxis:
+    """Mixed into an axes' ``XAxis`` / ``YAxis`` (:func:`_tick_free`): the axis draws what
+    ``Axis.draw`` draws -- each major tick's gridline, tick marks and labels, then its label and offset text
+    placed from the tick labels' boxes -- without making a :class:`matplotlib.axis.Tick` per tick (4 lines,
+    2 texts and their transforms, ~0.5 ms each) and drawing it. The locations and labels are the axis' own
+    locator's and formatter's, called as ``Axis._update_ticks`` calls them (all locations formatted
+    together, those in the view drawn); the styles are those of the axis' first major Tick (the template
+    every new Tick copies: ``Axis._copy_tick_props``); the gridlines as one path, the tick marks as one line
+    (:func:`_draw_tick_lines`), then each label as its own Text (kept across drawings, one per tick drawn).
+    Everything else (layout measurements, ``get_ticklabels``, ``get_tightbbox``) is matplotlib's own. Where
+    the axis would draw minor ticks, or its template label has a box, it draws as matplotlib does."""
+
+    _fbwhq_now = None         # (label1 boxes, label2 boxes) while this axis draws
+
+    def _tick_free_ok(self) -> bool:
+        from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+        return ((not self._tick_group_visible(self._minor_tick_kw) or isinstance(self.get_minor_locator(), NullLocator))
+                and self.axes.name == "rectilinear")
+
+    def _tick_free_labels(self, renderer):
+        """(template tick, in-view locations, label1 Texts, label2 Texts) of the major ticks drawn now, the
+        Texts set to their strings and places."""
+        from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+        tick = self.get_major_ticks(1)[0]
+        if not self._tick_group_visible(self._major_tick_kw) or isinstance(self.get_major_locator(), NullLocator):
+            return tick, np.zeros(0), [], []
+        locs = np.asarray(self.get_majorticklocs(), dtype=float)
+        labels = self.major.formatter.format_ticks(locs)
+        keep = _in_view_mask(self, locs)
+        locs, labels = locs[keep], [s for s, k in zip(labels, keep) if k]
+        slots = self.__dict__.setdefault("_fbwhq_slots", {})
+        out = []
+        for which, src in (("1", tick.label1), ("2", tick.label2)):
+            have = slots.get(which)
+            if have is None or have[0] is not src:
+                have = slots[which] = (src, [])
+            texts = have[1]
+            while len(texts) < len(locs):
+                texts.append(_label_slot(src))
+            xo, yo = src.get_position()
+            for t, loc, s in zip(texts, locs, labels):
+                t.set_text(s)
+                t.set_position((loc, yo) if self.axis_name == "x" else (xo, loc))
+            out.append(texts[:len(locs)])
+        return tick, locs, out[0], out[1]
+
+    @staticmethod
+    def _tick_free_boxes(texts, renderer) -> list:
+        return [t.get_window_extent(renderer) for t in texts if t.get_visible() and t.get_in_layout()]
+
+    def _update_ticks(self):
+        now = self._fbwhq_now
+        if now is None:
+            return super()._update_ticks()
+        # while it draws, only its spine asks (Spine.get_window_extent: the first major tick drawn, for the
+        # marks' length and direction): the template tick stands for them
+        return [self.majorTicks[0]] if now[2] else []
+
+    def _get_tick_boxes_siblings(self, renderer):
+        now = self._fbwhq_now
+        if now is None:
+            return super()._get_tick_boxes_siblings(renderer)
+        name = self._get_axis_name()
+        groups = self.get_figure(root=False)._align_label_groups
+        if name not in groups:
+            return [], []
+        b1, b2 = [], []
+        for ax in groups[name].get_siblings(self.axes):
+            axis = ax._axis_map[name]
+            if axis is self:
+                t1, t2 = now[0], now[1]
+            else:
+                t1, t2 = axis._get_ticklabel_bboxes(axis._update_ticks(), renderer)
+            b1.extend(t1)
+            b2.extend(t2)
+        return b1, b2
+
+    def _tick_free_place_label(self, renderer, tlb1, tlb2, drawn: bool) -> None:
+        """The axis label placed from the tick labels' boxes (``_update_label_position``; its spine asks
+        :meth:`_update_ticks` for the marks) and the offset text from them, with the major formatter's offset."""
+        self._fbwhq_now = (tlb1, tlb2, drawn)
+        try:
+            self._update_label_position(renderer)
+        finally:
+            self._fbwhq_now = None
+        self._update_offset_text_position(tlb1, tlb2)
+        self.offsetText.set_text(self.major.formatter.get_offset())
+
+    def get_tightbbox(self, renderer=None, *, for_layout_only=False):
+        # Axis.get_tightbbox, the tick labels' boxes from the Texts of :meth:`_tick_free_labels`
+        if not self.get_visible() or for_layout_only and not self.get_in_layout():
+            return None
+        if not self._tick_free_ok():
+            return super().get_tightbbox(renderer, for_layout_only=for_layout_only)
+        from matplotlib.transforms import Bbox  # noqa: PLC0415
+
+        if renderer is None:
+            renderer = self.get_figure(root=True)._get_renderer()
+        _, locs, texts1, texts2 = self._tick_free_labels(renderer)
+        tlb1, tlb2 = self._tick_free_boxes(texts1, renderer), self._tick_free_boxes(texts2, renderer)
+        self._tick_free_place_label(renderer, tlb1, tlb2, bool(locs.size))
+        bboxes = [*([self.offsetText.get_window_extent(renderer)] if self.offsetText.get_visible() else []),
+                  *tlb1, *tlb2]
+        if self.label.get_visible():
+            bb = self.label.get_window_extent(renderer)
+            if for_layout_only:
+                if self.axis_name == "x" and bb.width > 0:
+                    bb.x0 = (bb.x0 + bb.x1) / 2 - 0.5
+                    bb.x1 = bb.x0 + 1.0
+                if self.axis_name == "y" and bb.height > 0:
+                    bb.y0 = (bb.y0 + bb.y1) / 2 - 0.5
+                    bb.y1 = bb.y0 + 1.0
+            bboxes.append(bb)
+        bboxes = [b for b in bboxes if b._is_finite()]
+        return Bbox.union(bboxes) if bboxes else None
+
+    @matplotlib.artist.allow_rasterization
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        if not self._tick_free_ok():
+            super().draw(renderer)
+            return
+        group = "matplotlib.axis"
+        renderer.open_group(group, gid=self.get_gid())
+        tick, locs, texts1, texts2 = self._tick_free_labels(renderer)
+        tlb1, tlb2 = self._tick_free_boxes(texts1, renderer), self._tick_free_boxes(texts2, renderer)
+        lines = _tick_line_copies(self.axes, tick, ("gridline", "tick1line", "tick2line"))
+        if not tick.get_visible():
+            texts1 = texts2 = ()
+        _draw_tick_lines(renderer, "ticks", None, locs, self.axis_name, *lines)
+        for t in (*texts1, *texts2):
+            t.draw(renderer)
+        self._tick_free_place_label(renderer, tlb1, tlb2, bool(locs.size))
+        self.label.draw(renderer)
+        self.offsetText.draw(renderer)
+        renderer.close_group(group)
+        self.stale = False
+
+
+_TICK_FREE_CLASSES: dict = {}
+
+
+def _tick_free_class(cls):
+    """The subclass of matplotlib's axis class ``cls`` with :class:`_TickFreeAxis` mixed in (None where
+    ``cls`` is not matplotlib's own ``XAxis`` / ``YAxis`` or lacks the methods it relies on)."""
+    from matplotlib import axis as maxis  # noqa: PLC0415
+
+    if cls not in (maxis.XAxis, maxis.YAxis):
+        return None
+    needed = ("_update_ticks", "_get_tick_boxes_siblings", "_update_label_position", "_update_offset_text_position",
+              "_get_ticklabel_bboxes", "_tick_group_visible", "_get_axis_name")
+    if not (all(hasattr(cls, n) for n in needed) and _is_matplotlibs(cls.draw)):
+        return None
+    sub = _TICK_FREE_CLASSES.get(cls)
+    if sub is None:
+        sub = _TICK_FREE_CLASSES[cls] = type(f"_TickFree{cls.__name__}", (_TickFreeAxis, cls), {})
+    return sub
+
+
+def _tick_free(*axes) -> None:
+    """Each axes' x and y axis draws its ticks without Tick objects (:class:`_TickFreeAxis`; the same
+    pixels). Not with :data:`_TICK_FREE` False, nor for an axis that is not matplotlib's plain one or a
+    figure without an Agg canvas' renderer (those keep matplotlib's drawing)."""
+    if not _TICK_FREE:
+        return
+    for ax in axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if not hasattr(axis, "_major_tick_kw") or not hasattr(axis, "_minor_tick_kw"):
+                continue
+            sub = _tick_free_class(type(axis))
+            if sub is not None:
+                axis.__class__ = sub
+
+
 def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=None):
     ax.set_xlim(box[0], box[1])
     ax.set_ylim(box[2], box[3])
@@ -1536,6 +1744,7 @@ def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=Non
     ax.set_title(title, fontsize=9.5)
     ax.grid(True, lw=0.3, alpha=0.5)
     _rays(ax, zeta_rays, box)
+    _tick_free(ax)
 
 
 def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
@@ -2161,6 +2370,7 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
         text += " Outside the c.g. range drawn: " + ", ".join(
             f"{MODE_LABELS.get(p.mode, p.mode)} kind {p.kind} ({p.method}) x = {p.cg:.3f}" for p in outside) + "."
     caption = _caption(fig, text)
+    _tick_free(ax, cbar.ax)
     if fixed:
         _cg_layout(fig, ax, cbar.ax, leg, caption)
     elif own:   # laid out once here, not again for each format saved
@@ -2266,6 +2476,7 @@ def step_plot(responses, ax=None, *, ylabel: str = "response [state unit per inp
     ax.set_title(title)
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.legend(fontsize=7.5, loc="best")
+    _tick_free(ax)
     return fig
 
 
