@@ -1573,18 +1573,23 @@ class _TickFreeAxis:
         return ((not self._tick_group_visible(self._minor_tick_kw) or isinstance(self.get_minor_locator(), NullLocator))
                 and self.axes.name == "rectilinear")
 
-    def _tick_free_labels(self, renderer):
-        """(template tick, in-view locations, label1 Texts, label2 Texts) of the major ticks drawn now, the
-        Texts set to their strings and places."""
+    def _tick_free_locs(self):
+        """(template tick, in-view locations, their labels) of the major ticks drawn now: the locator and the
+        formatter called as ``Axis._update_ticks`` calls them."""
         from matplotlib.ticker import NullLocator  # noqa: PLC0415
 
         tick = self.get_major_ticks(1)[0]
         if not self._tick_group_visible(self._major_tick_kw) or isinstance(self.get_major_locator(), NullLocator):
-            return tick, np.zeros(0), [], []
+            return tick, np.zeros(0), []
         locs = np.asarray(self.get_majorticklocs(), dtype=float)
         labels = self.major.formatter.format_ticks(locs)
         keep = _in_view_mask(self, locs)
-        locs, labels = locs[keep], [s for s, k in zip(labels, keep) if k]
+        return tick, locs[keep], [s for s, k in zip(labels, keep) if k]
+
+    def _tick_free_labels(self, renderer):
+        """(template tick, in-view locations, label1 Texts, label2 Texts) of the major ticks drawn now, the
+        Texts set to their strings and places."""
+        tick, locs, labels = self._tick_free_locs()
         slots = self.__dict__.setdefault("_fbwhq_slots", {})
         out = []
         for which, src in (("1", tick.label1), ("2", tick.label2)):
@@ -1695,6 +1700,24 @@ class _TickFreeAxis:
         self.stale = False
 
 
+class _TickFreeSpine:
+    """Mixed into an axes' ``Spine`` whose axis is a :class:`_TickFreeAxis`: its window extent (the spine
+    with its axis' tick marks' reach, ``Spine.get_window_extent``, which asks the axis for the ticks it
+    draws and reads the first one's length, direction and which marks are on) with the axis' template tick
+    standing for them, so that no Tick objects are made for it (layouts measure it with each axes)."""
+
+    def get_window_extent(self, renderer=None):
+        axis = self.axis
+        if (isinstance(axis, _TickFreeAxis) and axis._fbwhq_now is None and axis.get_visible()
+                and axis._tick_free_ok()):
+            axis._fbwhq_now = ((), (), bool(axis._tick_free_locs()[1].size))
+            try:
+                return super().get_window_extent(renderer)
+            finally:
+                axis._fbwhq_now = None
+        return super().get_window_extent(renderer)
+
+
 _TICK_FREE_CLASSES: dict = {}
 
 
@@ -1702,16 +1725,24 @@ def _tick_free_class(cls):
     """The subclass of matplotlib's axis class ``cls`` with :class:`_TickFreeAxis` mixed in (None where
     ``cls`` is not matplotlib's own ``XAxis`` / ``YAxis`` or lacks the methods it relies on)."""
     from matplotlib import axis as maxis  # noqa: PLC0415
+    from matplotlib.spines import Spine  # noqa: PLC0415
 
-    if cls not in (maxis.XAxis, maxis.YAxis):
-        return None
-    needed = ("_update_ticks", "_get_tick_boxes_siblings", "_update_label_position", "_update_offset_text_position",
-              "_get_ticklabel_bboxes", "_tick_group_visible", "_get_axis_name")
-    if not (all(hasattr(cls, n) for n in needed) and _is_matplotlibs(cls.draw)):
+    if cls is Spine:
+        if not _is_matplotlibs(cls.get_window_extent):
+            return None
+        mixin = _TickFreeSpine
+    elif cls in (maxis.XAxis, maxis.YAxis):
+        needed = ("_update_ticks", "_get_tick_boxes_siblings", "_update_label_position", "_update_offset_text_position",
+                  "_get_ticklabel_bboxes", "_tick_group_visible", "_get_axis_name", "get_tightbbox")
+        if not (all(hasattr(cls, n) for n in needed) and _is_matplotlibs(cls.draw)
+                and _is_matplotlibs(cls.get_tightbbox)):
+            return None
+        mixin = _TickFreeAxis
+    else:
         return None
     sub = _TICK_FREE_CLASSES.get(cls)
     if sub is None:
-        sub = _TICK_FREE_CLASSES[cls] = type(f"_TickFree{cls.__name__}", (_TickFreeAxis, cls), {})
+        sub = _TICK_FREE_CLASSES[cls] = type(f"_TickFree{cls.__name__}", (mixin, cls), {})
     return sub
 
 
@@ -1728,6 +1759,10 @@ def _tick_free(*axes) -> None:
             sub = _tick_free_class(type(axis))
             if sub is not None:
                 axis.__class__ = sub
+        for spine in ax.spines.values():
+            sub = _tick_free_class(type(spine))
+            if sub is not None and isinstance(getattr(spine, "axis", None), _TickFreeAxis):
+                spine.__class__ = sub
 
 
 def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=None):
