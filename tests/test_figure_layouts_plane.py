@@ -137,8 +137,10 @@ def _overlap(a, b, slack=0.5) -> bool:
 
 
 def _tick_axis(fig):
-    """{id of a tick label: its axis}."""
-    return {id(t.label1): axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis) for t in axis.majorTicks}
+    """{id of a tick label: its axis} (matplotlib's Ticks' labels, and those an axis drew without Ticks:
+    ``plots._tick_free_texts``)."""
+    return {id(t): axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)
+            for t in [t.label1 for t in axis.majorTicks] + plots._tick_free_texts(axis)}
 
 
 def _layout_faults(fig, texts, crowded=None) -> list[str]:
@@ -243,3 +245,37 @@ def test_in_view_ticks_format_as_all_locations():
             assert n.major.formatter.get_offset() == r.major.formatter.get_offset()
             assert len(n.majorTicks) <= len(r.majorTicks)
     assert outside >= 8             # (ticks outside the view on most axes: the wrapper had some to drop)
+
+
+def test_tick_free_axes_draw_the_same_png_and_svg_on_every_bundled_design(cases, monkeypatch):
+    """Session 8: the plane figures' axes draw their ticks without Tick objects (``plots._TickFreeAxis``):
+    the same PNG bytes as matplotlib's Ticks (``plots._TICK_FREE = False``, the reference path), the same
+    SVG texts (strings, places, widths) and paths, for every figure of every bundled case; the figure
+    makes at most one (template) Tick per axis where matplotlib makes one per tick."""
+    import re
+
+    def texts_and_paths(svg: str):
+        """The SVG's texts, its path pieces (each subpath with its path's style) and marker uses, ids dropped
+        (matplotlib draws each tick's gridline as its own path, the tick-free axis all of them as one)."""
+        svg = re.sub(r'(clip-path="url\(#|xlink:href="#|id=")[^")]*', r"\1", svg)
+        pieces = sorted((p.strip(), style) for d, style in re.findall(r'<path d="([^"]*)"([^>]*)>', svg)
+                        for p in re.split(r"(?=M )", d) if p.strip())
+        return (sorted(re.findall(r"<text[^>]*>[^<]*</text>", svg)), pieces, sorted(re.findall(r"<use [^>]*>", svg)))
+
+    n = fewer = 0
+    for cid, case in cases.items():
+        for kind, build in _builders(cid, case):
+            out = {}
+            for on in (True, False):
+                with monkeypatch.context() as m, tempfile.TemporaryDirectory() as tmp:
+                    m.setattr(plots, "_TICK_FREE", on)
+                    fig = build()
+                    png, svg = plots.save_figure(fig, Path(tmp) / "f.png")
+                    ticks = sum(len(ax.xaxis.majorTicks) + len(ax.yaxis.majorTicks) for ax in fig.axes)
+                    out[on] = (png.read_bytes(), texts_and_paths(svg.read_text()), ticks, len(fig.axes))
+            assert out[True][0] == out[False][0], (cid, kind)
+            assert out[True][1] == out[False][1], (cid, kind)
+            assert out[True][2] <= 2 * out[True][3], (cid, kind)         # the template ticks only
+            fewer += out[True][2] < out[False][2]
+            n += 1
+    assert n == 3 * 18 + 8 and fewer == n

@@ -1541,16 +1541,12 @@ def _in_view_mask(axis, locs: np.ndarray) -> np.ndarray:
         return (t >= a - slack) & (t <= b + slack)
 
 
-def _label_slot(src):
-    """A Text styled as the tick label ``src`` (what ``Axis.get_major_ticks`` copies from the first tick's
-    label to a new tick's, and the rotation mode the new tick is made with)."""
-    from matplotlib.text import Text  # noqa: PLC0415
-
-    t = Text(np.nan, np.nan, "")
+def _style_label(t, src) -> None:
+    """Style the Text ``t`` as the tick label ``src``: what ``Axis.get_major_ticks`` copies from the first
+    tick's label to a new tick's, and the rotation mode the new tick is made with."""
     t.update_from(src)
     t.set_rotation_mode(src.get_rotation_mode())
     t.set_figure(src.get_figure(root=False))
-    return t
 
 
 class _TickFreeAxis:
@@ -1589,6 +1585,8 @@ class _TickFreeAxis:
     def _tick_free_labels(self, renderer):
         """(template tick, in-view locations, label1 Texts, label2 Texts) of the major ticks drawn now, the
         Texts set to their strings and places."""
+        from matplotlib.text import Text  # noqa: PLC0415
+
         tick, locs, labels = self._tick_free_locs()
         slots = self.__dict__.setdefault("_fbwhq_slots", {})
         out = []
@@ -1598,12 +1596,14 @@ class _TickFreeAxis:
                 have = slots[which] = (src, [])
             texts = have[1]
             while len(texts) < len(locs):
-                texts.append(_label_slot(src))
+                texts.append(Text(np.nan, np.nan, ""))
             xo, yo = src.get_position()
             for t, loc, s in zip(texts, locs, labels):
+                _style_label(t, src)        # (each time: tick params may have changed the template since)
                 t.set_text(s)
                 t.set_position((loc, yo) if self.axis_name == "x" else (xo, loc))
             out.append(texts[:len(locs)])
+        self._fbwhq_drawn = len(locs)
         return tick, locs, out[0], out[1]
 
     @staticmethod
@@ -1631,6 +1631,9 @@ class _TickFreeAxis:
             axis = ax._axis_map[name]
             if axis is self:
                 t1, t2 = now[0], now[1]
+            elif isinstance(axis, _TickFreeAxis) and axis._tick_free_ok():
+                _, _, s1, s2 = axis._tick_free_labels(renderer)
+                t1, t2 = axis._tick_free_boxes(s1, renderer), axis._tick_free_boxes(s2, renderer)
             else:
                 t1, t2 = axis._get_ticklabel_bboxes(axis._update_ticks(), renderer)
             b1.extend(t1)
@@ -1716,6 +1719,16 @@ class _TickFreeSpine:
             finally:
                 axis._fbwhq_now = None
         return super().get_window_extent(renderer)
+
+
+def _tick_free_texts(axis) -> list:
+    """The (visible) tick-label Texts a :class:`_TickFreeAxis` drew or measured last (label1s, then label2s;
+    none for another axis)."""
+    if not isinstance(axis, _TickFreeAxis):
+        return []
+    slots = vars(axis).get("_fbwhq_slots", {})
+    n = vars(axis).get("_fbwhq_drawn", 0)
+    return [t for k in ("1", "2") if k in slots for t in slots[k][1][:n] if t.get_visible()]
 
 
 _TICK_FREE_CLASSES: dict = {}
@@ -2590,13 +2603,7 @@ from matplotlib.ticker import NullLocator as _NullLocator  # noqa: E402
 def _drawn_in_view(axis, locs: np.ndarray) -> np.ndarray:
     """The locations ``locs`` [data units] of ``axis`` that ``Axis._update_ticks`` draws ticks at: within the
     view, widened by 1e-10 of its width, in the axis' transformed coordinates."""
-    if not locs.size:
-        return locs
-    tr = axis.get_transform()
-    a, b = sorted(tr.transform(sorted(axis.get_view_interval())))
-    t = tr.transform(locs)
-    slack = (b - a) * 1e-10
-    return locs[(t >= a - slack) & (t <= b + slack)]
+    return locs[_in_view_mask(axis, locs)] if locs.size else locs
 
 
 def _tick_line_copies(ax, tick, names) -> list:
