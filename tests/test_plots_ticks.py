@@ -208,3 +208,52 @@ def test_in_view_mask_is_matplotlibs_rule(lo, span, locs, log):
     iv = tr.transform(sorted(ax.xaxis.get_view_interval()))
     want = [bool(mtransforms._interval_contains_close(iv, tr.transform(v))) for v in locs]
     assert plots._in_view_mask(ax.xaxis, locs).tolist() == want
+
+
+@pytest.fixture(scope="module")
+def design_2e():
+    """Case 2e's design as the report draws it (``design(model, target="level1", method="auto", cg_partner=...)``)."""
+    from fbwhq.design import design
+    from fbwhq.model import load_model
+    from fbwhq.seed.cases import cg_partner
+
+    m = load_model("2e")
+    return m, design(m, target="level1", method="auto", cg_partner=cg_partner(m)).to_dict()
+
+
+def _frequency_figures(m, d):
+    """The loop, LOES and bandwidth figures of design ``d`` as report/build.py draws them."""
+    from fbwhq import equivalent  # noqa: F401  (registers the quantities mil-std-1797a names)
+    from fbwhq.criteria import load_spec
+
+    eq = d["equivalent"]
+    yield "loops", plots.loop_plots(d, title="loops")
+    yield "loes", plots.loes_fit_plot(eq.get("fits") or {}, title="LOES")
+    yield "bandwidth", plots.bandwidth_plot(eq["bandwidth"], load_spec("mil-std-1797a"), d.get("category") or "A",
+                                            aircraft_class=d.get("class"))
+
+
+def test_the_call_offered_for_the_frequency_figures_keeps_their_bytes(design_2e, monkeypatch, tmp_path):
+    """The one call offered to the frequency figures' layout (``plots._tick_free(axs)`` first in
+    ``plots._grid_place``): the same PNG bytes for case 2e's loop, LOES and bandwidth figures (whose x axes are
+    log, some with labelled minor ticks: those axes keep matplotlib's Ticks), and fewer Tick objects."""
+    real = plots._grid_place
+
+    def offered(fig, axs, *a, **k):
+        plots._tick_free(axs)
+        return real(fig, axs, *a, **k)
+
+    got = {}
+    for on in (False, True):
+        with monkeypatch.context() as mp:
+            if on:
+                mp.setattr(plots, "_grid_place", offered)
+            for kind, fig in _frequency_figures(*design_2e):
+                png = plots.save_figure(fig, tmp_path / f"{kind}-{on}.png", svg=False)[0]
+                ticks = sum(len(a.xaxis.majorTicks) + len(a.yaxis.majorTicks) for a in fig.axes)
+                free = sum(isinstance(a.xaxis, plots._TickFreeAxis) for a in fig.axes)
+                got[kind, on] = (png.read_bytes(), ticks, free)
+    for kind in ("loops", "loes", "bandwidth"):
+        assert got[kind, True][0] == got[kind, False][0], kind
+        assert got[kind, True][2] >= 1 and got[kind, False][2] == 0, kind
+        assert got[kind, True][1] < got[kind, False][1], kind

@@ -1761,11 +1761,11 @@ def _tick_free_class(cls):
 
 def _tick_free(*axes) -> None:
     """Each axes' x and y axis draws its ticks without Tick objects (:class:`_TickFreeAxis`; the same
-    pixels). Not with :data:`_TICK_FREE` False, nor for an axis that is not matplotlib's plain one or a
+    pixels); ``axes`` Axes or (nested) sequences / arrays of them. Not with :data:`_TICK_FREE` False, nor for an axis that is not matplotlib's plain one or a
     figure without an Agg canvas' renderer (those keep matplotlib's drawing)."""
     if not _TICK_FREE:
         return
-    for ax in axes:
+    for ax in np.asarray(axes, dtype=object).ravel():
         for axis in (ax.xaxis, ax.yaxis):
             if not hasattr(axis, "_major_tick_kw") or not hasattr(axis, "_minor_tick_kw"):
                 continue
