@@ -257,3 +257,16 @@ def test_the_call_offered_for_the_frequency_figures_keeps_their_bytes(design_2e,
         assert got[kind, True][0] == got[kind, False][0], kind
         assert got[kind, True][2] >= 1 and got[kind, False][2] == 0, kind
         assert got[kind, True][1] < got[kind, False][1], kind
+
+
+def test_a_tick_free_figure_pickles_and_draws_the_same():
+    import pickle
+
+    spec = [dict(x=(0.0, 3.0), y=(-2.0, 1.0), xlog=False, ticks={}, grid=True, equal=False, xlabel="x",
+                 ylabel="y", title="t", minor=False)]
+    fig, (ax,) = _build(spec, None, False, True)
+    before = _pixels(fig)
+    back = pickle.loads(pickle.dumps(fig))
+    assert isinstance(back.axes[0].xaxis, plots._TickFreeAxis)
+    FigureCanvasAgg(back)
+    assert _pixels(back) == before

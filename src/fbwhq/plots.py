@@ -1606,6 +1606,29 @@ class _TickFreeAxis:
         self._fbwhq_drawn = len(locs)
         return tick, locs, out[0], out[1]
 
+    def _tick_free_apart(self, tick, locs, lines) -> bool:
+        """Whether the ticks' gridlines, marks and labels can be drawn kind by kind (all gridlines, all marks,
+        all labels) with the pixels of matplotlib's tick-by-tick drawing: nothing of one tick touches another
+        tick's -- the marks point out of the axes (or no gridline shows), the labels stand off outside
+        (pad >= 0), and neighbouring ticks are further apart [px] than the half widths of a gridline and a
+        mark plus 3 px of antialiasing."""
+        from matplotlib import lines as mlines  # noqa: PLC0415
+
+        grid, m1, m2 = lines
+        inner = [m for m in (m1, m2) if m.get_visible() and m.get_markersize() > 0]
+        if grid.get_visible() and not all(
+                m.get_marker() in ({mlines.TICKDOWN, mlines.TICKLEFT} if m is m1 else {mlines.TICKUP, mlines.TICKRIGHT})
+                for m in inner):
+            return False
+        if tick.get_pad() < 0:
+            return False
+        if locs.size < 2:
+            return True
+        k = self.axes.figure.dpi / 72.0
+        px = self.axes.transData.transform(np.column_stack([locs, locs]))[:, 0 if self.axis_name == "x" else 1]
+        reach = (grid.get_linewidth() + max([m.get_markeredgewidth() for m in (m1, m2)], default=0.0)) / 2 * k + 3.0
+        return bool(np.min(np.abs(np.diff(np.sort(px)))) > reach)
+
     @staticmethod
     def _tick_free_boxes(texts, renderer) -> list:
         return [t.get_window_extent(renderer) for t in texts if t.get_visible() and t.get_in_layout()]
@@ -1693,9 +1716,18 @@ class _TickFreeAxis:
         lines = _tick_line_copies(self.axes, tick, ("gridline", "tick1line", "tick2line"))
         if not tick.get_visible():
             texts1 = texts2 = ()
-        _draw_tick_lines(renderer, "ticks", None, locs, self.axis_name, *lines)
-        for t in (*texts1, *texts2):
-            t.draw(renderer)
+        if self._tick_free_apart(tick, locs, lines):
+            _draw_tick_lines(renderer, "ticks", None, locs, self.axis_name, *lines)
+            for t in (*texts1, *texts2):
+                t.draw(renderer)
+        else:       # one tick after the other, as Tick.draw: gridline, marks, labels
+            one = np.zeros(1)
+            for i, loc in enumerate(locs):
+                one[0] = loc
+                _draw_tick_lines(renderer, "tick", None, one, self.axis_name, *lines)
+                for ts in (texts1, texts2):
+                    if i < len(ts):
+                        ts[i].draw(renderer)
         self._tick_free_place_label(renderer, tlb1, tlb2, bool(locs.size))
         self.label.draw(renderer)
         self.offsetText.draw(renderer)
@@ -1731,31 +1763,39 @@ def _tick_free_texts(axis) -> list:
     return [t for k in ("1", "2") if k in slots for t in slots[k][1][:n] if t.get_visible()]
 
 
-_TICK_FREE_CLASSES: dict = {}
+from matplotlib.axis import XAxis as _XAxis, YAxis as _YAxis  # noqa: E402
+from matplotlib.spines import Spine as _Spine  # noqa: E402
+
+
+class _TickFreeXAxis(_TickFreeAxis, _XAxis):
+    """An ``XAxis`` drawing its ticks without Tick objects (:class:`_TickFreeAxis`)."""
+
+
+class _TickFreeYAxis(_TickFreeAxis, _YAxis):
+    """A ``YAxis`` drawing its ticks without Tick objects (:class:`_TickFreeAxis`)."""
+
+
+class _TickFreeSpineOf(_TickFreeSpine, _Spine):
+    """A ``Spine`` measuring its tick-free axis' marks from the template tick (:class:`_TickFreeSpine`)."""
+
+
+_TICK_FREE_CLASSES = {_XAxis: _TickFreeXAxis, _YAxis: _TickFreeYAxis, _Spine: _TickFreeSpineOf}
 
 
 def _tick_free_class(cls):
-    """The subclass of matplotlib's axis class ``cls`` with :class:`_TickFreeAxis` mixed in (None where
-    ``cls`` is not matplotlib's own ``XAxis`` / ``YAxis`` or lacks the methods it relies on)."""
-    from matplotlib import axis as maxis  # noqa: PLC0415
-    from matplotlib.spines import Spine  # noqa: PLC0415
-
-    if cls is Spine:
-        if not _is_matplotlibs(cls.get_window_extent):
-            return None
-        mixin = _TickFreeSpine
-    elif cls in (maxis.XAxis, maxis.YAxis):
-        needed = ("_update_ticks", "_get_tick_boxes_siblings", "_update_label_position", "_update_offset_text_position",
-                  "_get_ticklabel_bboxes", "_tick_group_visible", "_get_axis_name", "get_tightbbox")
-        if not (all(hasattr(cls, n) for n in needed) and _is_matplotlibs(cls.draw)
-                and _is_matplotlibs(cls.get_tightbbox)):
-            return None
-        mixin = _TickFreeAxis
-    else:
-        return None
+    """The subclass of matplotlib's class ``cls`` (``XAxis``, ``YAxis``, ``Spine``: exactly these, not
+    subclasses) with :class:`_TickFreeAxis` / :class:`_TickFreeSpine` mixed in (module-level classes: a
+    figure still pickles); None for another class, or where the methods they rely on are not matplotlib's."""
     sub = _TICK_FREE_CLASSES.get(cls)
     if sub is None:
-        sub = _TICK_FREE_CLASSES[cls] = type(f"_TickFree{cls.__name__}", (mixin, cls), {})
+        return None
+    if cls is _Spine:
+        return sub if _is_matplotlibs(cls.get_window_extent) else None
+    needed = ("_update_ticks", "_get_tick_boxes_siblings", "_update_label_position", "_update_offset_text_position",
+              "_get_ticklabel_bboxes", "_tick_group_visible", "_get_axis_name")
+    if not (all(hasattr(cls, n) for n in needed) and _is_matplotlibs(cls.draw)
+            and _is_matplotlibs(cls.get_tightbbox)):
+        return None
     return sub
 
 
