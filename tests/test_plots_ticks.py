@@ -270,3 +270,19 @@ def test_a_tick_free_figure_pickles_and_draws_the_same():
     assert isinstance(back.axes[0].xaxis, plots._TickFreeAxis)
     FigureCanvasAgg(back)
     assert _pixels(back) == before
+
+
+def test_labels_with_a_box_fall_back_to_matplotlibs_ticks():
+    figs = []
+    for on in (True, False):
+        fig = Figure(figsize=(3, 2), dpi=72)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        ax.set_xlim(0, 7)
+        if on:
+            plots._tick_free(ax)
+        for lab in ax.xaxis.get_major_ticks(1)[0].label1, :
+            lab.set_bbox(dict(facecolor="yellow"))
+        figs.append((_pixels(fig), ax))
+    assert figs[0][0] == figs[1][0]
+    assert not figs[0][1].xaxis._tick_free_ok() and figs[0][1].yaxis._tick_free_ok()

@@ -1557,17 +1557,21 @@ class _TickFreeAxis:
     locator's and formatter's, called as ``Axis._update_ticks`` calls them (all locations formatted
     together, those in the view drawn); the styles are those of the axis' first major Tick (the template
     every new Tick copies: ``Axis._copy_tick_props``); the gridlines as one path, the tick marks as one line
-    (:func:`_draw_tick_lines`), then each label as its own Text (kept across drawings, one per tick drawn).
-    Everything else (layout measurements, ``get_ticklabels``, ``get_tightbbox``) is matplotlib's own. Where
-    the axis would draw minor ticks, or its template label has a box, it draws as matplotlib does."""
+    (:func:`_draw_tick_lines`), then each label as its own Text (kept across drawings, one per tick drawn),
+    or tick by tick where ticks could touch (:meth:`_tick_free_apart`). ``get_tightbbox`` (what the layouts
+    measure) the same way; everything else (``get_ticklabels``, ``get_majorticklocs``...) is matplotlib's own.
+    Where the axis would draw minor ticks, or its template label has a box, it draws and measures as
+    matplotlib does."""
 
-    _fbwhq_now = None         # (label1 boxes, label2 boxes) while this axis draws
+    _fbwhq_now = None         # (label1 boxes, label2 boxes, whether a tick is drawn) while it draws / measures
 
     def _tick_free_ok(self) -> bool:
         from matplotlib.ticker import NullLocator  # noqa: PLC0415
 
+        tick = self.get_major_ticks(1)[0]
         return ((not self._tick_group_visible(self._minor_tick_kw) or isinstance(self.get_minor_locator(), NullLocator))
-                and self.axes.name == "rectilinear")
+                and self.axes.name == "rectilinear"
+                and tick.label1.get_bbox_patch() is None and tick.label2.get_bbox_patch() is None)
 
     def _tick_free_locs(self):
         """(template tick, in-view locations, their labels) of the major ticks drawn now: the locator and the
@@ -1800,9 +1804,10 @@ def _tick_free_class(cls):
 
 
 def _tick_free(*axes) -> None:
-    """Each axes' x and y axis draws its ticks without Tick objects (:class:`_TickFreeAxis`; the same
-    pixels); ``axes`` Axes or (nested) sequences / arrays of them. Not with :data:`_TICK_FREE` False, nor for an axis that is not matplotlib's plain one or a
-    figure without an Agg canvas' renderer (those keep matplotlib's drawing)."""
+    """Each axes' x and y axis draws its ticks without Tick objects (:class:`_TickFreeAxis`, its spines
+    :class:`_TickFreeSpine`; the same pixels); ``axes``: Axes or (nested) sequences / arrays of them. Not
+    with :data:`_TICK_FREE` False, nor for an axis or spine that is not matplotlib's plain class (those keep
+    matplotlib's drawing). Call it once the axes exist; their tick params may change after."""
     if not _TICK_FREE:
         return
     for ax in np.asarray(axes, dtype=object).ravel():
