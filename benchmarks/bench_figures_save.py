@@ -1,12 +1,12 @@
 """Time of drawing and saving the report's figures (PNG + SVG): this tree's ``fbwhq.plots`` against a revision's.
 
-    python benchmarks/bench_figures_save.py [--cache DIR] [--rev REV] [--repeat N] [--draw] [--out FILE] [CASE ...]
+    python benchmarks/bench_figures_save.py --cache DIR [--rev REV] [--repeat N] [--draw] [--out FILE] [CASE ...]
 
 The figures are the ones ``fbwhq report CASE ... --design`` draws (every kind of fbwhq.report.build:
 s-planes, c.g. loci, design s-plane, steps, LOES fit, bandwidth chart, and the index's ladders,
 Dutch-roll planes, CAP charts), built by ``build_report`` from the robust designs stored in a design
-cache (``{"case": id, "result": DesignResult.to_dict()}`` files; default /tmp/s8/cache, cases
-1a 1d 2e 2g). The revision's plots.py (``git show REV:src/fbwhq/plots.py``, default 0b668c0, the
+cache (``{"case": id, "result": DesignResult.to_dict()}`` files: fill one with
+``fbwhq report --all --design --out OUT --cache DIR``; cases 1a 1d 2e 2g by default). The revision's plots.py (``git show REV:src/fbwhq/plots.py``, default 0b668c0, the
 session-8 base) is loaded beside this tree's as ``fbwhq._plots_rev``.
 
 Default: the figures are captured (pickled) just before they are saved; each is then unpickled afresh
@@ -164,7 +164,7 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cases", nargs="*", default=["1a", "1d", "2e", "2g"])
-    ap.add_argument("--cache", default="/tmp/s8/cache", help="design cache folder (read only)")
+    ap.add_argument("--cache", required=True, help="design cache folder (read only; see above)")
     ap.add_argument("--rev", default="0b668c0", help="git revision of the plots.py to compare with")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--draw", action="store_true", help="whole build_report runs instead of the saves alone")

@@ -37,10 +37,10 @@ MAX_DIFFERING = 0.05
 
 @pytest.fixture(scope="module")
 def designs():
-    """The 18 designs as the campaign makes them (robust, c.g. partner; the session's design cache), in this
-    process (``workers=1``: the same designs; a pool forked from the test process after earlier tests ran
-    Clarabel hung in Clarabel's solve in a worker)."""
-    out = campaign.design_all([load_model(c) for c in CASES], robust=True, progress=False, workers=1)
+    """The 18 designs as the campaign makes them (robust, c.g. partner), on a pool of 2 forked from the test
+    process (safe since Clarabel runs on one thread: tests/test_solver_threads.py); the session's design cache
+    serves the other modules that ask for them."""
+    out = campaign.design_all([load_model(c) for c in CASES], robust=True, progress=False, workers=2)
     bad = [(c, r) for c, r in zip(CASES, out) if not isinstance(r, dict)]
     assert not bad, bad
     return dict(zip(CASES, out))

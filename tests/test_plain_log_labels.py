@@ -166,11 +166,13 @@ CASES = ["1a", "1b", "1c", "1d", "1e", "1f", "1g", "1h", "1i", "1j",
 
 @pytest.fixture(scope="module")
 def designs():
-    """The 18 designs as the campaign makes them (robust, c.g. partner; the design cache), in this process."""
+    """The 18 designs as the campaign makes them (robust, c.g. partner), on a pool of 2 forked from the test
+    process (safe since Clarabel runs on one thread: tests/test_solver_threads.py); the session's design cache
+    serves the other modules that ask for them."""
     from fbwhq.model import load_model
     from fbwhq.report import campaign
 
-    out = campaign.design_all([load_model(c) for c in CASES], robust=True, progress=False, workers=1)
+    out = campaign.design_all([load_model(c) for c in CASES], robust=True, progress=False, workers=2)
     bad = [(c, r) for c, r in zip(CASES, out) if not isinstance(r, dict)]
     assert not bad, bad
     return dict(zip(CASES, out))
