@@ -369,9 +369,12 @@ def test_memos_change_no_byte_and_are_removed_after_the_save(tmp_path, makers, k
     from matplotlib.mathtext import MathTextParser
     from matplotlib.text import Text
 
-    originals = (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached)
+    from matplotlib.axes import Axes
+
+    originals = (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached, Axes._update_title_position)
     fast = _save(plots.save_figure, makers[kind](), tmp_path / "a.png")
-    assert (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached) == originals
+    assert (Axis._update_ticks, Text._get_layout, MathTextParser._parse_cached,
+            Axes._update_title_position) == originals
     monkeypatch.setattr(plots, "_save_memos", lambda fig: contextlib.nullcontext())
     plain = _save(plots.save_figure, makers[kind](), tmp_path / "b.png")
     assert fast == plain
@@ -955,3 +958,87 @@ def test_the_colour_memo_is_to_hex(c, keep_alpha, kind):
     for _ in range(2):
         assert memo(kind(c), keep_alpha) == mcolors.to_hex(kind(c), keep_alpha)
     assert memo("C1") == mcolors.to_hex("C1") and memo("red", True) == mcolors.to_hex("red", True)
+
+
+# --------------------------------------------------------------------------- titles placed without measuring y axes
+
+
+def _count_y_measurements(monkeypatch):
+    """Counts the y-axis tight boxes measured from within ``Axes._update_title_position`` (matplotlib's, or
+    the save's wrapper around it; found on the call stack, so that the method itself stays matplotlib's)."""
+    import sys
+
+    from matplotlib.axis import YAxis
+
+    state = {"n": 0}
+    measure = YAxis.get_tightbbox
+
+    def counted(self, *a, **k):
+        f = sys._getframe(1)
+        for _ in range(3):
+            if f is None:
+                break
+            if f.f_code.co_name == "_update_title_position":
+                state["n"] += 1
+                break
+            f = f.f_back
+        return measure(self, *a, **k)
+
+    monkeypatch.setattr(YAxis, "get_tightbbox", counted)
+    return state
+
+
+def _offset_figure(offset: bool):
+    """Two titled axes; with ``offset`` the left one's y values need an offset text (1e6 + small), which
+    matplotlib keeps the title clear of."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.0, 3.0))
+    FigureCanvasAgg(fig)
+    axs = fig.subplots(1, 2)
+    x = np.linspace(0.0, 1.0, 11)
+    axs[0].plot(x, (1e6 if offset else 0.0) + x * 1e-1, label="y")
+    axs[1].plot(x, x ** 2)
+    for ax, t in zip(axs, ("a title that meets the offset text", "plain")):
+        ax.set_title(t, loc="left")
+    fig.subplots_adjust(top=0.8)
+    return fig
+
+
+@pytest.mark.parametrize("offset", [False, True])
+def test_titles_placed_without_measuring_y_axes_give_the_same_bytes(tmp_path, offset, monkeypatch):
+    """plots._title_position_method: the same PNG and SVG as matplotlib's title placement; the y axes are
+    not measured for the title where their offset text is empty, and are where it is not (the title then
+    moves above it, as matplotlib moves it)."""
+    state = _count_y_measurements(monkeypatch)
+    monkeypatch.setattr(plots, "_FAST_TITLES", True)
+    fast = _save(plots.save_figure, _offset_figure(offset), tmp_path / "fast.png")
+    n_fast = state["n"]
+    state["n"] = 0
+    monkeypatch.setattr(plots, "_FAST_TITLES", False)
+    ref = _save(plots.save_figure, _offset_figure(offset), tmp_path / "ref.png")
+    n_ref = state["n"]
+    assert fast == ref
+    assert n_ref >= 2                       # matplotlib measures both y axes
+    assert n_fast == (1 if offset else 0)   # only the one whose offset text can move its title
+    if offset:
+        fig = _offset_figure(True)
+        plots.save_figure(fig, tmp_path / "again.png")
+        assert fig.axes[0].title.get_position()[1] > 1.0 == fig.axes[1].title.get_position()[1]
+
+
+def test_titles_of_every_figure_kind_placed_without_measuring_y_axes(tmp_path, makers, monkeypatch):
+    """Over the report's figure kinds: the save measures no y axis for a title (none has a y offset text),
+    while matplotlib's placement measures one per titled axes; the bytes are compared per kind above
+    (test_memos_change_no_byte_and_are_removed_after_the_save)."""
+    state = _count_y_measurements(monkeypatch)
+    ref = 0
+    for kind in KINDS:
+        monkeypatch.setattr(plots, "_FAST_TITLES", True)
+        plots.save_figure(makers[kind](), tmp_path / f"{kind}.png")
+        assert state["n"] == 0, kind
+        monkeypatch.setattr(plots, "_FAST_TITLES", False)
+        plots.save_figure(makers[kind](), tmp_path / f"{kind}-ref.png")
+        ref, state["n"] = ref + state["n"], 0
+    assert ref > 0

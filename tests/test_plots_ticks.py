@@ -235,9 +235,9 @@ def _frequency_figures(m, d):
 
 def test_the_call_offered_for_the_frequency_figures_keeps_their_bytes(design_2e, monkeypatch, tmp_path):
     """The one call offered to the frequency figures' layout (``plots._tick_free(axs)`` first in
-    ``plots._grid_place``): the same PNG bytes for case 2e's loop, LOES and bandwidth figures (whose x axes are
+    ``plots._constrained_grid``, their layout; not made there: it did not pay, see the session-8 note): the same PNG bytes for case 2e's loop, LOES and bandwidth figures (whose x axes are
     log, some with labelled minor ticks: those axes keep matplotlib's Ticks), and fewer Tick objects."""
-    real = plots._grid_place
+    real = plots._constrained_grid
 
     def offered(fig, axs, *a, **k):
         plots._tick_free(axs)
@@ -247,7 +247,7 @@ def test_the_call_offered_for_the_frequency_figures_keeps_their_bytes(design_2e,
     for on in (False, True):
         with monkeypatch.context() as mp:
             if on:
-                mp.setattr(plots, "_grid_place", offered)
+                mp.setattr(plots, "_constrained_grid", offered)
             for kind, fig in _frequency_figures(*design_2e):
                 png = plots.save_figure(fig, tmp_path / f"{kind}-{on}.png", svg=False)[0]
                 ticks = sum(len(a.xaxis.majorTicks) + len(a.yaxis.majorTicks) for a in fig.axes)

@@ -614,6 +614,58 @@ def _hex_memo(to_hex):
     return rgb2hex
 
 
+#: While a save runs, the title places of an axes are found without measuring its y axis' tick labels
+#: where that measurement cannot move them (:func:`_title_position_method`); False: matplotlib's own.
+_FAST_TITLES = True
+
+
+def _title_position_method(orig):
+    """``Axes._update_title_position`` for the figure being saved: matplotlib's ``orig``, with the one call
+    in it that measures a y axis to update its offset text (``ax.yaxis.get_tightbbox(renderer)``, for the
+    axes itself, its children, twins and aligned-title siblings: every tick label's extent and the axis
+    label's place, ~5 ms per titled axes and drawing) made where it decides something. The call's result
+    is not used; it sets the offset text, which the title is then kept clear of only when it is visible
+    and not empty. So for a y axis that is hidden (the call returns before setting anything) nothing is
+    done, and for one whose major formatter gives an empty offset for the ticks :meth:`Axis._update_ticks`
+    makes (memoised in the save: what the call makes first; a tick-free axis' formatter given its major
+    locations, as its own measurement does) the offset text is set to that empty string and nothing is
+    measured; otherwise the axis is measured as matplotlib does. The drawing updates the
+    ticks, labels and offset text itself afterwards, so the bytes are the same (tests/test_plots_save.py)."""
+
+    def _update_title_position(self, renderer):
+        if not _FAST_TITLES or getattr(_MEMO_LOCAL, "fig", None) is not self.figure:
+            return orig(self, renderer)
+        skipped = []
+        axs = {self, *self.child_axes, *self._twinned_axes.get_siblings(self),
+               *self.get_figure(root=False)._align_label_groups["title"].get_siblings(self)}
+        for ax in axs:
+            ya = ax.yaxis
+            if "get_tightbbox" in ya.__dict__:      # (someone's own measurement: left to it)
+                continue
+            if ya.get_visible():
+                if isinstance(ya, _TickFreeAxis):   # (its ticks are not made outside its drawing)
+                    ya.major.formatter.format_ticks(ya.get_majorticklocs())
+                else:
+                    ya._update_ticks()
+                off = ya.major.formatter.get_offset()
+                if ya.offsetText.get_visible() and off:
+                    continue                        # (it can move the title: measured as matplotlib does)
+                ya.offsetText.set_text(off)
+            ya.get_tightbbox = _no_measurement
+            skipped.append(ya)
+        try:
+            return orig(self, renderer)
+        finally:
+            for ya in skipped:
+                del ya.get_tightbbox
+
+    return _update_title_position
+
+
+def _no_measurement(*args, **kwargs):
+    return None
+
+
 @contextlib.contextmanager
 def _save_memos(fig):
     """Within the block, the tick updates and text layouts of ``fig`` (and only of ``fig``, only in
@@ -673,6 +725,13 @@ def _save_memos(fig):
                 return hit[2]
 
             Axis._update_ticks, Text._get_layout = _update_ticks, _get_layout
+            from matplotlib.axes import Axes  # noqa: PLC0415
+
+            owner = next(c for c in Axes.__mro__ if "_update_title_position" in c.__dict__)
+            title_orig = owner.__dict__["_update_title_position"]
+            _MEMO_STATE["title"] = (owner, title_orig)
+            if _is_matplotlibs(title_orig):          # (a method someone else replaced stays theirs)
+                owner._update_title_position = _title_position_method(title_orig)
             targets = _text_memo_targets()
             orig = {name: getattr(cls, attr) for name, (cls, attr) in targets.items()}
             _MEMO_STATE["text"] = (targets, orig)
@@ -697,6 +756,8 @@ def _save_memos(fig):
             _MEMO_STATE["depth"] -= 1
             if _MEMO_STATE["depth"] == 0:
                 Axis._update_ticks, Text._get_layout = _MEMO_STATE["saved"]
+                owner, title_orig = _MEMO_STATE["title"]
+                owner._update_title_position = title_orig
                 targets, orig = _MEMO_STATE["text"]
                 for name, (cls, attr) in targets.items():
                     setattr(cls, attr, orig[name])
