@@ -46,14 +46,7 @@ def designs():
     return dict(zip(CASES, out))
 
 
-def _tau_limits(eq):    # as fbwhq.report.build._equivalent_figures
-    lims = {}
-    for ax, key in (("pitch", "time_delay_pitch"), ("roll", "time_delay_roll")):
-        g = (eq.get("details") or {}).get(key) or {}
-        l1 = ((g.get("bounds") or {}).get("1") or [{}])[0]
-        if l1.get("max") is not None:
-            lims[ax] = (l1["max"], eq.get("delay_spec") or "")
-    return lims
+from fbwhq.report.build import _tau_limits  # noqa: E402  (as the report marks the LOES fits)
 
 
 def _make(kind, cid, d):   # the report's calls (report.build: _run_design, _equivalent_figures)

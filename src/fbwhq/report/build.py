@@ -1149,6 +1149,18 @@ def _steps_figure(plots, resp: dict):
     return fig
 
 
+def _tau_limits(eq: dict) -> dict:
+    """``{axis: (Level 1 largest equivalent time delay [s], the delay spec's name)}`` of a design's
+    ``equivalent`` document, for the LOES fit plot's marks (pitch and roll where graded)."""
+    lims = {}
+    for ax, key in (("pitch", "time_delay_pitch"), ("roll", "time_delay_roll")):
+        g = (eq.get("details") or {}).get(key) or {}
+        l1 = ((g.get("bounds") or {}).get("1") or [{}])[0]
+        if l1.get("max") is not None:
+            lims[ax] = (l1["max"], eq.get("delay_spec") or "")
+    return lims
+
+
 def _equivalent_figures(c: _Case, d: dict, folder: Path, plots) -> dict:
     """Draw the design's LOES fit plot and its bandwidth chart (issue 12) into ``folder``; returns
     what :func:`fbwhq.report.pages.equivalent_section` shows: file names, the bandwidth sentence, notes."""
@@ -1157,12 +1169,7 @@ def _equivalent_figures(c: _Case, d: dict, folder: Path, plots) -> dict:
     if not isinstance(eq, dict):
         return out
     try:
-        lims = {}
-        for ax, key in (("pitch", "time_delay_pitch"), ("roll", "time_delay_roll")):
-            g = (eq.get("details") or {}).get(key) or {}
-            l1 = ((g.get("bounds") or {}).get("1") or [{}])[0]
-            if l1.get("max") is not None:
-                lims[ax] = (l1["max"], eq.get("delay_spec") or "")
+        lims = _tau_limits(eq)
         fig = plots.loes_fit_plot(eq.get("fits") or {}, title=f"Case {c.model.id} design: equivalent low-order systems",
                                   tau_limits=lims)
         plots.save_figure(fig, folder / f"{c.slug}-loes.png")
