@@ -35,3 +35,22 @@ def _design_cache(tmp_path_factory):
     import os
 
     os.environ.setdefault("FBWHQ_CACHE_DIR", str(tmp_path_factory.mktemp("design-cache")))
+
+
+#: The 18 seed cases (Campos & Marques 2021's flight conditions), as the campaign designs them.
+SEED_CASES = ("1a", "1b", "1c", "1d", "1e", "1f", "1g", "1h", "1i", "1j",
+              "2a", "2b", "2c", "2d", "2e", "2f", "2g", "2h")
+
+
+@pytest.fixture(scope="session")
+def campaign_designs():
+    """``{case: design JSON dict}`` of the 18 seed cases as ``fbwhq report --all --design`` makes them (robust,
+    c.g. partner), on a pool of 2 forked from the test process (safe since Clarabel runs on one thread:
+    tests/test_solver_threads.py); once per session, for the modules that draw the campaign's figures."""
+    from fbwhq.model import load_model
+    from fbwhq.report import campaign
+
+    out = campaign.design_all([load_model(c) for c in SEED_CASES], robust=True, progress=False, workers=2)
+    bad = [(c, r) for c, r in zip(SEED_CASES, out) if not isinstance(r, dict)]
+    assert not bad, bad
+    return dict(zip(SEED_CASES, out))

@@ -165,17 +165,10 @@ CASES = ["1a", "1b", "1c", "1d", "1e", "1f", "1g", "1h", "1i", "1j",
 
 
 @pytest.fixture(scope="module")
-def designs():
-    """The 18 designs as the campaign makes them (robust, c.g. partner), on a pool of 2 forked from the test
-    process (safe since Clarabel runs on one thread: tests/test_solver_threads.py); the session's design cache
-    serves the other modules that ask for them."""
-    from fbwhq.model import load_model
-    from fbwhq.report import campaign
-
-    out = campaign.design_all([load_model(c) for c in CASES], robust=True, progress=False, workers=2)
-    bad = [(c, r) for c, r in zip(CASES, out) if not isinstance(r, dict)]
-    assert not bad, bad
-    return dict(zip(CASES, out))
+def designs(campaign_designs):
+    """The 18 designs as the campaign makes them (tests/conftest.py)."""
+    assert list(campaign_designs) == CASES
+    return campaign_designs
 
 
 from fbwhq.report.build import _tau_limits  # noqa: E402  (as the report marks the LOES fits)
