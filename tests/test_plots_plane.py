@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import math
 
+import io
+
 import numpy as np
 import pytest
 
@@ -178,15 +180,23 @@ def _artists(fig):
         out.append(("ticks", _ticks_drawn(ax.xaxis), _ticks_drawn(ax.yaxis)))
     # the ticks' own artists are left out: the ticks drawn are compared above (a figure laid out by the
     # fixed layout makes no Tick objects for locations outside the view, which are never drawn)
-    of_ticks = {id(x) for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)
+    # (an axis' children are its ticks at every location: asked for first, so that those it makes now are
+    # left out too; a tick-free axis' label Texts, plots._tick_free_texts, are its tick labels)
+    axes_ = [axis for ax in fig.axes for axis in (ax.xaxis, ax.yaxis)]
+    kids = {id(x) for axis in axes_ for x in axis.get_children()}
+    of_ticks = {id(x) for axis in axes_
                 for t in list(axis.majorTicks) + list(axis.minorTicks)
                 for x in (t.tick1line, t.tick2line, t.gridline, t.label1, t.label2)}
+    of_ticks |= {id(x) for axis in axes_ for x in plots._tick_free_texts(axis)}
+    of_ticks |= kids - {id(axis.label) for axis in axes_} - {id(axis.offsetText) for axis in axes_}
     for a in fig.findobj(lambda x: isinstance(x, (Line2D, Text, Collection, Patch)) and id(x) not in of_ticks):
         if isinstance(a, Line2D):
             out.append(("line", a.get_gid(), a.get_label(), a.get_marker(), a.get_color(),
                         _nan_safe(a.get_xdata()), _nan_safe(a.get_ydata())))
         elif isinstance(a, Annotation):
-            out.append(("annotation", a.get_gid(), a.get_text(), tuple(map(float, a.xy)), tuple(map(float, a.xyann))))
+            # (offsets placed from the layout: last-digit differences between the fixed and the engine's layout)
+            out.append(("annotation", a.get_gid(), a.get_text(), tuple(map(float, a.xy)),
+                        tuple(round(float(v), 9) for v in a.xyann)))
         elif isinstance(a, Text):
             # axis-label positions are set at drawing time from the layout (last-digit differences)
             out.append(("text", a.get_text(), tuple(round(float(v), 6) for v in a.get_position())))
@@ -269,12 +279,23 @@ def test_frozen_layout_same_png_and_artists_as_the_reference(graded, spec, tmp_p
     with monkeypatch.context() as mp:
         _no_freeze(mp)
         for name, build in jobs:
+            # s-plane, c.g.: fixed layouts (the same with and without _freeze); the index figures (ladders,
+            # Dutch-roll plane, CAP chart, session 8): fixed layouts too, whose reference is constrained layout
+            fixed = name.endswith(("-splane", "-cg"))
+            mp.setattr(plots, "_FIXED_LAYOUTS", fixed)
             fig = build()
-            if not name.endswith(("-splane", "-cg")):   # s-plane: _settle before; both: fixed layouts now
+            if not fixed:
                 assert isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine), name
             plots.save_figure(fig, tmp_path / f"old-{name}.png", svg=False)
             assert _artists(fig) == new[name], name
-            assert (tmp_path / f"old-{name}.png").read_bytes() == (tmp_path / f"new-{name}.png").read_bytes(), name
+            a, b = (tmp_path / f"old-{name}.png").read_bytes(), (tmp_path / f"new-{name}.png").read_bytes()
+            if fixed:
+                assert a == b, name
+            else:   # (the index figures' fixed layout against constrained layout: tests/test_figure_layouts_index.py)
+                from PIL import Image
+
+                pa, pb = (np.asarray(Image.open(io.BytesIO(x)).convert("RGBA")) for x in (a, b))
+                assert pa.shape == pb.shape and np.mean(np.any(pa != pb, axis=-1)) <= 0.02, name
 
 
 def test_steps_figure_same_png_and_artists_as_the_old_block(tmp_path):
