@@ -23,12 +23,9 @@ from __future__ import annotations
 import argparse
 import datetime
 import glob
-import importlib.util
 import json
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,6 +33,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from _revision import module_at
 from fbwhq import plots
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,16 +41,7 @@ BEFORE = "0b668c0"
 
 
 def _old_plots(before=None):
-    before = before or BEFORE
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{before}:src/fbwhq/plots.py"], check=True,
-                         capture_output=True, text=True).stdout
-    path = Path(tempfile.gettempdir()) / f"fbwhq_plots_{before}.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("fbwhq._plots_before", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return module_at(before or BEFORE, "src/fbwhq/plots.py", "fbwhq._plots_before")
 
 
 def _index_calls():

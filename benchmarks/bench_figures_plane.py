@@ -17,12 +17,9 @@ from __future__ import annotations
 
 import argparse
 import glob
-import importlib.util
 import json
 import os
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,17 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def load_ref(rev: str):
     """The reference plots module (``rev``'s src/fbwhq/plots.py) as ``fbwhq._plots_ref``."""
-    import fbwhq  # noqa: F401
+    from _revision import module_at
 
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fbwhq/plots.py"], check=True,
-                         capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "plots_ref.py"
-    path.write_text(src, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("fbwhq._plots_ref", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["fbwhq._plots_ref"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return module_at(rev, "src/fbwhq/plots.py", "fbwhq._plots_ref")
 
 
 def old_steps_figure(plots, resp):

@@ -96,22 +96,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def load_rev(rev: str):
     """``rev``'s src/fbwhq/plots.py as the module ``fbwhq._plots_rev``."""
-    import importlib.util
-    import subprocess
-    import sys
+    from _revision import module_at
 
-    import fbwhq  # noqa: F401
-
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fbwhq/plots.py"], check=True,
-                         capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "plots_rev.py"
-    path.write_text(src, encoding="utf-8")
-    spec = importlib.util.spec_from_file_location("fbwhq._plots_rev", path, submodule_search_locations=None)
-    mod = importlib.util.module_from_spec(spec)
-    mod.__package__ = "fbwhq"
-    sys.modules["fbwhq._plots_rev"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return module_at(rev, "src/fbwhq/plots.py", "fbwhq._plots_rev")
 
 
 def _clear_text_memos(plots):
