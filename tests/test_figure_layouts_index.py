@@ -21,6 +21,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
+from test_figure_layouts_plane import _ticks  # noqa: E402  (view limits and the ticks drawn)
 from test_plain_log_labels import _faults, _index_builders, _saved  # noqa: E402
 
 from fbwhq import plots  # noqa: E402
@@ -28,21 +29,6 @@ from fbwhq import plots  # noqa: E402
 #: Largest fraction of PNG pixels allowed to differ from the reference (seen: none; the layout's arithmetic is
 #: constrained layout's): a layout gone wrong moves most pixels.
 MAX_MOVED = 0.02
-
-
-def _ticks(fig):
-    """Per axes: view limits and the (location, label) of the major ticks in view, x and y."""
-    out = []
-    for ax in fig.axes:
-        row = [ax.get_xlim(), ax.get_ylim()]
-        for axis in (ax.xaxis, ax.yaxis):
-            locs = np.asarray(axis.get_majorticklocs(), float)
-            labels = axis.major.formatter.format_ticks(locs)
-            lo, hi = sorted(axis.get_view_interval())
-            tol = 1e-10 * (hi - lo)
-            row.append(tuple((round(float(v), 12), s) for v, s in zip(locs, labels) if lo - tol <= v <= hi + tol))
-        out.append(tuple(row))
-    return out
 
 
 @pytest.mark.parametrize("kind", [None, "cases"])
