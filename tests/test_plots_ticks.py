@@ -139,16 +139,22 @@ def test_the_comparison_sees_a_label_drawn_otherwise(monkeypatch):
     assert _pixels(new) != _pixels(ref)
 
 
+def _small_axes(tick_free: bool):
+    """A 3 x 2 in figure (72 dpi) with one axes over x in [0, 7], its ticks tick-free or matplotlib's."""
+    fig = Figure(figsize=(3, 2), dpi=72)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.set_xlim(0, 7)
+    if tick_free:
+        plots._tick_free(ax)
+    return fig, ax
+
+
 def test_tick_params_set_after_are_drawn():
     """The styles are read from the template tick at each drawing: tick params changed after ``_tick_free``."""
     figs = []
     for on in (True, False):
-        fig = Figure(figsize=(3, 2), dpi=72)
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-        ax.set_xlim(0, 7)
-        if on:
-            plots._tick_free(ax)
+        fig, ax = _small_axes(on)
         _pixels(fig)
         ax.tick_params(labelcolor="red", colors="blue", length=6, direction="in", labelsize=7)
         ax.grid(True, color="green")
@@ -275,12 +281,7 @@ def test_a_tick_free_figure_pickles_and_draws_the_same():
 def test_labels_with_a_box_fall_back_to_matplotlibs_ticks():
     figs = []
     for on in (True, False):
-        fig = Figure(figsize=(3, 2), dpi=72)
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-        ax.set_xlim(0, 7)
-        if on:
-            plots._tick_free(ax)
+        fig, ax = _small_axes(on)
         for lab in ax.xaxis.get_major_ticks(1)[0].label1, :
             lab.set_bbox(dict(facecolor="yellow"))
         figs.append((_pixels(fig), ax))
