@@ -1308,7 +1308,6 @@ def _tick_labels_drawn(axis, *, minor_flag: bool = False):
     lo, hi = sorted(axis.get_view_interval())
     tr = axis.get_transform()
     tlo, thi = sorted(float(v) for v in tr.transform([lo, hi]))
-    tol = 1e-10 * max(thi - tlo, 1e-300)
     out = []
     major_tl = None
     for t in (axis.major, axis.minor):
@@ -1323,7 +1322,7 @@ def _tick_labels_drawn(axis, *, minor_flag: bool = False):
         if t is axis.major:
             major_tl = tl
         labels = t.formatter.format_ticks(locs)
-        keep = [i for i, (tloc, lab) in enumerate(zip(tl, labels)) if tlo - tol <= tloc <= thi + tol and lab]
+        keep = [i for i, (drawn, lab) in enumerate(zip(_in_view_mask(axis, locs), labels)) if drawn and lab]
         if not keep:
             continue
         xy = np.ones((len(keep), 2))
