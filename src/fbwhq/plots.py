@@ -800,6 +800,61 @@ def _is_placeholder(fig: Figure) -> bool:
     return type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"   # a layout already settled
 
 
+#: PNG files are written by :func:`fbwhq._png.encode_png` (each row Up-filtered in numpy, zlib level
+#: ``_png.LEVEL``; ~2.5x faster than Pillow, 0.6 % larger in all: benchmarks/results/figures-png.md) with the
+#: chunks matplotlib's writer gives them (the metadata's text, pHYs). False: matplotlib's writer (Pillow at
+#: :data:`PNG_COMPRESS_LEVEL`): the same pixels (tests/test_png_writer.py).
+_FAST_PNG = True
+
+
+def _png_text(metadata) -> dict:
+    """The text chunks matplotlib's ``imsave`` writes for ``metadata``: its "Software" entry unless
+    ``metadata`` overrides it (None leaves a key out)."""
+    return {"Software": f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/", **(metadata or {})}
+
+
+def _write_png(path, canvas: FigureCanvasAgg, dpi: float, metadata=None) -> None:
+    """Write ``canvas``'s Agg buffer (drawn) to ``path`` as PNG: :func:`fbwhq._png.write_png` with
+    :func:`_png_text`'s chunks and ``dpi``'s pHYs where :data:`_FAST_PNG`, else matplotlib's ``imsave`` at
+    :data:`PNG_COMPRESS_LEVEL` (the same pixels)."""
+    if _FAST_PNG:
+        from ._png import write_png  # noqa: PLC0415
+
+        write_png(path, canvas.buffer_rgba(), dpi=dpi, text=_png_text(metadata))
+    else:
+        import matplotlib.image as mimage  # noqa: PLC0415
+
+        mimage.imsave(path, canvas.buffer_rgba(), format="png", origin="upper", dpi=dpi,
+                      metadata=metadata, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+
+
+@contextlib.contextmanager
+def _png_writer(canvas: FigureCanvasAgg):
+    """Within the block ``fig.savefig(path, format="png", metadata=..., pil_kwargs={"compress_level": ...})``
+    on ``canvas`` writes with :func:`_write_png` (where :data:`_FAST_PNG`): the canvas's ``print_png`` is,
+    on this canvas object only, one that draws it as matplotlib's does (``FigureCanvasAgg.draw``) and
+    writes the buffer at the figure's dpi; any other target or Pillow option goes to matplotlib's own
+    ``print_png``. (If matplotlib stopped looking the method up on the canvas, its own writer would run:
+    the same pixels.)"""
+    if not _FAST_PNG or type(canvas).print_png is not FigureCanvasAgg.print_png or "print_png" in vars(canvas):
+        yield
+        return
+    own = canvas.print_png
+
+    def print_png(filename_or_obj, *, metadata=None, pil_kwargs=None, **kw):
+        if not isinstance(filename_or_obj, (str, os.PathLike)) or set(pil_kwargs or {}) - {"compress_level"}:
+            return own(filename_or_obj, metadata=metadata, pil_kwargs=pil_kwargs)
+        FigureCanvasAgg.draw(canvas)
+        _write_png(filename_or_obj, canvas, canvas.figure.dpi, metadata)
+        return None
+
+    canvas.print_png = print_png
+    try:
+        yield
+    finally:
+        del canvas.print_png
+
+
 def save_png(fig: Figure, path: str | os.PathLike, dpi: int = 100) -> Path:
     """Write ``fig`` as PNG with fixed metadata: the same figure gives the same bytes.
 
@@ -822,7 +877,8 @@ def _save_png(fig: Figure, path, dpi: int, for_svg: bool = False) -> Path:
         FigureCanvasAgg(fig)
     lay = (_layout_renderer(fig, dpi) if for_svg and fig.get_layout_engine() is not None
            and not _is_placeholder(fig) else None)     # (a settled figure is not laid out again)
-    with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()):
+    with matplotlib.rc_context(_PNG_RC), (_layout_kept(fig) if _is_placeholder(fig) else contextlib.nullcontext()), \
+            _png_writer(fig.canvas):
         _savefig(fig, path, lay, format="png", dpi=dpi, metadata=dict(PNG_METADATA),
                  pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path
@@ -1124,7 +1180,6 @@ def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
     PNG is the Agg canvas written as :func:`save_png` writes it (the same bytes); the SVG is written by
     matplotlib's SVG renderer with the figure at the PNG's dpi and every position scaled to points."""
     from matplotlib.backends.backend_svg import RendererSVG  # noqa: PLC0415
-    import matplotlib.image as mimage  # noqa: PLC0415
 
     svg_path = path.with_suffix(".svg")
     canvas = fig.canvas
@@ -1149,8 +1204,7 @@ def _save_png_and_svg(fig: Figure, path: Path, dpi: int) -> list[Path]:
                     svg.finalize()
             finally:
                 canvas._is_saving = False
-            mimage.imsave(path, canvas.buffer_rgba(), format="png", origin="upper", dpi=dpi,
-                          metadata=dict(PNG_METADATA), pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+            _write_png(path, canvas, dpi, dict(PNG_METADATA))
     finally:
         if fig.dpi != old_dpi:
             fig.dpi = old_dpi
