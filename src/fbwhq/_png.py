@@ -54,17 +54,18 @@ def _chunk(kind: bytes, data: bytes) -> bytes:
 def _text_chunk(key, value) -> bytes:
     """``tEXt`` where key and value are Latin-1, else an uncompressed ``iTXt`` (UTF-8 value, no
     language, no translated key): what Pillow's ``PngInfo.add_text(key, value)`` writes."""
+    name = key
     if not isinstance(key, bytes):
         try:
             key = key.encode("latin-1", "strict")
         except (UnicodeError, AttributeError):
-            raise FbwhqError(f"PNG text key {key!r}: expected a Latin-1 string") from None
+            raise FbwhqError(f"PNG text key {name!r}: expected a Latin-1 string") from None
     if not 1 <= len(key) <= 79 or b"\0" in key:
-        raise FbwhqError(f"PNG text key {key!r}: expected 1 to 79 Latin-1 characters without NUL")
+        raise FbwhqError(f"PNG text key {name!r}: expected 1 to 79 Latin-1 characters without NUL")
     if isinstance(value, bytes):
         return _chunk(b"tEXt", key + b"\0" + value)
     if not isinstance(value, str):
-        raise FbwhqError(f"PNG text value {value!r} of {key!r}: expected a string")
+        raise FbwhqError(f"PNG text value {value!r} of {name!r}: expected a string")
     try:
         return _chunk(b"tEXt", key + b"\0" + value.encode("latin-1", "strict"))
     except UnicodeError:
