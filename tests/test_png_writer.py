@@ -269,7 +269,9 @@ def test_write_png_writes_the_encoded_bytes(tmp_path, rng):
     a = rng.integers(0, 256, (9, 11, 4), dtype=np.uint8)
     p = _png.write_png(tmp_path / "a.png", a, dpi=100)
     assert p.read_bytes() == _png.encode_png(a, dpi=100)
-    assert [q.name for q in tmp_path.iterdir()] == ["a.png"]        # (atomic: no temporary file left)
+    assert [q.name for q in tmp_path.iterdir()] == ["a.png"]
+    with pytest.raises(FileNotFoundError):                       # (as matplotlib's writer: open's error)
+        _png.write_png(tmp_path / "no" / "a.png", a)
 
 
 # --------------------------------------------------------------------------- the save path
