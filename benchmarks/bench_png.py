@@ -7,8 +7,9 @@ The figures are those ``fbwhq report CASE ... --design`` draws (every page kind 
 built from the robust designs stored in a design cache (as benchmarks/bench_figures_save.py does;
 cases 1a 1d 2e by default). Each figure's Agg buffer is captured as the report writes it; then
 
-* ``writer``: each buffer written to a file by ``plots._write_png`` with ``_FAST_PNG`` on and off
-  alternately, ``--repeat`` times: CPU ms per figure (medians, per kind) and the bytes per kind;
+* ``writer``: each buffer written to a file by ``plots._write_png`` with ``_FAST_PNG`` off (matplotlib's
+  writer) and on with each deflate implementation installed (``fbwhq._png.DEFLATERS``: zlib; zlib-ng where
+  importable), in rotating order, ``--repeat`` times: CPU ms per figure (medians, per kind), bytes per kind;
 * ``--saves``: each figure (pickled before its save) unpickled and saved by ``plots.save_figure`` (PNG and
   SVG from one drawing) with the switch on and off alternately: CPU ms per save, medians per kind.
 
@@ -67,6 +68,14 @@ def buffers(figs: dict[str, bytes]):
     return out
 
 
+def _available(name: str) -> bool:
+    import importlib.util
+
+    from fbwhq import _png
+
+    return importlib.util.find_spec(_png.DEFLATERS[name][0].partition(".")[0]) is not None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("cases", nargs="*", default=["1a", "1d", "2e"])
@@ -86,38 +95,50 @@ def main(argv=None) -> int:
     kinds = collections.defaultdict(list)
     for stem in bufs:
         kinds[kind_of(stem)].append(stem)
-    t = {on: collections.defaultdict(list) for on in (True, False)}
-    size = {on: {} for on in (True, False)}
+    from fbwhq import _png
+
+    writers = ["matplotlib", "zlib"] + [n for n in _png.DEFLATERS if n != "zlib" and _available(n)]
+
+    def use(w):
+        plots._FAST_PNG = w != "matplotlib"
+        _png.DEFLATE = None if w == "matplotlib" else w
+
+    t = {w: collections.defaultdict(list) for w in writers}
+    size = {w: {} for w in writers}
     with tempfile.TemporaryDirectory() as tmp:
-        for _ in range(args.repeat):
+        for r in range(args.repeat):
             for stem, buf in bufs.items():
-                for on in (True, False) if _ % 2 == 0 else (False, True):      # (alternating order)
-                    plots._FAST_PNG = on
-                    p = Path(tmp) / f"{stem}-{on}.png"
+                for w in writers[r % len(writers):] + writers[:r % len(writers)]:     # (rotating order)
+                    use(w)
+                    p = Path(tmp) / f"{stem}-{w}.png"
                     c = time.process_time()
                     plots._write_png(p, _Canvas(buf), 100, dict(plots.PNG_METADATA))
-                    t[on][stem].append(time.process_time() - c)
-                    size[on][stem] = p.stat().st_size
+                    t[w][stem].append(time.process_time() - c)
+                    size[w][stem] = p.stat().st_size
         for stem, buf in bufs.items():
-            a, b = (np.asarray(Image.open(Path(tmp) / f"{stem}-{on}.png")) for on in (True, False))
-            assert (a == b).all() and (a == buf).all(), stem
-    plots._FAST_PNG = True
-    lines = [f"PNG writing, {len(bufs)} figures of cases {' '.join(args.cases)} (+ index), median of {args.repeat} "
-             f"alternated writes each; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}", "",
-             "| kind | n | matplotlib ms/fig | fbwhq._png ms/fig | speed-up | matplotlib kB | fbwhq._png kB | size |",
-             "|---|---|---|---|---|---|---|---|"]
-    tot = {True: 0.0, False: 0.0}
+            for w in writers:
+                assert (np.asarray(Image.open(Path(tmp) / f"{stem}-{w}.png")) == buf).all(), (stem, w)
+    use("zlib")
+    _png.DEFLATE = None
+    head = " | ".join(f"{w} ms/fig" for w in writers)
+    lines = [f"PNG writing (plots._write_png: encode + write), {len(bufs)} figures of cases {' '.join(args.cases)} "
+             f"(+ index), median of {args.repeat} writes each, the writers in rotating order; load average "
+             f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; every file decoded by Pillow to the Agg buffer", "",
+             f"| kind | n | {head} | speed-up | kB: " + " / ".join(writers) + " | size |",
+             "|---|---|" + "---|" * len(writers) + "---|---|---|"]
+
+    def row(label, stems, bold=False):
+        ms = {w: sum(statistics.median(t[w][s]) for s in stems) for w in writers}
+        kb = {w: sum(size[w][s] for s in stems) for w in writers}
+        b = "**" if bold else ""
+        return (f"| {b}{label}{b} | {len(stems)} | " + " | ".join(f"{1e3 * ms[w] / len(stems):.2f}" for w in writers)
+                + " | " + " / ".join(f"{b}{ms['matplotlib'] / ms[w]:.2f}x{b}" for w in writers[1:])
+                + " | " + " / ".join(f"{kb[w] / 1e3:.1f}" for w in writers)
+                + " | " + " / ".join(f"{b}{100 * (kb[w] / kb['matplotlib'] - 1):+.1f} %{b}" for w in writers[1:]) + " |")
+
     for kind, stems in sorted(kinds.items()):
-        ms = {on: sum(statistics.median(t[on][s]) for s in stems) for on in (True, False)}
-        kb = {on: sum(size[on][s] for s in stems) for on in (True, False)}
-        for on in (True, False):
-            tot[on] += ms[on]
-        lines.append(f"| {kind} | {len(stems)} | {1e3 * ms[False] / len(stems):.2f} | {1e3 * ms[True] / len(stems):.2f} | "
-                     f"{ms[False] / ms[True]:.2f}x | {kb[False] / 1e3:.1f} | {kb[True] / 1e3:.1f} | {100 * (kb[True] / kb[False] - 1):+.1f} % |")
-    n = len(bufs)
-    kb = {on: sum(size[on].values()) for on in (True, False)}
-    lines.append(f"| **all** | {n} | {1e3 * tot[False] / n:.2f} | {1e3 * tot[True] / n:.2f} | **{tot[False] / tot[True]:.2f}x** | "
-                 f"{kb[False] / 1e3:.1f} | {kb[True] / 1e3:.1f} | **{100 * (kb[True] / kb[False] - 1):+.1f} %** |")
+        lines.append(row(kind, stems))
+    lines.append(row("all", list(bufs), bold=True))
     if args.saves:
         st = {on: collections.defaultdict(list) for on in (True, False)}
         with tempfile.TemporaryDirectory() as tmp:
@@ -132,7 +153,7 @@ def main(argv=None) -> int:
         plots._FAST_PNG = True
         ms = {on: sum(statistics.median(v) for v in st[on].values()) for on in (True, False)}
         lines += ["", f"Whole saves (plots.save_figure, PNG + SVG from one drawing), {len(figs)} figures, medians: "
-                  f"matplotlib's writer {1e3 * ms[False] / len(figs):.1f} ms/fig, fbwhq._png {1e3 * ms[True] / len(figs):.1f} "
+                  f"matplotlib's writer {1e3 * ms[False] / len(figs):.1f} ms/fig, fbwhq._png ({_png.deflater()[0]}) {1e3 * ms[True] / len(figs):.1f} "
                   f"ms/fig ({ms[False] - ms[True]:.3f} CPU-s less in all, {100 * (1 - ms[True] / ms[False]):.1f} % of the saves)"]
     text = "\n".join(lines)
     print(text)

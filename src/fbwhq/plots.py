@@ -800,10 +800,11 @@ def _is_placeholder(fig: Figure) -> bool:
     return type(fig.get_layout_engine()).__name__ == "PlaceHolderLayoutEngine"   # a layout already settled
 
 
-#: PNG files are written by :func:`fbwhq._png.encode_png` (each row Up-filtered in numpy, zlib level
-#: ``_png.LEVEL``; ~2.5x faster than Pillow, 0.6 % larger in all: benchmarks/results/figures-png.md) with the
-#: chunks matplotlib's writer gives them (the metadata's text, pHYs). False: matplotlib's writer (Pillow at
-#: :data:`PNG_COMPRESS_LEVEL`): the same pixels (tests/test_png_writer.py).
+#: PNG files are written by :func:`fbwhq._png.encode_png` (each row Up-filtered in numpy, deflated by zlib at
+#: level 3 -- 2.4x faster than Pillow, +0.7 % bytes in all -- or by zlib-ng where installed -- 5.3x, -8 %:
+#: benchmarks/results/figures-png.md) with the chunks matplotlib's writer gives them (the metadata's text,
+#: pHYs). False: matplotlib's writer (Pillow at :data:`PNG_COMPRESS_LEVEL`): the same pixels
+#: (tests/test_png_writer.py).
 _FAST_PNG = True
 
 
