@@ -787,7 +787,8 @@ def _savefig(fig: Figure, path, layout_renderer=None, **kw) -> None:
         fig.savefig(path, **kw)
 
 
-#: zlib level of the PNG files (PIL's ``compress_level``; PIL's default is 6): the same pixels, the
+#: zlib level of matplotlib's PNG writer where it writes (``_FAST_PNG = False``, and the reference paths;
+#: PIL's ``compress_level``; PIL's default is 6): the same pixels, the
 #: encoding ~1/3 faster, the report's figures +0.2 % in all (small ones up to +15 %;
 #: benchmarks/results/figures-save.md).
 PNG_COMPRESS_LEVEL = 2
