@@ -8,8 +8,7 @@ built from the robust designs stored in a design cache (as benchmarks/bench_figu
 cases 1a 1d 2e by default). Each figure's Agg buffer is captured as the report writes it; then
 
 * ``writer``: each buffer written to a file by ``plots._write_png`` with ``_FAST_PNG`` off (matplotlib's
-  writer) and on with each deflate implementation installed (``fbwhq._png.DEFLATERS``: zlib; zlib-ng where
-  importable), in rotating order, ``--repeat`` times: CPU ms per figure (medians, per kind), bytes per kind;
+  writer) and on (``fbwhq._png``, zlib), in rotating order, ``--repeat`` times: CPU ms per figure (medians, per kind), bytes per kind;
 * ``--saves``: each figure (pickled before its save) unpickled and saved by ``plots.save_figure`` (PNG and
   SVG from one drawing) with the switch on and off alternately: CPU ms per save, medians per kind.
 
@@ -68,14 +67,6 @@ def buffers(figs: dict[str, bytes]):
     return out
 
 
-def _available(name: str) -> bool:
-    import importlib.util
-
-    from fbwhq import _png
-
-    return importlib.util.find_spec(_png.DEFLATERS[name][0].partition(".")[0]) is not None
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("cases", nargs="*", default=["1a", "1d", "2e"])
@@ -95,13 +86,11 @@ def main(argv=None) -> int:
     kinds = collections.defaultdict(list)
     for stem in bufs:
         kinds[kind_of(stem)].append(stem)
-    from fbwhq import _png
 
-    writers = ["matplotlib", "zlib"] + [n for n in _png.DEFLATERS if n != "zlib" and _available(n)]
+    writers = ["matplotlib", "zlib"]
 
     def use(w):
         plots._FAST_PNG = w != "matplotlib"
-        _png.DEFLATE = None if w == "matplotlib" else w
 
     t = {w: collections.defaultdict(list) for w in writers}
     size = {w: {} for w in writers}
@@ -119,7 +108,6 @@ def main(argv=None) -> int:
             for w in writers:
                 assert (np.asarray(Image.open(Path(tmp) / f"{stem}-{w}.png")) == buf).all(), (stem, w)
     use("zlib")
-    _png.DEFLATE = None
     head = " | ".join(f"{w} ms/fig" for w in writers)
     lines = [f"PNG writing (plots._write_png: encode + write), {len(bufs)} figures of cases {' '.join(args.cases)} "
              f"(+ index), median of {args.repeat} writes each, the writers in rotating order; load average "
@@ -153,7 +141,7 @@ def main(argv=None) -> int:
         plots._FAST_PNG = True
         ms = {on: sum(statistics.median(v) for v in st[on].values()) for on in (True, False)}
         lines += ["", f"Whole saves (plots.save_figure, PNG + SVG from one drawing), {len(figs)} figures, medians: "
-                  f"matplotlib's writer {1e3 * ms[False] / len(figs):.1f} ms/fig, fbwhq._png ({_png.deflater()[0]}) {1e3 * ms[True] / len(figs):.1f} "
+                  f"matplotlib's writer {1e3 * ms[False] / len(figs):.1f} ms/fig, fbwhq._png {1e3 * ms[True] / len(figs):.1f} "
                   f"ms/fig ({ms[False] - ms[True]:.3f} CPU-s less in all, {100 * (1 - ms[True] / ms[False]):.1f} % of the saves)"]
     text = "\n".join(lines)
     print(text)

@@ -10,8 +10,8 @@ What must hold:
 * the file is a valid PNG: CRCs (Pillow's ``verify()`` and the decoder here), the chunks matplotlib writes
   (IHDR, the metadata's text, pHYs) byte for byte as Pillow writes them, one IDAT, IEND;
 * the same pixels give the same bytes, and the report's files are at most 5 % larger in all than
-  matplotlib's writer makes them (the goal of the change; measured +0.7 % with zlib, -8 % with zlib-ng);
-* each deflate implementation (the standard library's zlib; zlib-ng where installed) writes the pixels.
+  matplotlib's writer makes them (the goal of the change; measured +0.7 %);
+* the standard library's zlib stream writes the pixels, with Pillow's other chunks.
 """
 
 from __future__ import annotations
@@ -213,25 +213,13 @@ def test_hypothesis_buffers_decode_to_the_same_pixels_by_pillow_and_by_the_spec(
         assert info["dpi"] == ref
 
 
-@pytest.mark.parametrize("name", sorted(_png.DEFLATERS))
-def test_each_deflate_implementation_writes_the_pixels(name, rng):
-    if name != "zlib":
-        pytest.importorskip(_png.DEFLATERS[name][0].partition(".")[0], reason=f"{name} is optional (not installed)")
-    assert _png.deflater(name)[0] == name
+def test_the_zlib_stream_writes_the_pixels_and_the_same_chunks_as_pillow(rng):
     for a in (rng.integers(0, 256, (41, 67, 4), dtype=np.uint8), np.full((120, 90, 4), 255, np.uint8)):
         a[5:9, 3:30] = (10, 20, 30, 255)
-        png = _png.encode_png(a, dpi=100, deflate=name)
+        png = _png.encode_png(a, dpi=100)
         _check(a, png)
-        assert _png.encode_png(a, dpi=100, deflate=name) == png
+        assert _png.encode_png(a, dpi=100) == png
         assert _without_idat(_chunks(png)) == _without_idat(_chunks(_matplotlib_png(a, {"Software": None})))
-
-
-def test_the_default_deflate_is_zlib_ng_where_installed_else_zlib():
-    import importlib.util
-
-    assert _png.deflater()[0] == ("zlib-ng" if importlib.util.find_spec("zlib_ng") else "zlib")
-    with pytest.raises(FbwhqError, match="deflate implementation 'gzip'"):
-        _png.encode_png(np.zeros((1, 1, 4), np.uint8), deflate="gzip")
 
 
 @pytest.mark.parametrize("channels", [None, 1, 2, 3, 4])

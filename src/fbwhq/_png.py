@@ -6,12 +6,13 @@ metadata (``tEXt`` for Latin-1 text, else an uncompressed ``iTXt``, as Pillow's 
 ``pHYs`` for the dpi (pixels per metre, rounded as Pillow rounds them), one ``IDAT`` and ``IEND`` -- with
 a different encoding of the same pixels: every row given the PNG *Up* filter (the byte above subtracted,
 modulo 256; computed in numpy, :data:`ROWS` rows at a time) and the stream deflated by the standard
-library's zlib at :data:`LEVEL`, or by zlib-ng where the optional ``zlib-ng`` package is installed
-(:data:`DEFLATERS`, :func:`deflater`). Pillow instead tries all five filters on every row and keeps the
+library's zlib at :data:`LEVEL`. Pillow instead tries all five filters on every row and keeps the
 one with the smallest sum of absolute values, which costs more than it saves here: on the report's
-figures this writer is about 2.2x faster than Pillow at zlib level 2 with zlib (files +0.7 % in all),
-about 4x with zlib-ng (files -8 %; benchmarks/results/figures-png.md). The same pixels give the same
-bytes (deflate is deterministic for a given implementation, version, level and input).
+figures this writer is about 2.4x faster than Pillow at zlib level 2 (files +0.7 % in all;
+benchmarks/results/figures-png.md). The same pixels give the same bytes (deflate is deterministic for a
+given zlib, level and input). zlib-ng (PyPI ``zlib-ng``) would be ~2x faster again and 8 % smaller, but it
+writes other bytes for the same pixels: the files would depend on whether an optional package is
+installed, so it is not used.
 
 PNG: ISO/IEC 15948:2004 (W3C "Portable Network Graphics (PNG) Specification (Second Edition)"):
 chunk layout 5.3, CRC 5.5 (the CRC-32 of ``zlib.crc32``), IHDR 11.2.2, filter type 2 (Up) 9.2, pHYs
@@ -30,7 +31,7 @@ import numpy as np
 
 from .errors import FbwhqError
 
-__all__ = ["SIGNATURE", "LEVEL", "ROWS", "DEFLATERS", "DEFLATE", "deflater", "encode_png", "write_png"]
+__all__ = ["SIGNATURE", "LEVEL", "ROWS", "encode_png", "write_png"]
 
 #: The 8-byte PNG signature (ISO/IEC 15948 5.2).
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -38,14 +39,6 @@ SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: (``deflate_fast``) levels; 1-3 take about the same time on the report's figures and 3 writes the
 #: smallest files of the three (benchmarks/results/figures-png.md).
 LEVEL = 3
-#: The deflate implementations: name -> (module, level). "zlib-ng" is python-zlib-ng's ``zlib_ng.zlib_ng``
-#: (PyPI ``zlib-ng``: the zlib API over the zlib-ng library), used where it is importable: at level 2 it
-#: compresses the report's figures ~2.5x faster than zlib at level 3 and 8 % smaller. Each writes the same
-#: bytes for the same pixels; the two write different bytes (the same pixels).
-DEFLATERS = {"zlib": ("zlib", LEVEL), "zlib-ng": ("zlib_ng.zlib_ng", 2)}
-#: Which of :data:`DEFLATERS` :func:`encode_png` uses; None: "zlib-ng" where importable, else "zlib".
-DEFLATE: str | None = None
-_LOADED: dict = {}
 #: Rows filtered and handed to zlib at once (a buffer of ``ROWS`` rows, reused: cache-sized work).
 ROWS = 32
 #: PNG colour type by the number of channels of an 8-bit buffer: grey, grey+alpha, RGB, RGBA.
@@ -92,33 +85,7 @@ def _pixels(pixels) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def deflater(name: str | None = None):
-    """(name, module with ``compressobj``, level) of the deflate implementation ``name`` (one of
-    :data:`DEFLATERS`; None: :data:`DEFLATE`, by default "zlib-ng" where importable, else "zlib")."""
-    import importlib
-
-    name = DEFLATE if name is None else name
-    key = name or "auto"
-    if key not in _LOADED:
-        if name is None:
-            for cand in ("zlib-ng", "zlib"):
-                try:
-                    _LOADED[key] = (cand, importlib.import_module(DEFLATERS[cand][0]), DEFLATERS[cand][1])
-                    break
-                except ImportError:
-                    continue
-        elif name not in DEFLATERS:
-            raise FbwhqError(f"PNG deflate implementation {name!r}: expected one of {sorted(DEFLATERS)}")
-        else:
-            try:
-                _LOADED[key] = (name, importlib.import_module(DEFLATERS[name][0]), DEFLATERS[name][1])
-            except ImportError:
-                raise FbwhqError(f"PNG deflate implementation {name!r}: its module {DEFLATERS[name][0]} "
-                                 "is not installed") from None
-    return _LOADED[key]
-
-
-def _image_data(a: np.ndarray, level: int, zmod=zlib) -> bytes:
+def _image_data(a: np.ndarray, level: int) -> bytes:
     """The zlib stream of ``a``'s rows, each as filter type 2 (Up: ``Raw(x) - Prior(x)`` mod 256, the
     first row against zeros, ISO/IEC 15948 9.2) followed by its filtered bytes."""
     h = a.shape[0]
@@ -127,7 +94,7 @@ def _image_data(a: np.ndarray, level: int, zmod=zlib) -> bytes:
     rows = min(ROWS, h)
     buf = np.empty((rows, n + 1), np.uint8)
     buf[:, 0] = 2
-    z = zmod.compressobj(level)
+    z = zlib.compressobj(level)
     parts = []
     for i in range(0, h, rows):
         k = min(rows, h - i)
@@ -142,8 +109,7 @@ def _image_data(a: np.ndarray, level: int, zmod=zlib) -> bytes:
     return b"".join(parts)
 
 
-def encode_png(pixels, *, dpi: float | None = None, text: Mapping | None = None, level: int | None = None,
-               deflate: str | None = None) -> bytes:
+def encode_png(pixels, *, dpi: float | None = None, text: Mapping | None = None, level: int = LEVEL) -> bytes:
     """The PNG file of an 8-bit pixel buffer.
 
     Parameters
@@ -156,18 +122,14 @@ def encode_png(pixels, *, dpi: float | None = None, text: Mapping | None = None,
         as Pillow writes it); None: no ``pHYs``.
     text : mapping, optional
         Text chunks in order, key -> value (a value of None is left out, as matplotlib leaves it out).
-    level : int, optional
-        zlib level, 0-9; None: the deflate implementation's (:data:`DEFLATERS`).
-    deflate : str, optional
-        One of :data:`DEFLATERS`; None: :func:`deflater`'s choice.
+    level : int
+        zlib level, 0-9 (default :data:`LEVEL`).
 
     Returns
     -------
     bytes
     """
     a = _pixels(pixels)
-    _, zmod, default = deflater(deflate)
-    level = default if level is None else level
     if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= 9:
         raise FbwhqError(f"zlib level {level!r}: expected an integer from 0 to 9")
     h, w, c = a.shape
@@ -183,20 +145,20 @@ def encode_png(pixels, *, dpi: float | None = None, text: Mapping | None = None,
         if not 0 < ppm <= 2**32 - 1:
             raise FbwhqError(f"PNG dpi {dpi!r}: expected a positive number of dots per inch")
         out.append(_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)))
-    out.append(_chunk(b"IDAT", _image_data(a, int(level), zmod)))
+    out.append(_chunk(b"IDAT", _image_data(a, int(level))))
     out.append(_chunk(b"IEND", b""))
     return b"".join(out)
 
 
 def write_png(path: str | os.PathLike, pixels, *, dpi: float | None = None, text: Mapping | None = None,
-              level: int | None = None, deflate: str | None = None) -> Path:
+              level: int = LEVEL) -> Path:
     """Write :func:`encode_png`'s file to ``path``; returns the path.
 
     The file is opened and written as matplotlib's writer (Pillow) writes it -- not through
     :func:`fbwhq._io.atomic_write`, whose temporary file and ``fsync`` cost ~0.3 ms CPU and ~0.8 ms wall a
     figure: a report's figures are drawn into a build folder that is renamed as a whole. An OS error is
     raised as ``open`` raises it (as matplotlib's writer let it through)."""
-    data = encode_png(pixels, dpi=dpi, text=text, level=level, deflate=deflate)
+    data = encode_png(pixels, dpi=dpi, text=text, level=level)
     path = Path(os.fspath(path))
     with open(path, "wb") as fh:
         fh.write(data)

@@ -802,8 +802,7 @@ def _is_placeholder(fig: Figure) -> bool:
 
 
 #: PNG files are written by :func:`fbwhq._png.encode_png` (each row Up-filtered in numpy, deflated by zlib at
-#: level 3 -- 2.4x faster than Pillow, +0.7 % bytes in all -- or by zlib-ng where installed -- 5.3x, -8 %:
-#: benchmarks/results/figures-png.md) with the chunks matplotlib's writer gives them (the metadata's text,
+#: level 3 -- 2.4x faster than Pillow, +0.7 % bytes in all: benchmarks/results/figures-png.md) with the chunks matplotlib's writer gives them (the metadata's text,
 #: pHYs). False: matplotlib's writer (Pillow at :data:`PNG_COMPRESS_LEVEL`): the same pixels
 #: (tests/test_png_writer.py).
 _FAST_PNG = True
