@@ -88,6 +88,58 @@ def _canonical(x):
     return x
 
 
+class _NotPlain(Exception):
+    """A value :func:`_json_copy` leaves to its reference (a subclass of str, int or float, or a type JSON refuses)."""
+
+
+_PLAIN = (str, int, bool)
+_INF = math.inf
+_JSON_CONSTANT = {False: json.decoder.NaN, 1: json.decoder.PosInf, -1: json.decoder.NegInf}
+
+
+def _json_copy(x):
+    """``json.loads(json.dumps(_canonical(x)))`` in one pass (issue 16: the design JSON of a campaign worker, about
+    400 KB, was copied three times): the same containers (dicts with ``str(key)`` keys, lists for lists and tuples),
+    numpy values through ``tolist()`` and complex numbers as ``[real, imag]``, as :func:`_canonical` makes them, and
+    every leaf one that the JSON round trip gives back as it is (exactly a ``str``, ``int``, ``float`` -- NaN and
+    the infinities included, written ``NaN`` / ``Infinity`` and read back -- ``bool`` or ``None``). Anything else
+    (a subclass of those, which JSON turns into its base type, or a type it refuses) raises :class:`_NotPlain`, and
+    :func:`_json_round_trip` takes the reference path. Tested against it (tests/test_campaign_json_copy.py)."""
+    t = type(x)
+    if t is dict:
+        return {(k if type(k) is str else str(k)): _json_copy(v) for k, v in x.items()}
+    if t is list or t is tuple:
+        return [_json_copy(v) for v in x]
+    if t is float:
+        # the JSON reader gives every NaN / infinity as its one constant object (json.decoder.NaN, PosInf, NegInf)
+        return x if (x == x and x != _INF and x != -_INF) else _JSON_CONSTANT[x == x and (1 if x > 0 else -1)]
+    if t in _PLAIN or x is None:
+        return x
+    if isinstance(x, dict):
+        return {(k if type(k) is str else str(k)): _json_copy(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_copy(v) for v in x]
+    if hasattr(x, "tolist") and not isinstance(x, (str, bytes)):
+        return _json_copy(x.tolist())
+    if isinstance(x, complex):
+        return [_json_copy(x.real), _json_copy(x.imag)]
+    raise _NotPlain(t.__name__)
+
+
+def _json_round_trip_reference(x):
+    """What a cache hit gives back: the JSON text of :func:`_canonical` read again."""
+    return json.loads(json.dumps(_canonical(x)))
+
+
+def _json_round_trip(x):
+    """:func:`_json_round_trip_reference` of ``x`` (the same value, bit for bit), by :func:`_json_copy` where it
+    applies; a value it leaves goes the reference way (which raises where JSON refuses it, as before)."""
+    try:
+        return _json_copy(x)
+    except _NotPlain:
+        return _json_round_trip_reference(x)
+
+
 def _model_doc(model) -> dict | None:
     if model is None:
         return None
@@ -165,7 +217,7 @@ def _design_one(model, partner, target, method, margin, spec, robust=False):
             kw["spec"] = spec
         res = design(model, target=target, method=method, cg_partner=partner, robust=bool(robust), **kw)
         d = res.to_dict() if hasattr(res, "to_dict") else dict(res)
-        return json.loads(json.dumps(_canonical(d)))  # exactly what a cache hit gives back
+        return _json_round_trip(d)  # exactly what a cache hit gives back
     except Exception as err:  # noqa: BLE001  (reported per case, like the report does)
         return ("error", type(err).__name__, str(err))
 
