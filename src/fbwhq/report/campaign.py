@@ -541,11 +541,39 @@ def write_run_times(folder, models, seconds: dict, robust: bool) -> None:
         pass
 
 
+#: After a worker's first task of each kind (its first design, its first page: the imports and memos
+#: those bring are then in memory), collect the garbage once and freeze what is left (``gc.freeze``):
+#: the cyclic collector's full collections then walk only what later tasks allocate. A page's drawing
+#: makes many cyclic objects (matplotlib figures), so full collections come often and, over the
+#: half-million objects of a warm worker, took about 16 % of a page's CPU (18 pages in one process:
+#: 4.5 of 32.7 CPU-s; with the heap frozen after the first page 2.3; session 9). Nothing that is
+#: garbage when frozen is kept (collected first); objects frozen alive are the modules and memos a
+#: worker keeps to its end anyway. Only in a worker process (never in the caller's own process).
+#: False: the collector as Python sets it.
+WORKER_GC_FREEZE = True
+_FROZEN_AFTER: set = set()
+
+
+def _settle_heap(fn) -> None:
+    """In a pool worker, after its first task of function ``fn``: ``gc.collect()`` then ``gc.freeze()``
+    (:data:`WORKER_GC_FREEZE`)."""
+    import multiprocessing  # noqa: PLC0415
+
+    if not WORKER_GC_FREEZE or fn in _FROZEN_AFTER or multiprocessing.parent_process() is None:
+        return
+    import gc  # noqa: PLC0415
+
+    _FROZEN_AFTER.add(fn)
+    gc.collect()
+    gc.freeze()
+
+
 def _timed(fn, *args):
     """In a worker: ``fn(*args)`` and when it ran: ``(result, start, end, cpu seconds, pid)`` (``time.monotonic``:
-    one clock for every process of the machine)."""
+    one clock for every process of the machine); then :func:`_settle_heap`."""
     t0, c0 = time.monotonic(), time.process_time()
     res = fn(*args)
+    _settle_heap(fn)
     return res, t0, time.monotonic(), time.process_time() - c0, os.getpid()
 
 
