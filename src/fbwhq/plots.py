@@ -2408,6 +2408,102 @@ def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
     _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
 
 
+#: Legends of the plane figures (s-plane, c.g. locus, steps) work out their boxes' layout once per drawing or
+#: measurement (:class:`_OnceLegend`). False: matplotlib's Legend (the reference path; tests/test_plots_plane.py).
+_ONCE_LEGENDS = True
+
+
+def _offset_boxes(box) -> list:
+    """Every OffsetBox of a legend's box tree (``box`` first, then depth first)."""
+    from matplotlib.offsetbox import OffsetBox  # noqa: PLC0415
+
+    out, todo = [], [box]
+    while todo:
+        b = todo.pop()
+        out.append(b)
+        todo.extend(c for c in reversed(b.get_children()) if isinstance(c, OffsetBox))
+    return out
+
+
+@contextlib.contextmanager
+def _boxes_once(box, renderer):
+    """While it is open, each OffsetBox of ``box``'s tree works out ``get_bbox`` and (packers)
+    ``_get_bbox_and_child_offsets`` once for ``renderer`` and hands out copies of that answer: matplotlib
+    asks each box again from every level above it (a legend's text box ~6 times per drawing). The answers
+    do not change within one drawing or measurement: they depend on the texts, fonts, pads and the dpi,
+    not on the offsets the drawing sets; a TextArea's ``get_bbox`` sets its baseline transform the same
+    way each time it is asked. Instance attributes shadow the methods while open, removed on exit."""
+    from matplotlib.offsetbox import OffsetBox  # noqa: PLC0415
+
+    boxes = _offset_boxes(box)
+    for b in boxes:
+        for name in ("get_bbox", "_get_bbox_and_child_offsets"):
+            if name in vars(b):          # (already inside: a nested measurement keeps the outer memo)
+                continue
+            orig = getattr(b, name)
+            if name == "_get_bbox_and_child_offsets" and type(b)._get_bbox_and_child_offsets is \
+                    OffsetBox._get_bbox_and_child_offsets:
+                continue
+
+            def once(r, _orig=orig, _memo={}, _name=name):   # noqa: B006  (one memo per box and method)
+                got = _memo.get(id(r))
+                if got is None or got[0] is not r:
+                    got = _memo[id(r)] = (r, _orig(r))
+                ans = got[1]
+                if _name == "get_bbox":
+                    return ans.frozen()
+                return ans[0].frozen(), list(ans[1])
+
+            setattr(b, name, once)
+    try:
+        yield
+    finally:
+        for b in boxes:
+            for name in ("get_bbox", "_get_bbox_and_child_offsets"):
+                vars(b).pop(name, None)
+
+
+def _once_legend_ok() -> bool:
+    """Whether the legend and offset-box methods :class:`_OnceLegend` relies on are matplotlib's own."""
+    from matplotlib import offsetbox  # noqa: PLC0415
+    from matplotlib.legend import Legend  # noqa: PLC0415
+
+    return (_is_matplotlibs(Legend.draw) and _is_matplotlibs(Legend.get_window_extent)
+            and all(_is_matplotlibs(getattr(c, n)) for c in (offsetbox.OffsetBox, offsetbox.VPacker,
+                                                             offsetbox.HPacker, offsetbox.PaddedBox,
+                                                             offsetbox.DrawingArea, offsetbox.TextArea)
+                    for n in ("get_bbox", "_get_bbox_and_child_offsets", "draw")))
+
+
+from matplotlib.legend import Legend as _Legend  # noqa: E402
+
+
+class _OnceLegend(_Legend):
+    """A Legend whose drawing and window extent work out its box tree once (:func:`_boxes_once`): the same
+    boxes, offsets and pixels as matplotlib's, without asking each box again from every level above."""
+
+    @matplotlib.artist.allow_rasterization
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        with _boxes_once(self._legend_box, renderer):
+            super().draw(renderer)
+
+    def get_window_extent(self, renderer=None):
+        if renderer is None:
+            renderer = self.get_figure(root=True)._get_renderer()
+        with _boxes_once(self._legend_box, renderer):
+            return super().get_window_extent(renderer)
+
+
+def _once_legend(leg):
+    """``leg`` (a matplotlib Legend) drawn as :class:`_OnceLegend` (where :data:`_ONCE_LEGENDS` and the
+    methods are matplotlib's); returns it."""
+    if _ONCE_LEGENDS and type(leg) is _Legend and _once_legend_ok():
+        leg.__class__ = _OnceLegend
+    return leg
+
+
 def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_rays=ZETA_RAYS,
                 title: str | None = None):
     """Poles in the s-plane: open loop (x) and closed loop (o), constant-zeta rays, level regions.
@@ -2450,7 +2546,7 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
     if ax is not None:
         fig = ax.figure
         _panel(ax, groups_o, groups_c, full, zeta_rays, head, regions)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85)
+        _once_legend(ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85))
         _settle(fig)
         _zeta_rays(ax, zeta_rays, full)
         return fig
@@ -2491,8 +2587,8 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
                 handles[lab] = h
                 labels.append(lab)
     order = sorted(range(len(labels)), key=lambda i: (1 if "Level" in labels[i] else 0, 0))
-    leg = fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5,
-                     loc="outside right upper", framealpha=0.85)
+    leg = _once_legend(fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5,
+                                  loc="outside right upper", framealpha=0.85))
     if fixed:
         _splane_layout(fig, axs, nrows, ncols, leg, sup)
     else:
@@ -3166,7 +3262,7 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     ax.set_ylabel("Im λ [rad/s]")
     ax.set_title(f"Eigenvalues of A(x), c.g. x from {lo:g} to {hi:g} ({a.id}/{b.id} interpolated)", fontsize=10)
     ax.grid(True, lw=0.3, alpha=0.5)
-    leg = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False)
+    leg = _once_legend(ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False))
     text = ("Manoeuvre points: ◇ first kind (a pair on the imaginary axis, upper root), ☆ second kind (a real root "
             "at 0); red = exact (interpolated matrix), blue = the seed's interpolation (Eqs. 45-47), drawn on A(x); "
             "markers of the same root are set side by side, a thin line to the root they mark.")
@@ -3279,7 +3375,7 @@ def step_plot(responses, ax=None, *, ylabel: str = "response [state unit per inp
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7.5, loc="best")
+    _once_legend(ax.legend(fontsize=7.5, loc="best"))
     _tick_free(ax)
     return fig
 
