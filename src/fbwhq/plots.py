@@ -3168,6 +3168,39 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
 
 # --------------------------------------------------------------------------- c.g. root locus
 
+#: A scatter whose markers all lie inside its axes is drawn unclipped (:func:`_unclip_inside`). False: clipped
+#: (the reference path; tests/test_plots_plane.py compares the PNG bytes).
+_UNCLIP_INSIDE = True
+
+
+def _unclip_inside(coll, margin_px: float = 2.0) -> bool:
+    """Draw the PathCollection ``coll`` unclipped when the axes' clip would cut nothing: every marker (its
+    offset in pixels, now, ± its radius, half its edge width and ``margin_px``) inside the axes box. The
+    pixels are the same (filled markers are not cut geometrically by Agg: only its clip box would act, on
+    pixels that are not drawn), and the SVG wraps no clip group round each of the markers (the c.g. locus:
+    ~1 300 of them). Call once the layout and the view limits are final. Returns whether it did."""
+    if not _UNCLIP_INSIDE or not coll.get_clip_on() or coll.get_clip_path() is not None:
+        return False
+    ax = coll.axes
+    ax.get_xlim(), ax.get_ylim()            # (the view limits, autoscaled now if still pending)
+    offs = np.asarray(coll.get_offsets(), dtype=float)
+    sizes = np.asarray(coll.get_sizes(), dtype=float)
+    if offs.size == 0 or sizes.size == 0 or not np.all(np.isfinite(offs)):
+        return False
+    k = ax.figure.dpi / 72.0
+    lw = np.asarray(coll.get_linewidths(), dtype=float)
+    reach = (math.sqrt(float(np.max(sizes))) / 2.0 + (float(np.max(lw)) / 2.0 if lw.size else 0.0)) * k + margin_px
+    xy = ax.transData.transform(offs)
+    box = ax.bbox
+    if coll.get_clip_box() is not None and coll.get_clip_box().bounds != box.bounds:
+        return False
+    if not (np.all(xy[:, 0] - reach >= box.x0) and np.all(xy[:, 0] + reach <= box.x1)
+            and np.all(xy[:, 1] - reach >= box.y0) and np.all(xy[:, 1] + reach <= box.y1)):
+        return False
+    coll.set_clip_on(False)
+    return True
+
+
 def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 1.5), ax=None, *, n: int = 161):
     """Eigenvalues of the c.g.-interpolated matrix ``A(x)`` coloured by c.g., with the manoeuvre points.
 
@@ -3275,6 +3308,8 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
         _cg_layout(fig, ax, cbar.ax, leg, caption)
     elif own:   # laid out once here, not again for each format saved
         _freeze(fig, laid_out=False)
+    if own:     # (the layout is final: a caller's axes may still move)
+        _unclip_inside(sc)
     return fig
 
 
