@@ -2039,16 +2039,41 @@ def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
                     bbox=dict(boxstyle="square,pad=0.05", fc="white", ec="none", alpha=0.7))
 
 
-def _draw_poles(ax, groups_o, groups_c, only=None):
+#: Pole groups lying wholly outside a zoomed panel (beyond :func:`_far_outside`'s margin) are not drawn into
+#: it (they are clipped away: the same pixels). False: every group in every panel (the reference path).
+_SKIP_OUTSIDE = True
+
+
+def _far_outside(e, box, frac: float = 0.25) -> bool:
+    """Every root of ``e`` lies further than ``frac`` of the larger span of ``box`` (x0, x1, y0, y1) outside
+    it, so that no part of its marker shows in an axes with those limits: with equal aspect the pixels per
+    data unit are ``min(cell width / x span, cell height / y span)``, so the margin is at least ``frac`` of
+    the smaller cell side -- 0.25 of the s-plane's ~300 px cells, ~75 px, against a marker's reach of
+    (8/2 + 1.8/2) pt = 6.8 px at 100 dpi."""
+    e = np.asarray(e, complex)
+    if e.size == 0 or not np.all(np.isfinite(e)):
+        return False
+    x0, x1, y0, y1 = box
+    m = frac * max(x1 - x0, y1 - y0)
+    return bool(np.all((e.real < x0 - m) | (e.real > x1 + m) | (e.imag < y0 - m) | (e.imag > y1 + m)))
+
+
+def _draw_poles(ax, groups_o, groups_c, only=None, skip_box=None):
     """Markers: open loop x, closed loop o (airframe modes, coloured by mode), augmented states by
-    kind (actuator square, washout diamond, sensor triangle), each with its own colour."""
+    kind (actuator square, washout diamond, sensor triangle), each with its own colour. ``skip_box``: a
+    zoomed panel's limits; groups wholly outside them (:func:`_far_outside`) are left out (with
+    :data:`_SKIP_OUTSIDE`)."""
     aug = [n for n, _ in groups_c if not _is_airframe(n)]
     aug_col = {n: _AUG_COLOURS[i % len(_AUG_COLOURS)] for i, n in enumerate(sorted(aug))}
+    closed = bool(groups_c)          # (the labels say "open loop" where there are closed-loop poles at all)
+    if skip_box is not None and _SKIP_OUTSIDE:
+        groups_o = [(n, e) for n, e in groups_o if not _far_outside(e, skip_box)]
+        groups_c = [(n, e) for n, e in groups_c if not _far_outside(e, skip_box)]
     for name, e in groups_o:
         if only is not None and name not in only:
             continue
         ax.plot(e.real, e.imag, "x", ms=8, mew=1.8, ls="none", color=_MODE_COLOURS.get(name, "#333333"),
-                label=f"{MODE_LABELS.get(name, name)} (open loop)" if groups_c else MODE_LABELS.get(name, name),
+                label=f"{MODE_LABELS.get(name, name)} (open loop)" if closed else MODE_LABELS.get(name, name),
                 gid="open-loop poles", zorder=3)
     for name, e in groups_c:
         if only is not None and name not in only:
@@ -2376,7 +2401,7 @@ def _tick_free(*axes) -> None:
                 spine.__class__ = sub
 
 
-def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=None):
+def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=None, zoom=False):
     ax.set_xlim(box[0], box[1])
     ax.set_ylim(box[2], box[3])
     ax.set_aspect("equal", adjustable="box")
@@ -2384,7 +2409,7 @@ def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=Non
         _draw_regions(ax, regions, box)
     ax.axhline(0, color="black", lw=0.6, zorder=1)
     ax.axvline(0, color="black", lw=0.6, zorder=1)
-    _draw_poles(ax, groups_o, groups_c, only)
+    _draw_poles(ax, groups_o, groups_c, only, skip_box=box if zoom else None)   # (zoom: not the first panel)
     ax.set_xlabel("Re λ [1/s]")
     ax.set_ylabel("Im λ [rad/s]")
     ax.set_title(title, fontsize=9.5)
@@ -2577,8 +2602,8 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
     fig = Figure(figsize=(w * ncols + 2.8, (w - 0.2) * nrows + 0.6), dpi=100, layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
     axs = [fig.add_subplot(nrows, ncols, i + 1) for i in range(n)]
-    for a_, (t, box, reg, only) in zip(axs, panels):
-        _panel(a_, groups_o, groups_c, box, zeta_rays, t, reg, only)
+    for i, (a_, (t, box, reg, only)) in enumerate(zip(axs, panels)):
+        _panel(a_, groups_o, groups_c, box, zeta_rays, t, reg, only, zoom=i > 0)
     sup = fig.suptitle(head, fontsize=11)
     handles, labels = {}, []
     for a_ in axs:
