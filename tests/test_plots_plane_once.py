@@ -7,8 +7,10 @@ every bundled case as the campaign draws it (robust designs, c.g. pairs):
 * :func:`fbwhq.plots._unclip_inside` (the c.g. locus scatter drawn unclipped where every marker lies inside
   the axes) against the clipped scatter (``plots._UNCLIP_INSIDE = False``): the same PNG bytes; the SVG the
   same once the reference's per-marker clip groups inside the locus group are taken out;
-* both checks can fail: a legend memo that handed out a stale box (a text changed between two drawings)
-  and a locus with a marker outside the axes are caught below.
+* a zoomed s-plane panel leaves out the pole groups wholly outside its limits (:func:`fbwhq.plots._far_outside`)
+  against every group in every panel (``plots._SKIP_OUTSIDE = False``): the same PNG bytes;
+* the checks can fail: a legend memo that handed out a stale box (a text changed between two drawings), a
+  locus with a marker outside the axes, a left-out group that would show are caught below.
 """
 
 from __future__ import annotations
@@ -86,34 +88,76 @@ def _without_locus_clips(svg: str) -> str:
     return re.sub(r"\n\s+", "\n", svg)
 
 
-def test_once_legends_and_unclipped_locus_same_bytes_as_the_reference(jobs, tmp_path, monkeypatch):
+def _pole_lines(fig) -> list:
+    return [(i, ln.get_gid(), ln.get_label(), tuple(ln.get_xdata()), tuple(ln.get_ydata()))
+            for i, ax in enumerate(fig.axes) for ln in ax.get_lines() if ln.get_gid() in ("open-loop poles",
+                                                                                         "closed-loop poles")]
+
+
+def test_once_legends_unclipped_locus_and_skipped_poles_same_bytes_as_the_reference(jobs, tmp_path, monkeypatch):
     """Every figure of the four kinds over the 18 cases: PNG bytes equal to the reference path's (matplotlib's
-    Legend, the clipped locus); SVG bytes equal, the c.g. loci's once the locus' clip groups are taken out;
-    every c.g. locus drawn unclipped and every figure's legends :class:`plots._OnceLegend`."""
+    Legend, the clipped locus, every pole group in every panel); SVG bytes equal to those with matplotlib's
+    Legend alone (the other two switches on: the legends change nothing in the SVG), the c.g. loci's equal
+    once the locus' clip groups are taken out; every c.g. locus drawn unclipped, every legend a
+    :class:`plots._OnceLegend`; the pole groups left out of a zoom panel are the reference's that lie
+    wholly outside its limits, and some are left out (the check can fail)."""
     from matplotlib.legend import Legend
 
-    n = 0
+    n = skipped = 0
     for kind, cid, build in jobs:
         with monkeypatch.context() as mp:
             mp.setattr(plots, "_ONCE_LEGENDS", False)
             mp.setattr(plots, "_UNCLIP_INSIDE", False)
+            mp.setattr(plots, "_SKIP_OUTSIDE", False)
             ref = build()
             assert all(type(x) is Legend for x in ref.findobj(Legend))
-            png0, svg0 = _saved(ref, tmp_path / f"old-{kind}-{cid}.png")
+            png0, svg0 = _saved(ref, tmp_path / f"ref-{kind}-{cid}.png")
+        with monkeypatch.context() as mp:
+            mp.setattr(plots, "_ONCE_LEGENDS", False)
+            png_l, svg_l = _saved(build(), tmp_path / f"leg-{kind}-{cid}.png")
         new = build()
         legends = new.findobj(Legend)
         assert legends and all(type(x) is plots._OnceLegend for x in legends), (kind, cid)
         png1, svg1 = _saved(new, tmp_path / f"new-{kind}-{cid}.png")
-        assert png0 == png1, (kind, cid)
+        assert png0 == png1 == png_l, (kind, cid)
+        assert svg_l == svg1, (kind, cid)
         if kind == "cg":
             (locus,) = [c for c in new.axes[0].collections if c.get_gid() == "locus"]
             assert not locus.get_clip_on(), cid
             assert svg0 != svg1 and len(svg1) < 0.85 * len(svg0), cid      # the clip groups are gone ...
             assert _without_locus_clips(svg0) == _without_locus_clips(svg1), cid   # ... and nothing else changed
-        else:
-            assert svg0 == svg1, (kind, cid)
+        if kind.endswith("splane"):
+            have, want = _pole_lines(new), _pole_lines(ref)
+            assert set(have) <= set(want) and [x for x in want if x in have] == have, (kind, cid)
+            for i, _, _, xs, ys in set(want) - set(have):
+                assert i > 0, (kind, cid)                            # never in the first panel (every pole)
+                (x0, x1), (y0, y1) = new.axes[i].get_xlim(), new.axes[i].get_ylim()
+                z = np.asarray(xs) + 1j * np.asarray(ys)
+                assert plots._far_outside(z, (x0, x1, y0, y1)), (kind, cid)
+                skipped += 1
+            if set(want) == set(have):
+                assert svg0 == svg1, (kind, cid)
         n += 1
     assert n == len(jobs) >= 60
+    assert skipped >= 50
+
+
+def test_far_outside_margin_is_clear_of_the_markers(jobs):
+    """The margin of :func:`plots._far_outside` (a quarter of the larger span) is, in every zoom panel drawn,
+    more than twice a pole marker's reach in pixels ((8/2 + 1.8/2) pt)."""
+    seen = 0
+    for kind, cid, build in jobs:
+        if not kind.endswith("splane"):
+            continue
+        fig = build()
+        for ax in fig.axes[1:]:
+            ax.apply_aspect()
+            (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+            m = 0.25 * max(x1 - x0, y1 - y0)
+            px = abs(ax.transData.transform((m, 0.0))[0] - ax.transData.transform((0.0, 0.0))[0])
+            assert px > 2 * (8 / 2 + 1.8 / 2) * fig.dpi / 72.0, (kind, cid, px)
+            seen += 1
+    assert seen >= 36
 
 
 def test_boxes_once_answers_are_the_boxes_own_and_end_with_the_drawing():
