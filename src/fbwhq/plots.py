@@ -2427,10 +2427,11 @@ def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
     renderer = fig.canvas.get_renderer()
     H = fig.bbox.height
     suptitle.set_y(1.0 - pad / H)
-    top = suptitle.get_window_extent(renderer).height + 2 * pad
-    right = legend.get_window_extent(renderer).width + 2 * pad
-    gap = (2 * max(pad, 0.01 * fig.bbox.width / ncols), 2 * max(pad, 0.01 * H / nrows))   # (wspace, hspace 0.02)
-    _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
+    with _save_memos(fig):     # (the title's and legend's texts measured as the save measures them: its memos)
+        top = suptitle.get_window_extent(renderer).height + 2 * pad
+        right = legend.get_window_extent(renderer).width + 2 * pad
+        gap = (2 * max(pad, 0.01 * fig.bbox.width / ncols), 2 * max(pad, 0.01 * H / nrows))   # (wspace, hspace 0.02)
+        _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
 
 
 #: Legends of the plane figures (s-plane, c.g. locus, steps) work out their boxes' layout once per drawing or
@@ -3353,10 +3354,12 @@ def _cg_layout(fig, ax, cax, legend, caption, passes: int = 4):
     measure = _measurer(fig, renderer)
     W, H = fig.bbox.width, fig.bbox.height
     bottom = pad
-    if caption is not None:
-        caption.set_y(pad / H)
-        bottom = caption.get_window_extent(renderer).height + 3 * pad
-    below = legend.get_window_extent(renderer).height + legend.borderaxespad * legend.prop.get_size_in_points() * k
+    with _save_memos(fig):     # (the caption's and legend's texts measured as the save measures them: its memos)
+        if caption is not None:
+            caption.set_y(pad / H)
+            bottom = caption.get_window_extent(renderer).height + 3 * pad
+        below = (legend.get_window_extent(renderer).height
+                 + legend.borderaxespad * legend.prop.get_size_in_points() * k)
     _ticks_in_view(ax)
 
     def place(L, T, Rc):
