@@ -2040,7 +2040,8 @@ def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
 
 
 #: Pole groups lying wholly outside a zoomed panel (beyond :func:`_far_outside`'s margin) are not drawn into
-#: it (they are clipped away: the same pixels). False: every group in every panel (the reference path).
+#: it (they are clipped away: the same pixels). False: every group in every panel (the reference path;
+#: tests/test_plots_plane_once.py compares the PNG bytes).
 _SKIP_OUTSIDE = True
 
 
@@ -2435,7 +2436,7 @@ def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
 
 
 #: Legends of the plane figures (s-plane, c.g. locus, steps) work out their boxes' layout once per drawing or
-#: measurement (:class:`_OnceLegend`). False: matplotlib's Legend (the reference path; tests/test_plots_plane.py).
+#: measurement (:class:`_OnceLegend`). False: matplotlib's Legend (the reference path; tests/test_plots_plane_once.py).
 _ONCE_LEGENDS = True
 
 
@@ -3195,7 +3196,7 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
 # --------------------------------------------------------------------------- c.g. root locus
 
 #: A scatter whose markers all lie inside its axes is drawn unclipped (:func:`_unclip_inside`). False: clipped
-#: (the reference path; tests/test_plots_plane.py compares the PNG bytes).
+#: (the reference path; tests/test_plots_plane_once.py compares the PNG bytes).
 _UNCLIP_INSIDE = True
 
 
