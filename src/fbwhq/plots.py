@@ -2094,16 +2094,42 @@ def _zeta_rays(ax, zeta_rays, box, fontsize=6.5):
                     bbox=dict(boxstyle="square,pad=0.05", fc="white", ec="none", alpha=0.7))
 
 
-def _draw_poles(ax, groups_o, groups_c, only=None):
+#: Pole groups lying wholly outside a zoomed panel (beyond :func:`_far_outside`'s margin) are not drawn into
+#: it (they are clipped away: the same pixels). False: every group in every panel (the reference path;
+#: tests/test_plots_plane_once.py compares the PNG bytes).
+_SKIP_OUTSIDE = True
+
+
+def _far_outside(e, box, frac: float = 0.25) -> bool:
+    """Every root of ``e`` lies further than ``frac`` of the larger span of ``box`` (x0, x1, y0, y1) outside
+    it, so that no part of its marker shows in an axes with those limits: with equal aspect the pixels per
+    data unit are ``min(cell width / x span, cell height / y span)``, so the margin is at least ``frac`` of
+    the smaller cell side -- 0.25 of the s-plane's ~300 px cells, ~75 px, against a marker's reach of
+    (8/2 + 1.8/2) pt = 6.8 px at 100 dpi."""
+    e = np.asarray(e, complex)
+    if e.size == 0 or not np.all(np.isfinite(e)):
+        return False
+    x0, x1, y0, y1 = box
+    m = frac * max(x1 - x0, y1 - y0)
+    return bool(np.all((e.real < x0 - m) | (e.real > x1 + m) | (e.imag < y0 - m) | (e.imag > y1 + m)))
+
+
+def _draw_poles(ax, groups_o, groups_c, only=None, skip_box=None):
     """Markers: open loop x, closed loop o (airframe modes, coloured by mode), augmented states by
-    kind (actuator square, washout diamond, sensor triangle), each with its own colour."""
+    kind (actuator square, washout diamond, sensor triangle), each with its own colour. ``skip_box``: a
+    zoomed panel's limits; groups wholly outside them (:func:`_far_outside`) are left out (with
+    :data:`_SKIP_OUTSIDE`)."""
     aug = [n for n, _ in groups_c if not _is_airframe(n)]
     aug_col = {n: _AUG_COLOURS[i % len(_AUG_COLOURS)] for i, n in enumerate(sorted(aug))}
+    closed = bool(groups_c)          # (the labels say "open loop" where there are closed-loop poles at all)
+    if skip_box is not None and _SKIP_OUTSIDE:
+        groups_o = [(n, e) for n, e in groups_o if not _far_outside(e, skip_box)]
+        groups_c = [(n, e) for n, e in groups_c if not _far_outside(e, skip_box)]
     for name, e in groups_o:
         if only is not None and name not in only:
             continue
         ax.plot(e.real, e.imag, "x", ms=8, mew=1.8, ls="none", color=_MODE_COLOURS.get(name, "#333333"),
-                label=f"{MODE_LABELS.get(name, name)} (open loop)" if groups_c else MODE_LABELS.get(name, name),
+                label=f"{MODE_LABELS.get(name, name)} (open loop)" if closed else MODE_LABELS.get(name, name),
                 gid="open-loop poles", zorder=3)
     for name, e in groups_c:
         if only is not None and name not in only:
@@ -2431,7 +2457,7 @@ def _tick_free(*axes) -> None:
                 spine.__class__ = sub
 
 
-def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=None):
+def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=None, zoom=False):
     ax.set_xlim(box[0], box[1])
     ax.set_ylim(box[2], box[3])
     ax.set_aspect("equal", adjustable="box")
@@ -2439,7 +2465,7 @@ def _panel(ax, groups_o, groups_c, box, zeta_rays, title, regions=None, only=Non
         _draw_regions(ax, regions, box)
     ax.axhline(0, color="black", lw=0.6, zorder=1)
     ax.axvline(0, color="black", lw=0.6, zorder=1)
-    _draw_poles(ax, groups_o, groups_c, only)
+    _draw_poles(ax, groups_o, groups_c, only, skip_box=box if zoom else None)   # (zoom: not the first panel)
     ax.set_xlabel("Re λ [1/s]")
     ax.set_ylabel("Im λ [rad/s]")
     ax.set_title(title, fontsize=9.5)
@@ -2457,10 +2483,107 @@ def _splane_layout(fig, axs, nrows, ncols, legend, suptitle):
     renderer = fig.canvas.get_renderer()
     H = fig.bbox.height
     suptitle.set_y(1.0 - pad / H)
-    top = suptitle.get_window_extent(renderer).height + 2 * pad
-    right = legend.get_window_extent(renderer).width + 2 * pad
-    gap = (2 * max(pad, 0.01 * fig.bbox.width / ncols), 2 * max(pad, 0.01 * H / nrows))   # (wspace, hspace 0.02)
-    _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
+    with _save_memos(fig):     # (the title's and legend's texts measured as the save measures them: its memos)
+        top = suptitle.get_window_extent(renderer).height + 2 * pad
+        right = legend.get_window_extent(renderer).width + 2 * pad
+        gap = (2 * max(pad, 0.01 * fig.bbox.width / ncols), 2 * max(pad, 0.01 * H / nrows))   # (wspace, hspace 0.02)
+        _grid_layout(fig, axs, nrows, ncols, edge=pad, gap=gap, right=right, top=top)
+
+
+#: Legends of the plane figures (s-plane, c.g. locus, steps) work out their boxes' layout once per drawing or
+#: measurement (:class:`_OnceLegend`). False: matplotlib's Legend (the reference path; tests/test_plots_plane_once.py).
+_ONCE_LEGENDS = True
+
+
+def _offset_boxes(box) -> list:
+    """Every OffsetBox of a legend's box tree (``box`` first, then depth first)."""
+    from matplotlib.offsetbox import OffsetBox  # noqa: PLC0415
+
+    out, todo = [], [box]
+    while todo:
+        b = todo.pop()
+        out.append(b)
+        todo.extend(c for c in reversed(b.get_children()) if isinstance(c, OffsetBox))
+    return out
+
+
+@contextlib.contextmanager
+def _boxes_once(box, renderer):
+    """While it is open, each OffsetBox of ``box``'s tree works out ``get_bbox`` and (packers)
+    ``_get_bbox_and_child_offsets`` once for ``renderer`` and hands out copies of that answer: matplotlib
+    asks each box again from every level above it (a legend's text box ~6 times per drawing). The answers
+    do not change within one drawing or measurement: they depend on the texts, fonts, pads and the dpi,
+    not on the offsets the drawing sets; a TextArea's ``get_bbox`` sets its baseline transform the same
+    way each time it is asked. Instance attributes shadow the methods while open, removed on exit."""
+    from matplotlib.offsetbox import OffsetBox  # noqa: PLC0415
+
+    boxes = _offset_boxes(box)
+    for b in boxes:
+        for name in ("get_bbox", "_get_bbox_and_child_offsets"):
+            if name in vars(b):          # (already inside: a nested measurement keeps the outer memo)
+                continue
+            orig = getattr(b, name)
+            if name == "_get_bbox_and_child_offsets" and type(b)._get_bbox_and_child_offsets is \
+                    OffsetBox._get_bbox_and_child_offsets:
+                continue
+
+            def once(r, _orig=orig, _memo={}, _name=name):   # noqa: B006  (one memo per box and method)
+                got = _memo.get(id(r))
+                if got is None or got[0] is not r:
+                    got = _memo[id(r)] = (r, _orig(r))
+                ans = got[1]
+                if _name == "get_bbox":
+                    return ans.frozen()
+                return ans[0].frozen(), list(ans[1])
+
+            setattr(b, name, once)
+    try:
+        yield
+    finally:
+        for b in boxes:
+            for name in ("get_bbox", "_get_bbox_and_child_offsets"):
+                vars(b).pop(name, None)
+
+
+def _once_legend_ok() -> bool:
+    """Whether the legend and offset-box methods :class:`_OnceLegend` relies on are matplotlib's own."""
+    from matplotlib import offsetbox  # noqa: PLC0415
+    from matplotlib.legend import Legend  # noqa: PLC0415
+
+    return (_is_matplotlibs(Legend.draw) and _is_matplotlibs(Legend.get_window_extent)
+            and all(_is_matplotlibs(getattr(c, n)) for c in (offsetbox.OffsetBox, offsetbox.VPacker,
+                                                             offsetbox.HPacker, offsetbox.PaddedBox,
+                                                             offsetbox.DrawingArea, offsetbox.TextArea)
+                    for n in ("get_bbox", "_get_bbox_and_child_offsets", "draw")))
+
+
+from matplotlib.legend import Legend as _Legend  # noqa: E402
+
+
+class _OnceLegend(_Legend):
+    """A Legend whose drawing and window extent work out its box tree once (:func:`_boxes_once`): the same
+    boxes, offsets and pixels as matplotlib's, without asking each box again from every level above."""
+
+    @matplotlib.artist.allow_rasterization
+    def draw(self, renderer):
+        if not self.get_visible():
+            return
+        with _boxes_once(self._legend_box, renderer):
+            super().draw(renderer)
+
+    def get_window_extent(self, renderer=None):
+        if renderer is None:
+            renderer = self.get_figure(root=True)._get_renderer()
+        with _boxes_once(self._legend_box, renderer):
+            return super().get_window_extent(renderer)
+
+
+def _once_legend(leg):
+    """``leg`` (a matplotlib Legend) drawn as :class:`_OnceLegend` (where :data:`_ONCE_LEGENDS` and the
+    methods are matplotlib's); returns it."""
+    if _ONCE_LEGENDS and type(leg) is _Legend and _once_legend_ok():
+        leg.__class__ = _OnceLegend
+    return leg
 
 
 def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_rays=ZETA_RAYS,
@@ -2505,7 +2628,7 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
     if ax is not None:
         fig = ax.figure
         _panel(ax, groups_o, groups_c, full, zeta_rays, head, regions)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85)
+        _once_legend(ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85))
         _settle(fig)
         _zeta_rays(ax, zeta_rays, full)
         return fig
@@ -2536,8 +2659,8 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
     fig = Figure(figsize=(w * ncols + 2.8, (w - 0.2) * nrows + 0.6), dpi=100, layout=None if fixed else "constrained")
     FigureCanvasAgg(fig)
     axs = [fig.add_subplot(nrows, ncols, i + 1) for i in range(n)]
-    for a_, (t, box, reg, only) in zip(axs, panels):
-        _panel(a_, groups_o, groups_c, box, zeta_rays, t, reg, only)
+    for i, (a_, (t, box, reg, only)) in enumerate(zip(axs, panels)):
+        _panel(a_, groups_o, groups_c, box, zeta_rays, t, reg, only, zoom=i > 0)
     sup = fig.suptitle(head, fontsize=11)
     handles, labels = {}, []
     for a_ in axs:
@@ -2546,8 +2669,8 @@ def splane_plot(open_modes, closed_modes=None, regions=None, ax=None, *, zeta_ra
                 handles[lab] = h
                 labels.append(lab)
     order = sorted(range(len(labels)), key=lambda i: (1 if "Level" in labels[i] else 0, 0))
-    leg = fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5,
-                     loc="outside right upper", framealpha=0.85)
+    leg = _once_legend(fig.legend([handles[labels[i]] for i in order], [labels[i] for i in order], fontsize=7.5,
+                                  loc="outside right upper", framealpha=0.85))
     if fixed:
         _splane_layout(fig, axs, nrows, ncols, leg, sup)
     else:
@@ -3127,6 +3250,39 @@ def cap_plot(assessments: Sequence, spec, category: str, ax=None, *, aircraft_cl
 
 # --------------------------------------------------------------------------- c.g. root locus
 
+#: A scatter whose markers all lie inside its axes is drawn unclipped (:func:`_unclip_inside`). False: clipped
+#: (the reference path; tests/test_plots_plane_once.py compares the PNG bytes).
+_UNCLIP_INSIDE = True
+
+
+def _unclip_inside(coll, margin_px: float = 2.0) -> bool:
+    """Draw the PathCollection ``coll`` unclipped when the axes' clip would cut nothing: every marker (its
+    offset in pixels, now, ± its radius, half its edge width and ``margin_px``) inside the axes box. The
+    pixels are the same (filled markers are not cut geometrically by Agg: only its clip box would act, on
+    pixels that are not drawn), and the SVG wraps no clip group round each of the markers (the c.g. locus:
+    ~1 300 of them). Call once the layout and the view limits are final. Returns whether it did."""
+    if not _UNCLIP_INSIDE or not coll.get_clip_on() or coll.get_clip_path() is not None:
+        return False
+    ax = coll.axes
+    ax.get_xlim(), ax.get_ylim()            # (the view limits, autoscaled now if still pending)
+    offs = np.asarray(coll.get_offsets(), dtype=float)
+    sizes = np.asarray(coll.get_sizes(), dtype=float)
+    if offs.size == 0 or sizes.size == 0 or not np.all(np.isfinite(offs)):
+        return False
+    k = ax.figure.dpi / 72.0
+    lw = np.asarray(coll.get_linewidths(), dtype=float)
+    reach = (math.sqrt(float(np.max(sizes))) / 2.0 + (float(np.max(lw)) / 2.0 if lw.size else 0.0)) * k + margin_px
+    xy = ax.transData.transform(offs)
+    box = ax.bbox
+    if coll.get_clip_box() is not None and coll.get_clip_box().bounds != box.bounds:
+        return False
+    if not (np.all(xy[:, 0] - reach >= box.x0) and np.all(xy[:, 0] + reach <= box.x1)
+            and np.all(xy[:, 1] - reach >= box.y0) and np.all(xy[:, 1] + reach <= box.y1)):
+        return False
+    coll.set_clip_on(False)
+    return True
+
+
 def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 1.5), ax=None, *, n: int = 161):
     """Eigenvalues of the c.g.-interpolated matrix ``A(x)`` coloured by c.g., with the manoeuvre points.
 
@@ -3221,7 +3377,7 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
     ax.set_ylabel("Im λ [rad/s]")
     ax.set_title(f"Eigenvalues of A(x), c.g. x from {lo:g} to {hi:g} ({a.id}/{b.id} interpolated)", fontsize=10)
     ax.grid(True, lw=0.3, alpha=0.5)
-    leg = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False)
+    leg = _once_legend(ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2, frameon=False))
     text = ("Manoeuvre points: ◇ first kind (a pair on the imaginary axis, upper root), ☆ second kind (a real root "
             "at 0); red = exact (interpolated matrix), blue = the seed's interpolation (Eqs. 45-47), drawn on A(x); "
             "markers of the same root are set side by side, a thin line to the root they mark.")
@@ -3234,6 +3390,8 @@ def root_locus_cg_plot(model_a, model_b, points: Iterable = (), cg_range=(-0.5, 
         _cg_layout(fig, ax, cbar.ax, leg, caption)
     elif own:   # laid out once here, not again for each format saved
         _freeze(fig, laid_out=False)
+    if own:     # (the layout is final: a caller's axes may still move)
+        _unclip_inside(sc)
     return fig
 
 
@@ -3252,10 +3410,12 @@ def _cg_layout(fig, ax, cax, legend, caption, passes: int = 4):
     measure = _measurer(fig, renderer)
     W, H = fig.bbox.width, fig.bbox.height
     bottom = pad
-    if caption is not None:
-        caption.set_y(pad / H)
-        bottom = caption.get_window_extent(renderer).height + 3 * pad
-    below = legend.get_window_extent(renderer).height + legend.borderaxespad * legend.prop.get_size_in_points() * k
+    with _save_memos(fig):     # (the caption's and legend's texts measured as the save measures them: its memos)
+        if caption is not None:
+            caption.set_y(pad / H)
+            bottom = caption.get_window_extent(renderer).height + 3 * pad
+        below = (legend.get_window_extent(renderer).height
+                 + legend.borderaxespad * legend.prop.get_size_in_points() * k)
     _ticks_in_view(ax)
 
     def place(L, T, Rc):
@@ -3334,7 +3494,7 @@ def step_plot(responses, ax=None, *, ylabel: str = "response [state unit per inp
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7.5, loc="best")
+    _once_legend(ax.legend(fontsize=7.5, loc="best"))
     _tick_free(ax)
     return fig
 
