@@ -3696,6 +3696,42 @@ def _fit_doc(fit) -> dict:
     return d
 
 
+#: The LOES and bandwidth figures start from a pickled copy of their empty figure (:func:`_new_grid_figure`);
+#: False: each figure and its axes made anew (the reference path).
+_SKELETONS = True
+#: (figsize, nrows, ncols, sharex) -> (the rcParams it was made under, the pickled empty figure); at most 16.
+_SKELETON_MEMO: dict = {}
+
+
+def _new_grid_figure(figsize, nrows: int, ncols: int, *, sharex=False):
+    """(Figure with an Agg canvas and constrained layout, its ``nrows`` x ``ncols`` axes as an array): what
+    ``Figure(figsize, dpi=100, layout="constrained")`` and ``fig.subplots(nrows, ncols, squeeze=False,
+    sharex=sharex)`` make. Each new Axes makes and styles its first Tick objects (``Axes.clear``: ~4 ms per
+    axes); made once per shape and rcParams, the empty figure is kept pickled (matplotlib's own figure
+    pickling) and each call unpickles a fresh copy (about half the time, and the same objects: the same
+    bytes when saved, tests/test_loes_figures.py). A change of any rcParam makes it anew."""
+    import pickle  # noqa: PLC0415
+
+    def made():
+        fig = Figure(figsize=figsize, dpi=100, layout="constrained")
+        FigureCanvasAgg(fig)
+        return fig, np.atleast_2d(fig.subplots(nrows, ncols, squeeze=False, sharex=sharex))
+
+    if not _SKELETONS:
+        return made()
+    key = (tuple(float(v) for v in figsize), nrows, ncols, sharex)
+    rc = dict(matplotlib.rcParams.items())
+    hit = _SKELETON_MEMO.get(key)
+    if hit is None or hit[0] != rc:
+        fig, _ = made()
+        if len(_SKELETON_MEMO) >= 16:
+            _SKELETON_MEMO.clear()
+        hit = _SKELETON_MEMO[key] = (rc, pickle.dumps(fig, protocol=pickle.HIGHEST_PROTOCOL))
+    fig = pickle.loads(hit[1])
+    FigureCanvasAgg(fig)
+    return fig, np.asarray(fig.axes, dtype=object).reshape(nrows, ncols)
+
+
 def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                   tau_limits: Mapping | None = None):
     """Bode magnitude and phase of each high-order response (solid) and its LOES fit (dashed), one
@@ -3728,15 +3764,14 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     if not docs:
         raise ValueError(f"no LOES fit with a frequency response among {list(fits)}")
     n = len(docs)
-    fig = Figure(figsize=(4.6 * n, 6.4), dpi=100, layout="constrained")   # laid out once, by _constrained_grid
-    FigureCanvasAgg(fig)
-    axs = np.atleast_2d(fig.subplots(2, n, squeeze=False, sharex="col"))
+    fig, axs = _new_grid_figure((4.6 * n, 6.4), 2, n, sharex="col")   # laid out once, by _constrained_grid
     for j, (axis, d) in enumerate(docs.items()):
         b = d["bode"]
         w = np.asarray(b["omega"], float)
         gh, ph = np.asarray(b["gain_hos_dB"], float), np.asarray(b["phase_hos_deg"], float)
         gl, pl = np.asarray(b["gain_loes_dB"], float), np.asarray(b["phase_loes_deg"], float)
         ag, ap = axs[0, j], axs[1, j]
+        ag.set_xscale("log")    # (once: the column's two axes share x; semilogx would set it again per curve)
         chk = None
         if muad:
             env = loes.muad_bounds(w)
@@ -3745,10 +3780,10 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                             lw=0, gid="muad", label="LOES × MUAD envelope")
             ap.fill_between(w, pl + env["phase_lower_deg"], pl + env["phase_upper_deg"], color="#9ecae1",
                             alpha=0.45, lw=0, gid="muad")
-        ag.semilogx(w, gh, "k-", lw=1.4, gid="hos", label="high order (HOS)")
-        ag.semilogx(w, gl, "r--", lw=1.3, gid="loes", label=f"LOES ({d.get('form', '')})")
-        ap.semilogx(w, ph, "k-", lw=1.4, gid="hos")
-        ap.semilogx(w, pl, "r--", lw=1.3, gid="loes")
+        ag.plot(w, gh, "k-", lw=1.4, gid="hos", label="high order (HOS)")
+        ag.plot(w, gl, "r--", lw=1.3, gid="loes", label=f"LOES ({d.get('form', '')})")
+        ap.plot(w, ph, "k-", lw=1.4, gid="hos")
+        ap.plot(w, pl, "r--", lw=1.3, gid="loes")
         for a_, y in ((ag, np.concatenate([gh, gl])), (ap, np.concatenate([ph, pl]))):
             lo, hi = float(np.min(y)), float(np.max(y))
             pad = max(0.15 * (hi - lo), 3.0 if a_ is ag else 15.0)
@@ -3790,7 +3825,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                    (0.02, 0.97, "left", "top"): (fx2 < 0.5) & (fy > 0.5)}
         cx, cy, ha, va = min(corners, key=lambda k: int(np.count_nonzero(corners[k])))   # the emptiest corner
         t = ap.text(cx, cy, "\n".join(lines), transform=ap.transAxes, fontsize=6.8, va=va, ha=ha,
-                    bbox=dict(fc="white", ec="#cccccc", alpha=0.85), zorder=6)
+                    bbox=dict(facecolor="white", edgecolor="#cccccc", alpha=0.85), zorder=6)   # (no "C0" looked up)
         t.set_in_layout(False)
         ag.legend(fontsize=6.8, loc="best")
     sup = fig.suptitle(title or "Equivalent low-order systems: high-order response and LOES fit", fontsize=10.5)
@@ -3833,9 +3868,7 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
     own = ax is None
     if own:     # laid out once, by _constrained_grid (a given axes stays with its figure's layout)
-        fig = Figure(figsize=(6.0, 4.4), dpi=100, layout="constrained")
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
+        ax = _new_grid_figure((6.0, 4.4), 1, 1)[1][0, 0]
     fig = ax.figure
     allb = [b for b in getattr(spec, "boundaries", ()) if b.mode == "pitch_bandwidth"]
     mine = sorted((b for b in allb if b.applies_to(aircraft_class, category)), key=lambda b: b.level)
