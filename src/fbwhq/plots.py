@@ -3840,6 +3840,13 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     return fig
 
 
+#: The margins [px] (left, right, bottom, top) a bandwidth chart's axes are first placed by
+#: (:func:`_constrained_grid`): those all 18 bundled cases' charts end with (matplotlib 3.11, DejaVu Sans), so
+#: that its layout measures once and is done (at main's guess it measured twice, to the same place and bytes);
+#: a chart that ends elsewhere is measured again from there.
+_BANDWIDTH_GUESS = (69.61436631944446, 0.0, 43.50325520833333, 37.089925130208314)
+
+
 def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A", ax=None, *,
                    aircraft_class: str = "IV", title: str | None = None):
     """The pitch-attitude bandwidth point (ω_BW,θ, τ_p) on its criterion chart, with the Level
@@ -3916,5 +3923,5 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
              + ("; " + shown[0].note if shown and shown[0].note else "") + "." + note, width=95)
     if own:
         _constrained_grid(fig, [[ax]], caption=fig.texts[-1] if len(fig.texts) > n_texts else None,
-                          guess=(69.4, 0.0, 44.4, 37.5))     # (px: the margins of this chart)
+                          guess=_BANDWIDTH_GUESS)
     return fig
