@@ -3911,7 +3911,6 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     ax.set_xlabel("pitch-attitude bandwidth ω_BW,θ [rad/s]")
     ax.set_ylabel("phase delay τp [s]")
     ax.grid(True, lw=0.3, alpha=0.5)
-    _tick_free(ax)       # (linear axes, no minor ticks: their ticks drawn without Tick objects, the same pixels)
     ax.legend(fontsize=7, loc="upper right")
     src = (shown[0].source if shown else "no [[boundary]] curves for pitch_bandwidth")
     head = title or (f"Pitch-attitude bandwidth, Category {category}"
