@@ -6,8 +6,6 @@ designed as the campaign designs them (tests/conftest.py ``campaign_designs``), 
   ``plots._SKELETONS``) against the figure and axes made anew: the same PNG and SVG bytes;
 * the bandwidth chart's layout started at the margins the charts end with (``plots._BANDWIDTH_GUESS``) against
   its former guess (69.4, 0, 44.4, 37.5) px: the same bytes, measured once instead of twice;
-* the bandwidth chart's tick-free axes (``plots._tick_free``) against matplotlib's Ticks (``plots._TICK_FREE``
-  off): the same PNG bytes (the SVG groups the same paths and texts per axis instead of per tick).
 
 The layout checks (nothing clipped, nothing overlapping, what main's figure says) are
 tests/test_figure_layouts_freq.py's, on the same figures.
@@ -40,10 +38,9 @@ def _saved(fig, path) -> dict:
     return {p.suffix: p.read_bytes() for p in plots.save_figure(fig, path)}
 
 
-def _bytes(kind, cid, d, tmp_path, monkeypatch, *, skeletons=True, guess=None, tick_free=True) -> dict:
+def _bytes(kind, cid, d, tmp_path, monkeypatch, *, skeletons=True, guess=None) -> dict:
     with monkeypatch.context() as m:
         m.setattr(plots, "_SKELETONS", skeletons)
-        m.setattr(plots, "_TICK_FREE", tick_free)
         if guess is not None:
             m.setattr(plots, "_BANDWIDTH_GUESS", guess)
         return _saved(_make(kind, cid, d), tmp_path / f"{cid}-{kind}.png")
@@ -79,13 +76,6 @@ def test_bandwidth_layout_from_its_guess_lands_where_main_guess_landed(designs, 
             fast = _bytes("bandwidth", cid, designs[cid], tmp_path, monkeypatch)
         assert fast == ref, cid
         assert len(measured) == 1, (cid, len(measured))    # measured once: it starts where it ends
-
-
-def test_tick_free_bandwidth_axes_draw_the_pixels_of_matplotlibs_ticks(designs, tmp_path, monkeypatch):
-    for cid in CASES:
-        ref = _bytes("bandwidth", cid, designs[cid], tmp_path, monkeypatch, tick_free=False)
-        fast = _bytes("bandwidth", cid, designs[cid], tmp_path, monkeypatch)
-        assert fast[".png"] == ref[".png"], cid
 
 
 def test_loes_curves_on_log_axes_are_the_fits_responses(designs):
