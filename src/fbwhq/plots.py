@@ -3706,10 +3706,12 @@ _SKELETON_MEMO: dict = {}
 def _new_grid_figure(figsize, nrows: int, ncols: int, *, sharex=False):
     """(Figure with an Agg canvas and constrained layout, its ``nrows`` x ``ncols`` axes as an array): what
     ``Figure(figsize, dpi=100, layout="constrained")`` and ``fig.subplots(nrows, ncols, squeeze=False,
-    sharex=sharex)`` make. Each new Axes makes and styles its first Tick objects (``Axes.clear``: ~4 ms per
-    axes); made once per shape and rcParams, the empty figure is kept pickled (matplotlib's own figure
-    pickling) and each call unpickles a fresh copy (about half the time, and the same objects: the same
-    bytes when saved, tests/test_loes_figures.py). A change of any rcParam makes it anew."""
+    sharex=sharex)`` make. Each new Axes makes and styles its first Tick objects (``Axes.clear``); made once per
+    shape and rcParams, the empty figure is kept pickled (matplotlib's own figure pickling) and each call
+    unpickles a fresh copy: the same objects (the same bytes when saved, tests/test_loes_figures.py) in less
+    than half the time (a 2 x 3 grid: 32 ms made, 14 ms unpickled). A change of any rcParam makes it anew. As
+    any unpickled matplotlib figure, its axes do not mark the figure stale when they change (no interactive
+    redraw; saving draws anyway)."""
     import pickle  # noqa: PLC0415
 
     def made():
