@@ -2186,6 +2186,22 @@ class _TickFreeAxis:
         reach = (grid.get_linewidth() + max([m.get_markeredgewidth() for m in (m1, m2)], default=0.0)) / 2 * k + 3.0
         return bool(np.min(np.abs(np.diff(np.sort(px)))) > reach)
 
+    def _tick_free_lines(self, tick) -> list:
+        """The gridline and tick marks (``tick1line``, ``tick2line``) to draw the ticks with: copies of the
+        template ``tick``'s (:func:`_tick_line_copies`), made again only where one of the properties the copy
+        takes from it (``Line2D.update_from``'s: :data:`_LINE_COPIED`; the tick's visibility) is another object
+        than at the last copy (any setter replaces them), else the copies kept from then."""
+        names = ("gridline", "tick1line", "tick2line")
+        ax = self.axes
+        state = (tick, tick.get_visible(), ax.patch, ax.figure,
+                 *[vars(getattr(tick, n)).get(a) for n in names for a in _LINE_COPIED])
+        kept = vars(self).get("_fbwhq_lines")
+        if kept is not None and len(kept[0]) == len(state) and all(a is b for a, b in zip(kept[0], state)):
+            return kept[1]
+        lines = _tick_line_copies(ax, tick, names)
+        self._fbwhq_lines = (state, lines)
+        return lines
+
     @staticmethod
     def _tick_free_boxes(texts, renderer) -> list:
         return [t.get_window_extent(renderer) for t in texts if t.get_visible() and t.get_in_layout()]
@@ -2270,7 +2286,7 @@ class _TickFreeAxis:
         renderer.open_group(group, gid=self.get_gid())
         tick, locs, texts1, texts2 = self._tick_free_labels(renderer)
         tlb1, tlb2 = self._tick_free_boxes(texts1, renderer), self._tick_free_boxes(texts2, renderer)
-        lines = _tick_line_copies(self.axes, tick, ("gridline", "tick1line", "tick2line"))
+        lines = self._tick_free_lines(tick)
         if not tick.get_visible():
             texts1 = texts2 = ()
         if self._tick_free_apart(tick, locs, lines):
@@ -3362,6 +3378,15 @@ def _drawn_in_view(axis, locs: np.ndarray) -> np.ndarray:
     return locs[_in_view_mask(axis, locs)] if locs.size else locs
 
 
+#: What ``Line2D.update_from`` (with ``Artist.update_from``) copies from a line, by attribute (matplotlib 3.11):
+#: the copies of :func:`_tick_line_copies` are taken again where one of these changed (:meth:`_TickFreeAxis._tick_free_lines`).
+_LINE_COPIED = ("_transform", "_transformSet", "_visible", "_alpha", "clipbox", "_clipon", "_clippath", "_label",
+                "_sketch", "_path_effects", "_linestyle", "_linewidth", "_color", "_gapcolor", "_markersize",
+                "_markerfacecolor", "_markerfacecoloralt", "_markeredgecolor", "_markeredgewidth",
+                "_unscaled_dash_pattern", "_dash_pattern", "_dashcapstyle", "_dashjoinstyle", "_solidcapstyle",
+                "_solidjoinstyle", "_marker", "_drawstyle")
+
+
 def _tick_line_copies(ax, tick, names) -> list:
     """New lines styled, shown and placed as ``tick``'s lines ``names`` (``"gridline"``, ``"tick1line"``,
     ``"tick2line"``; the gridline clipped to the axes patch, as a Tick clips it), to draw many ticks' lines as one."""
@@ -3544,6 +3569,8 @@ def _light_major_tick_lines(*axes) -> None:
     keeps matplotlib's."""
     for ax in axes:
         for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            if isinstance(axis, _TickFreeAxis):     # (it draws its gridlines and marks as one line each itself)
+                continue
             tick = axis.get_major_ticks(1)[0]
             if tick.tick2line.get_visible():
                 continue
@@ -3660,6 +3687,7 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
         _plain_log_labels(am, ap)
         _light_log_minor_ticks(am, ap)
         an.grid(True, lw=0.3, alpha=0.5)
+        _tick_free(am, ap, an)
         _light_major_tick_lines(am, ap, an)
         _in_view_major_ticks(am, ap, an)
         t = am.text(0.02, 0.03, "\n".join(lines), transform=am.transAxes, fontsize=7, va="bottom",
