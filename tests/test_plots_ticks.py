@@ -163,14 +163,44 @@ def test_tick_params_set_after_are_drawn():
     assert figs[0] == figs[1]
 
 
-def test_minor_ticks_drawn_fall_back_to_matplotlibs_ticks():
-    spec = [dict(x=(0.0, 3.0), y=(0.0, 1.0), xlog=False, ticks={}, grid=True, equal=False, xlabel="x",
+@pytest.mark.parametrize("xlog, x", [(False, (0.0, 3.0)), (True, (0.02, 0.7)), (True, (0.3, 2.5)), (True, (1e-3, 50.0))])
+def test_minor_ticks_drawn_tick_free(xlog, x):
+    """Minor ticks (session 9: drawn tick-free too), labelled ones included (a log axis over a decade or less
+    labels some of its minor ticks): the same pixels as matplotlib's Ticks, no minor Tick beyond the template,
+    and the minor labels among the tick-free texts (those matplotlib's minor Ticks draw)."""
+    spec = [dict(x=x, y=(0.0, 1.0), xlog=xlog, ticks={}, grid=True, equal=False, xlabel="x",
                  ylabel="", title="", minor=True)]
     new, (a,) = _build(spec, None, False, True)
-    ref, _ = _build(spec, None, False, False)
+    ref, (b,) = _build(spec, None, False, False)
     assert _pixels(new) == _pixels(ref)
-    assert not a.xaxis._tick_free_ok() and a.yaxis._tick_free_ok()
-    assert len(a.xaxis.minorTicks) > 1 and len(a.xaxis.majorTicks) > 1 and len(a.yaxis.majorTicks) <= 1
+    assert a.xaxis._tick_free_ok() and a.yaxis._tick_free_ok()
+    assert len(a.xaxis.minorTicks) <= 1 and len(a.xaxis.majorTicks) <= 1 and len(a.yaxis.majorTicks) <= 1
+    assert len(b.xaxis.minorTicks) > 1
+    lo, hi = sorted(b.xaxis.get_view_interval())
+    want = sorted(t.label1.get_text() for t in b.xaxis.majorTicks + b.xaxis.minorTicks
+                  if lo <= t.get_loc() <= hi and t.label1.get_text())
+    got = sorted(t.get_text() for t in plots._tick_free_texts(a.xaxis) if t.get_text())
+    assert got == want
+    if xlog and x[1] / x[0] < 10:
+        assert any(t.get_text() for t in plots._tick_free_texts(a.xaxis)[len(a.xaxis.get_majorticklocs()):])
+
+
+def test_crowded_minor_ticks_drawn_tick_by_tick():
+    """Minor ticks closer than their lines' reach: drawn tick by tick (major ticks first), as matplotlib does."""
+    from matplotlib.ticker import AutoMinorLocator
+
+    figs = []
+    for on in (True, False):
+        fig, ax = _small_axes(on)
+        ax.set_xlim(0, 70)
+        ax.xaxis.set_minor_locator(AutoMinorLocator(20))
+        ax.tick_params(which="minor", length=5, width=2)
+        ax.grid(True, which="both", lw=2)
+        figs.append((_pixels(fig), ax, fig))
+    assert figs[0][0] == figs[1][0]
+    _, ax, fig = figs[0]
+    groups = ax.xaxis._tick_free_labels(fig.canvas.get_renderer())
+    assert len(groups) == 2 and not ax.xaxis._tick_free_apart(groups, [ax.xaxis._tick_free_lines(g[0]) for g in groups])
 
 
 def test_tick_free_only_where_it_can():

@@ -2102,117 +2102,175 @@ def _style_label(t, src) -> None:
     t.set_figure(src.get_figure(root=False))
 
 
+#: What :func:`_style_label` copies from a tick label (``Text.update_from``, ``Artist.update_from``: matplotlib
+#: 3.11; the rotation mode), by attribute: the font properties apart (a setter may change them in place).
+_TEXT_COPIED = ("_transform", "_transformSet", "_visible", "_alpha", "clipbox", "_clipon", "_clippath", "_label",
+                "_sketch", "_path_effects", "_color", "_multialignment", "_verticalalignment",
+                "_horizontalalignment", "_usetex", "_rotation", "_transform_rotates_text", "_picker", "_linespacing",
+                "_antialiased", "_rotation_mode")
+
+
+def _label_style_state(src) -> tuple:
+    """What the style :func:`_style_label` gives a Text from the tick label ``src`` is made of: the objects it
+    copies (by identity), its figure, and a copy of its font properties (compared by value)."""
+    return (src.get_figure(root=False), tuple(vars(src).get(a) for a in _TEXT_COPIED), src.get_fontproperties().copy())
+
+
+def _same_label_style(a, b) -> bool:
+    """Whether two :func:`_label_style_state` are of the same style: the same objects, equal font properties."""
+    return (a is not None and a[0] is b[0] and len(a[1]) == len(b[1]) and all(x is y for x, y in zip(a[1], b[1]))
+            and a[2] == b[2])
+
+
 class _TickFreeAxis:
     """Mixed into an axes' ``XAxis`` / ``YAxis`` (:func:`_tick_free`): the axis draws what
-    ``Axis.draw`` draws -- each major tick's gridline, tick marks and labels, then its label and offset text
-    placed from the tick labels' boxes -- without making a :class:`matplotlib.axis.Tick` per tick (4 lines,
-    2 texts and their transforms, ~0.5 ms each) and drawing it. The locations and labels are the axis' own
-    locator's and formatter's, called as ``Axis._update_ticks`` calls them (all locations formatted
-    together, those in the view drawn); the styles are those of the axis' first major Tick (the template
-    every new Tick copies: ``Axis._copy_tick_props``); the gridlines as one path, the tick marks as one line
-    (:func:`_draw_tick_lines`), then each label as its own Text (kept across drawings, one per tick drawn),
-    or tick by tick where ticks could touch (:meth:`_tick_free_apart`). ``get_tightbbox`` (what the layouts
-    measure) the same way; everything else (``get_ticklabels``, ``get_majorticklocs``...) is matplotlib's own.
-    Where the axis would draw minor ticks, or its template label has a box, it draws and measures as
+    ``Axis.draw`` draws -- each major and minor tick's gridline, tick marks and labels, then its label and
+    offset text placed from the tick labels' boxes -- without making a :class:`matplotlib.axis.Tick` per tick
+    (4 lines, 2 texts and their transforms, ~0.5 ms each) and drawing it. The locations and labels are the
+    axis' own locators' and formatters', called as ``Axis._update_ticks`` calls them (the major ones, then the
+    minor ones without those on a major one, ``get_minorticklocs``; each kind's locations formatted together,
+    those in the view drawn); the styles of a kind are those of the axis' first Tick of that kind (the
+    template every new Tick copies: ``Axis._copy_tick_props``); the gridlines of a kind as one path, its tick
+    marks as one line (:func:`_draw_tick_lines`), then each label as its own Text (kept across drawings, one
+    per tick drawn), or tick by tick, major ticks first, where ticks could touch (:meth:`_tick_free_apart`).
+    ``get_tightbbox`` (what the layouts measure) the same way; everything else (``get_ticklabels``,
+    ``get_majorticklocs``...) is matplotlib's own. Where a template label has a box it draws and measures as
     matplotlib does."""
 
-    _fbwhq_now = None         # (label1 boxes, label2 boxes, whether a tick is drawn) while it draws / measures
+    _fbwhq_now = None     # (label1 boxes, label2 boxes, the template ticks of the kinds drawn) while it draws / measures
+
+    def _tick_free_minor_on(self) -> bool:
+        """Whether ``Axis._update_ticks`` makes minor ticks (any part of them on, a locator that is not Null)."""
+        from matplotlib.ticker import NullLocator  # noqa: PLC0415
+
+        return self._tick_group_visible(self._minor_tick_kw) and not isinstance(self.get_minor_locator(), NullLocator)
 
     def _tick_free_ok(self) -> bool:
+        if self.axes.name != "rectilinear":
+            return False
+        ticks = [self.get_major_ticks(1)[0]] + ([self.get_minor_ticks(1)[0]] if self._tick_free_minor_on() else [])
+        return all(t.label1.get_bbox_patch() is None and t.label2.get_bbox_patch() is None for t in ticks)
+
+    def _tick_free_locs(self) -> list:
+        """[(template tick, in-view locations, their labels, slot names)] of the major, then the minor ticks
+        drawn now: the locators and formatters called as ``Axis._update_ticks`` calls them."""
         from matplotlib.ticker import NullLocator  # noqa: PLC0415
 
+        out = []
         tick = self.get_major_ticks(1)[0]
-        return ((not self._tick_group_visible(self._minor_tick_kw) or isinstance(self.get_minor_locator(), NullLocator))
-                and self.axes.name == "rectilinear"
-                and tick.label1.get_bbox_patch() is None and tick.label2.get_bbox_patch() is None)
+        if self._tick_group_visible(self._major_tick_kw) and not isinstance(self.get_major_locator(), NullLocator):
+            locs = np.asarray(self.get_majorticklocs(), dtype=float)
+            labels = self.major.formatter.format_ticks(locs)
+            keep = _in_view_mask(self, locs)
+            out.append((tick, locs[keep], [s for s, k in zip(labels, keep) if k], ("1", "2")))
+        else:
+            out.append((tick, np.zeros(0), [], ("1", "2")))
+        if self._tick_free_minor_on():
+            locs = np.asarray(self.get_minorticklocs(), dtype=float)
+            labels = self.minor.formatter.format_ticks(locs)
+            keep = _in_view_mask(self, locs)
+            out.append((self.get_minor_ticks(1)[0], locs[keep], [s for s, k in zip(labels, keep) if k], ("m1", "m2")))
+        return out
 
-    def _tick_free_locs(self):
-        """(template tick, in-view locations, their labels) of the major ticks drawn now: the locator and the
-        formatter called as ``Axis._update_ticks`` calls them."""
-        from matplotlib.ticker import NullLocator  # noqa: PLC0415
-
-        tick = self.get_major_ticks(1)[0]
-        if not self._tick_group_visible(self._major_tick_kw) or isinstance(self.get_major_locator(), NullLocator):
-            return tick, np.zeros(0), []
-        locs = np.asarray(self.get_majorticklocs(), dtype=float)
-        labels = self.major.formatter.format_ticks(locs)
-        keep = _in_view_mask(self, locs)
-        return tick, locs[keep], [s for s, k in zip(labels, keep) if k]
+    def _tick_free_drawn(self, groups) -> list:
+        """The template ticks of the kinds (major, minor) of which a tick is drawn."""
+        return [g[0] for g in groups if g[1].size]
 
     def _tick_free_labels(self, renderer):
-        """(template tick, in-view locations, label1 Texts, label2 Texts) of the major ticks drawn now, the
-        Texts set to their strings and places."""
+        """[(template tick, in-view locations, label1 Texts, label2 Texts)] of the major, then the minor ticks
+        drawn now, the Texts set to their strings and places."""
         from matplotlib.text import Text  # noqa: PLC0415
 
-        tick, locs, labels = self._tick_free_locs()
         slots = self.__dict__.setdefault("_fbwhq_slots", {})
+        drawn = self.__dict__.setdefault("_fbwhq_drawn", {})
+        drawn.clear()
         out = []
-        for which, src in (("1", tick.label1), ("2", tick.label2)):
-            have = slots.get(which)
-            if have is None or have[0] is not src:
-                have = slots[which] = (src, [])
-            texts = have[1]
-            while len(texts) < len(locs):
-                texts.append(Text(np.nan, np.nan, ""))
-            xo, yo = src.get_position()
-            for t, loc, s in zip(texts, locs, labels):
-                _style_label(t, src)        # (each time: tick params may have changed the template since)
-                t.set_text(s)
-                t.set_position((loc, yo) if self.axis_name == "x" else (xo, loc))
-            out.append(texts[:len(locs)])
-        self._fbwhq_drawn = len(locs)
-        return tick, locs, out[0], out[1]
+        for tick, locs, labels, names in self._tick_free_locs():
+            both = []
+            for which, src in zip(names, (tick.label1, tick.label2)):
+                have = slots.get(which)
+                if have is None or have[0] is not src:
+                    have = slots[which] = (src, [], [None])
+                texts, styled = have[1], have[2]
+                state = _label_style_state(src)
+                if not _same_label_style(styled[0], state):     # (tick params changed the template since)
+                    for t in texts:
+                        _style_label(t, src)
+                    styled[0] = state
+                while len(texts) < len(locs):
+                    t = Text(np.nan, np.nan, "")
+                    _style_label(t, src)
+                    texts.append(t)
+                xo, yo = src.get_position()
+                for t, loc, s in zip(texts, locs, labels):
+                    t.set_text(s)
+                    t.set_position((loc, yo) if self.axis_name == "x" else (xo, loc))
+                both.append(texts[:len(locs)])
+                drawn[which] = len(locs)
+            out.append((tick, locs, both[0], both[1]))
+        return out
 
-    def _tick_free_apart(self, tick, locs, lines) -> bool:
-        """Whether the ticks' gridlines, marks and labels can be drawn kind by kind (all gridlines, all marks,
-        all labels) with the pixels of matplotlib's tick-by-tick drawing: nothing of one tick touches another
-        tick's -- the marks point out of the axes (or no gridline shows), the labels stand off outside
-        (pad >= 0), and neighbouring ticks are further apart [px] than the half widths of a gridline and a
-        mark plus 3 px of antialiasing."""
+    def _tick_free_apart(self, groups, lines) -> bool:
+        """Whether the ticks' gridlines, marks and labels can be drawn kind by kind (all gridlines and marks of
+        each kind, then all labels) with the pixels of matplotlib's tick-by-tick drawing: nothing of one tick
+        touches another tick's -- where a gridline shows, the marks point out of the axes; the labels stand off
+        outside (pad >= 0), beyond every kind's marks; and neighbouring ticks of either kind are further
+        apart [px] than the half widths of a gridline and a mark plus 3 px of antialiasing."""
         from matplotlib import lines as mlines  # noqa: PLC0415
 
-        grid, m1, m2 = lines
-        inner = [m for m in (m1, m2) if m.get_visible() and m.get_markersize() > 0]
-        if grid.get_visible() and not all(
-                m.get_marker() in ({mlines.TICKDOWN, mlines.TICKLEFT} if m is m1 else {mlines.TICKUP, mlines.TICKRIGHT})
-                for m in inner):
+        reach = 0.0
+        for (tick, _, _, _), (grid, m1, m2) in zip(groups, lines):
+            inner = [m for m in (m1, m2) if m.get_visible() and m.get_markersize() > 0]
+            if grid.get_visible() and not all(
+                    m.get_marker() in ({mlines.TICKDOWN, mlines.TICKLEFT} if m is m1 else {mlines.TICKUP, mlines.TICKRIGHT})
+                    for m in inner):
+                return False
+            if tick.get_pad() < 0:
+                return False
+            reach = max(reach, grid.get_linewidth() + max([m.get_markeredgewidth() for m in (m1, m2)], default=0.0))
+        if len(groups) > 1 and (min(g[0].get_tick_padding() + g[0].get_pad() for g in groups)
+                                < max(g[0].get_tick_padding() for g in groups)):
             return False
-        if tick.get_pad() < 0:
-            return False
+        locs = np.concatenate([g[1] for g in groups])
         if locs.size < 2:
             return True
         k = self.axes.figure.dpi / 72.0
         px = self.axes.transData.transform(np.column_stack([locs, locs]))[:, 0 if self.axis_name == "x" else 1]
-        reach = (grid.get_linewidth() + max([m.get_markeredgewidth() for m in (m1, m2)], default=0.0)) / 2 * k + 3.0
-        return bool(np.min(np.abs(np.diff(np.sort(px)))) > reach)
+        return bool(np.min(np.abs(np.diff(np.sort(px)))) > reach / 2 * k + 3.0)
 
     def _tick_free_lines(self, tick) -> list:
-        """The gridline and tick marks (``tick1line``, ``tick2line``) to draw the ticks with: copies of the
-        template ``tick``'s (:func:`_tick_line_copies`), made again only where one of the properties the copy
-        takes from it (``Line2D.update_from``'s: :data:`_LINE_COPIED`; the tick's visibility) is another object
-        than at the last copy (any setter replaces them), else the copies kept from then."""
+        """The gridline and tick marks (``tick1line``, ``tick2line``) to draw the ticks of template ``tick``
+        with: copies of its lines (:func:`_tick_line_copies`), made again only where one of the properties the
+        copy takes from them (``Line2D.update_from``'s: :data:`_LINE_COPIED`; the tick's visibility) is another
+        object than at the last copy (any setter replaces them), else the copies kept from then."""
         names = ("gridline", "tick1line", "tick2line")
         ax = self.axes
         state = (tick, tick.get_visible(), ax.patch, ax.figure,
                  *[vars(getattr(tick, n)).get(a) for n in names for a in _LINE_COPIED])
-        kept = vars(self).get("_fbwhq_lines")
-        if kept is not None and len(kept[0]) == len(state) and all(a is b for a, b in zip(kept[0], state)):
-            return kept[1]
+        kept = self.__dict__.setdefault("_fbwhq_lines", {})
+        have = kept.get(id(tick))
+        if have is not None and len(have[0]) == len(state) and all(a is b for a, b in zip(have[0], state)):
+            return have[1]
         lines = _tick_line_copies(ax, tick, names)
-        self._fbwhq_lines = (state, lines)
+        kept[id(tick)] = (state, lines)
         return lines
 
     @staticmethod
     def _tick_free_boxes(texts, renderer) -> list:
         return [t.get_window_extent(renderer) for t in texts if t.get_visible() and t.get_in_layout()]
 
+    def _tick_free_all_boxes(self, groups, renderer) -> tuple:
+        """(label1 boxes, label2 boxes) of the labels of all kinds drawn (``Axis._get_ticklabel_bboxes``)."""
+        return (self._tick_free_boxes([t for g in groups for t in g[2]], renderer),
+                self._tick_free_boxes([t for g in groups for t in g[3]], renderer))
+
     def _update_ticks(self):
         now = self._fbwhq_now
         if now is None:
             return super()._update_ticks()
-        # while it draws, only its spine asks (Spine.get_window_extent: the first major tick drawn, for the
-        # marks' length and direction): the template tick stands for them
-        return [self.majorTicks[0]] if now[2] else []
+        # while it draws, only its spine asks (Spine.get_window_extent: the first major and minor tick drawn,
+        # for the marks' length and direction): the template ticks stand for them
+        return list(now[2])
 
     def _get_tick_boxes_siblings(self, renderer):
         now = self._fbwhq_now
@@ -2228,17 +2286,17 @@ class _TickFreeAxis:
             if axis is self:
                 t1, t2 = now[0], now[1]
             elif isinstance(axis, _TickFreeAxis) and axis._tick_free_ok():
-                _, _, s1, s2 = axis._tick_free_labels(renderer)
-                t1, t2 = axis._tick_free_boxes(s1, renderer), axis._tick_free_boxes(s2, renderer)
+                t1, t2 = axis._tick_free_all_boxes(axis._tick_free_labels(renderer), renderer)
             else:
                 t1, t2 = axis._get_ticklabel_bboxes(axis._update_ticks(), renderer)
             b1.extend(t1)
             b2.extend(t2)
         return b1, b2
 
-    def _tick_free_place_label(self, renderer, tlb1, tlb2, drawn: bool) -> None:
+    def _tick_free_place_label(self, renderer, tlb1, tlb2, drawn) -> None:
         """The axis label placed from the tick labels' boxes (``_update_label_position``; its spine asks
-        :meth:`_update_ticks` for the marks) and the offset text from them, with the major formatter's offset."""
+        :meth:`_update_ticks` for the marks: ``drawn``, the template ticks of the kinds drawn) and the offset
+        text from them, with the major formatter's offset."""
         self._fbwhq_now = (tlb1, tlb2, drawn)
         try:
             self._update_label_position(renderer)
@@ -2257,9 +2315,9 @@ class _TickFreeAxis:
 
         if renderer is None:
             renderer = self.get_figure(root=True)._get_renderer()
-        _, locs, texts1, texts2 = self._tick_free_labels(renderer)
-        tlb1, tlb2 = self._tick_free_boxes(texts1, renderer), self._tick_free_boxes(texts2, renderer)
-        self._tick_free_place_label(renderer, tlb1, tlb2, bool(locs.size))
+        groups = self._tick_free_labels(renderer)
+        tlb1, tlb2 = self._tick_free_all_boxes(groups, renderer)
+        self._tick_free_place_label(renderer, tlb1, tlb2, self._tick_free_drawn(groups))
         bboxes = [*([self.offsetText.get_window_extent(renderer)] if self.offsetText.get_visible() else []),
                   *tlb1, *tlb2]
         if self.label.get_visible():
@@ -2284,24 +2342,26 @@ class _TickFreeAxis:
             return
         group = "matplotlib.axis"
         renderer.open_group(group, gid=self.get_gid())
-        tick, locs, texts1, texts2 = self._tick_free_labels(renderer)
-        tlb1, tlb2 = self._tick_free_boxes(texts1, renderer), self._tick_free_boxes(texts2, renderer)
-        lines = self._tick_free_lines(tick)
-        if not tick.get_visible():
-            texts1 = texts2 = ()
-        if self._tick_free_apart(tick, locs, lines):
-            _draw_tick_lines(renderer, "ticks", None, locs, self.axis_name, *lines)
-            for t in (*texts1, *texts2):
-                t.draw(renderer)
-        else:       # one tick after the other, as Tick.draw: gridline, marks, labels
+        groups = self._tick_free_labels(renderer)
+        tlb1, tlb2 = self._tick_free_all_boxes(groups, renderer)
+        lines = [self._tick_free_lines(g[0]) for g in groups]
+        shown = [(g[2], g[3]) if g[0].get_visible() else ((), ()) for g in groups]
+        if self._tick_free_apart(groups, lines):
+            for g, ls in zip(groups, lines):
+                _draw_tick_lines(renderer, "ticks", None, g[1], self.axis_name, *ls)
+            for texts1, texts2 in shown:
+                for t in (*texts1, *texts2):
+                    t.draw(renderer)
+        else:       # one tick after the other, as Tick.draw: gridline, marks, labels; the major ticks first
             one = np.zeros(1)
-            for i, loc in enumerate(locs):
-                one[0] = loc
-                _draw_tick_lines(renderer, "tick", None, one, self.axis_name, *lines)
-                for ts in (texts1, texts2):
-                    if i < len(ts):
-                        ts[i].draw(renderer)
-        self._tick_free_place_label(renderer, tlb1, tlb2, bool(locs.size))
+            for g, ls, (texts1, texts2) in zip(groups, lines, shown):
+                for i, loc in enumerate(g[1]):
+                    one[0] = loc
+                    _draw_tick_lines(renderer, "tick", None, one, self.axis_name, *ls)
+                    for ts in (texts1, texts2):
+                        if i < len(ts):
+                            ts[i].draw(renderer)
+        self._tick_free_place_label(renderer, tlb1, tlb2, self._tick_free_drawn(groups))
         self.label.draw(renderer)
         self.offsetText.draw(renderer)
         renderer.close_group(group)
@@ -2318,7 +2378,7 @@ class _TickFreeSpine:
         axis = self.axis
         if (isinstance(axis, _TickFreeAxis) and axis._fbwhq_now is None and axis.get_visible()
                 and axis._tick_free_ok()):
-            axis._fbwhq_now = ((), (), bool(axis._tick_free_locs()[1].size))
+            axis._fbwhq_now = ((), (), axis._tick_free_drawn(axis._tick_free_locs()))
             try:
                 return super().get_window_extent(renderer)
             finally:
@@ -2332,8 +2392,8 @@ def _tick_free_texts(axis) -> list:
     if not isinstance(axis, _TickFreeAxis):
         return []
     slots = vars(axis).get("_fbwhq_slots", {})
-    n = vars(axis).get("_fbwhq_drawn", 0)
-    return [t for k in ("1", "2") if k in slots for t in slots[k][1][:n] if t.get_visible()]
+    n = vars(axis).get("_fbwhq_drawn", {})
+    return [t for k in ("1", "m1", "2", "m2") if k in slots for t in slots[k][1][:n.get(k, 0)] if t.get_visible()]
 
 
 from matplotlib.axis import XAxis as _XAxis, YAxis as _YAxis  # noqa: E402
@@ -3785,7 +3845,8 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
             a_.grid(True, which="both", lw=0.3, alpha=0.5)
         _plain_log_labels(ag, ap)
         _light_log_minor_ticks(ag, ap)
-        _light_major_tick_lines(ag, ap)
+        _light_major_tick_lines(ag, ap)     # (before _tick_free: the layout measures their marks' reach)
+        _tick_free(ag, ap)
         _in_view_major_ticks(ag, ap)
         ch = d.get("channel") or {}
         chan = f"{ch.get('output', '')}/{ch.get('input', '')}" if isinstance(ch, Mapping) and ch.get("output") else ""
@@ -3899,6 +3960,7 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     ax.set_xlabel("pitch-attitude bandwidth ω_BW,θ [rad/s]")
     ax.set_ylabel("phase delay τp [s]")
     ax.grid(True, lw=0.3, alpha=0.5)
+    _tick_free(ax)
     ax.legend(fontsize=7, loc="upper right")
     src = (shown[0].source if shown else "no [[boundary]] curves for pitch_bandwidth")
     head = title or (f"Pitch-attitude bandwidth, Category {category}"
