@@ -3648,6 +3648,47 @@ def _in_view_major_ticks(*axes) -> None:
         _ticks_in_view(ax, log=True)
 
 
+#: Pickled new figures with their grid of axes, made once per process (:func:`_new_subplots`):
+#: {(figsize, dpi, layout, nrows, ncols): (rcParams then, pickle)}.
+_NEW_FIGURES: dict = {}
+_NEW_FIGURES_MAX = 32
+#: False: :func:`_new_subplots` makes each figure and its axes anew (the reference path).
+_COPIED_FIGURES = True
+
+
+def _new_subplots(figsize, dpi: float, layout, nrows: int, ncols: int):
+    """(figure, axes [nrows x ncols]) as ``Figure(figsize=figsize, dpi=dpi, layout=layout)`` with an Agg canvas and
+    ``fig.subplots(nrows, ncols, squeeze=False)`` make them, as a copy (``pickle``) of the first such figure made
+    in the process under the same rcParams: the same objects and state, without the ~5 ms per axes that
+    ``Axes.__init__`` (its clear, making 4 Tick objects) takes. Made anew, and not kept, where the figure
+    does not pickle, or with :data:`_COPIED_FIGURES` False."""
+    import pickle  # noqa: PLC0415
+
+    def make():
+        fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
+        FigureCanvasAgg(fig)
+        return fig, np.atleast_2d(fig.subplots(nrows, ncols, squeeze=False))
+
+    if not _COPIED_FIGURES:
+        return make()
+    key = (tuple(figsize), dpi, layout, nrows, ncols)
+    rc = dict(matplotlib.rcParams)
+    kept = _NEW_FIGURES.get(key)
+    if kept is None or kept[0] != rc:
+        fig, axs = make()
+        try:
+            blob = pickle.dumps(fig)
+        except Exception:  # noqa: BLE001  (a figure that does not pickle: made anew each time)
+            return fig, axs
+        if len(_NEW_FIGURES) >= _NEW_FIGURES_MAX:
+            _NEW_FIGURES.clear()
+        _NEW_FIGURES[key] = (rc, blob)
+        return fig, axs
+    fig = pickle.loads(kept[1])
+    FigureCanvasAgg(fig)
+    return fig, np.asarray(fig.axes, dtype=object).reshape(nrows, ncols)
+
+
 def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500):
     """Bode (magnitude, phase) and Nichols chart of each loop broken at an actuator input, the other
     loops closed, with its margins marked.
@@ -3678,9 +3719,8 @@ def loop_plots(obj, controller=None, *, title: str | None = None, n: int = 1500)
     loop = broken_loop_of(obj, controller)
     names = list(loop.inputs)
     k = len(names)
-    fig = Figure(figsize=(12.5, 3.1 * k + 0.6), dpi=100, layout="constrained")   # laid out once, by _constrained_grid
-    FigureCanvasAgg(fig)
-    axs = np.atleast_2d(fig.subplots(k, 3, squeeze=False))
+    # laid out once, by _constrained_grid
+    fig, axs = _new_subplots((12.5, 3.1 * k + 0.6), 100, "constrained", k, 3)
     w_lo, w_hi = frequency_range(loop.A, loop.closed_loop())
     w = np.logspace(math.log10(w_lo), math.log10(w_hi), n)
     for j, name in enumerate(names):
