@@ -157,6 +157,8 @@ def test_every_designed_case_laid_out_unclipped_apart_and_saying_what_main_says(
             m.setattr(plots, "_FIXED_LAYOUTS", False)   # constrained layout once (plots._freeze): the reference path
             m.setattr(plots, "_light_major_tick_lines", lambda *axes: None)
             m.setattr(plots, "_in_view_major_ticks", lambda *axes: None)
+            m.setattr(plots, "_TICK_FREE", False)          # matplotlib's Ticks (session 9: the axes are tick-free)
+            m.setattr(plots, "_COPIED_FIGURES", False)     # the figure and its axes made anew
             ref = _make(kind, cid, d)
         with monkeypatch.context() as m:      # the fast layout measures no tight box (no Tick objects for it)
             tight = []

@@ -269,30 +269,27 @@ def _frequency_figures(m, d):
                                             aircraft_class=d.get("class"))
 
 
-def test_the_call_offered_for_the_frequency_figures_keeps_their_bytes(design_2e, monkeypatch, tmp_path):
-    """The one call offered to the frequency figures' layout (``plots._tick_free(axs)`` first in
-    ``plots._constrained_grid``, their layout; not made there: it did not pay, see the session-8 note): the same PNG bytes for case 2e's loop, LOES and bandwidth figures (whose x axes are
-    log, some with labelled minor ticks: those axes keep matplotlib's Ticks), and fewer Tick objects."""
-    real = plots._constrained_grid
-
-    def offered(fig, axs, *a, **k):
-        plots._tick_free(axs)
-        return real(fig, axs, *a, **k)
-
+def test_the_frequency_figures_are_tick_free_and_keep_their_bytes(design_2e, monkeypatch, tmp_path):
+    """Session 9: the loop, LOES and bandwidth figures' axes are tick-free (``plots._tick_free`` in
+    ``loop_plots``, ``loes_fit_plot``, ``bandwidth_plot``; log x axes, some with labelled minor ticks): the
+    same PNG bytes for case 2e as with matplotlib's Ticks (``plots._TICK_FREE = False``, the reference path),
+    every axes tick-free, and no Tick beyond the template ones (those ``Axes.clear`` makes) where matplotlib
+    makes one per tick. (All 18 cases: tests/test_figure_bytes_freq.py.)"""
     got = {}
     for on in (False, True):
         with monkeypatch.context() as mp:
-            if on:
-                mp.setattr(plots, "_constrained_grid", offered)
+            mp.setattr(plots, "_TICK_FREE", on)
             for kind, fig in _frequency_figures(*design_2e):
                 png = plots.save_figure(fig, tmp_path / f"{kind}-{on}.png", svg=False)[0]
-                ticks = sum(len(a.xaxis.majorTicks) + len(a.yaxis.majorTicks) for a in fig.axes)
-                free = sum(isinstance(a.xaxis, plots._TickFreeAxis) for a in fig.axes)
-                got[kind, on] = (png.read_bytes(), ticks, free)
+                ticks = sum(len(a.xaxis.majorTicks) + len(a.yaxis.majorTicks) + len(a.xaxis.minorTicks)
+                            + len(a.yaxis.minorTicks) for a in fig.axes)
+                free = sum(isinstance(a.xaxis, plots._TickFreeAxis) and isinstance(a.yaxis, plots._TickFreeAxis)
+                           for a in fig.axes)
+                got[kind, on] = (png.read_bytes(), ticks, free, len(fig.axes))
     for kind in ("loops", "loes", "bandwidth"):
         assert got[kind, True][0] == got[kind, False][0], kind
-        assert got[kind, True][2] >= 1 and got[kind, False][2] == 0, kind
-        assert got[kind, True][1] < got[kind, False][1], kind
+        assert got[kind, True][2] == got[kind, True][3] and got[kind, False][2] == 0, kind
+        assert got[kind, True][1] <= 4 * got[kind, True][3] < got[kind, False][1], kind
 
 
 def test_a_tick_free_figure_pickles_and_draws_the_same():

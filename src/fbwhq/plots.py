@@ -2102,6 +2102,8 @@ def _style_label(t, src) -> None:
     t.set_figure(src.get_figure(root=False))
 
 
+from operator import itemgetter as _itemgetter  # noqa: E402
+
 #: What :func:`_style_label` copies from a tick label (``Text.update_from``, ``Artist.update_from``: matplotlib
 #: 3.11; the rotation mode), by attribute: the font properties apart (a setter may change them in place).
 _TEXT_COPIED = ("_transform", "_transformSet", "_visible", "_alpha", "clipbox", "_clipon", "_clippath", "_label",
@@ -2110,14 +2112,25 @@ _TEXT_COPIED = ("_transform", "_transformSet", "_visible", "_alpha", "clipbox", 
                 "_antialiased", "_rotation_mode")
 
 
+def _attrs_of(obj, names) -> tuple:
+    """The attributes ``names`` of ``obj`` (from its ``__dict__``; None where one is missing)."""
+    d = vars(obj)
+    try:
+        return _itemgetter(*names)(d)
+    except KeyError:
+        return tuple(d.get(a) for a in names)
+
+
 def _label_style_state(src) -> tuple:
-    """What the style :func:`_style_label` gives a Text from the tick label ``src`` is made of: the objects it
-    copies (by identity), its figure, and a copy of its font properties (compared by value)."""
-    return (src.get_figure(root=False), tuple(vars(src).get(a) for a in _TEXT_COPIED), src.get_fontproperties().copy())
+    """What the style :func:`_style_label` gives a Text from the tick label ``src`` is made of: its figure, the
+    objects it copies (by identity), and its font properties (compared by value: a setter may change them in
+    place; kept as a copy by :func:`_same_label_style`'s caller)."""
+    return (src.get_figure(root=False), _attrs_of(src, _TEXT_COPIED), src.get_fontproperties())
 
 
 def _same_label_style(a, b) -> bool:
-    """Whether two :func:`_label_style_state` are of the same style: the same objects, equal font properties."""
+    """Whether the kept :func:`_label_style_state` ``a`` and the state ``b`` of now are of the same style: the
+    same objects, equal font properties."""
     return (a is not None and a[0] is b[0] and len(a[1]) == len(b[1]) and all(x is y for x, y in zip(a[1], b[1]))
             and a[2] == b[2])
 
@@ -2196,7 +2209,7 @@ class _TickFreeAxis:
                 if not _same_label_style(styled[0], state):     # (tick params changed the template since)
                     for t in texts:
                         _style_label(t, src)
-                    styled[0] = state
+                    styled[0] = (state[0], state[1], state[2].copy())
                 while len(texts) < len(locs):
                     t = Text(np.nan, np.nan, "")
                     _style_label(t, src)
@@ -2246,7 +2259,7 @@ class _TickFreeAxis:
         names = ("gridline", "tick1line", "tick2line")
         ax = self.axes
         state = (tick, tick.get_visible(), ax.patch, ax.figure,
-                 *[vars(getattr(tick, n)).get(a) for n in names for a in _LINE_COPIED])
+                 *[a for n in names for a in _attrs_of(getattr(tick, n), _LINE_COPIED)])
         kept = self.__dict__.setdefault("_fbwhq_lines", {})
         have = kept.get(id(tick))
         if have is not None and len(have[0]) == len(state) and all(a is b for a, b in zip(have[0], state)):
