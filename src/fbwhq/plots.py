@@ -2400,8 +2400,8 @@ class _TickFreeSpine:
 
 
 def _tick_free_texts(axis) -> list:
-    """The (visible) tick-label Texts a :class:`_TickFreeAxis` drew or measured last (label1s, then label2s;
-    none for another axis)."""
+    """The (visible) tick-label Texts a :class:`_TickFreeAxis` drew or measured last (the major ticks' label1s,
+    the minor ticks' label1s, then the same of label2s; none for another axis)."""
     if not isinstance(axis, _TickFreeAxis):
         return []
     slots = vars(axis).get("_fbwhq_slots", {})
@@ -3639,7 +3639,8 @@ def _light_major_tick_lines(*axes) -> None:
     """Draw the major gridlines and tick marks of each axes' x and y axis by one :class:`_MajorTickLines`
     per axis (x first, as the axes draws its x axis first) and switch the ticks' own off; call it once the
     grids are set. Where the ticks' top / right marks are on, or the axis has no major tick yet, the axis
-    keeps matplotlib's."""
+    keeps matplotlib's; a :class:`_TickFreeAxis` keeps its own (it draws them as one line of each kind itself,
+    and its spine measures their marks)."""
     for ax in axes:
         for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
             if isinstance(axis, _TickFreeAxis):     # (it draws its gridlines and marks as one line each itself)
