@@ -2251,22 +2251,12 @@ class _TickFreeAxis:
         px = self.axes.transData.transform(np.column_stack([locs, locs]))[:, 0 if self.axis_name == "x" else 1]
         return bool(np.min(np.abs(np.diff(np.sort(px)))) > reach / 2 * k + 3.0)
 
-    def _tick_free_lines(self, tick) -> list:
-        """The gridline and tick marks (``tick1line``, ``tick2line``) to draw the ticks of template ``tick``
-        with: copies of its lines (:func:`_tick_line_copies`), made again only where one of the properties the
-        copy takes from them (``Line2D.update_from``'s: :data:`_LINE_COPIED`; the tick's visibility) is another
-        object than at the last copy (any setter replaces them), else the copies kept from then."""
-        names = ("gridline", "tick1line", "tick2line")
-        ax = self.axes
-        state = (tick, tick.get_visible(), ax.patch, ax.figure,
-                 *[a for n in names for a in _attrs_of(getattr(tick, n), _LINE_COPIED)])
-        kept = self.__dict__.setdefault("_fbwhq_lines", {})
-        have = kept.get(id(tick))
-        if have is not None and len(have[0]) == len(state) and all(a is b for a, b in zip(have[0], state)):
-            return have[1]
-        lines = _tick_line_copies(ax, tick, names)
-        kept[id(tick)] = (state, lines)
-        return lines
+    @staticmethod
+    def _tick_free_lines(tick) -> list:
+        """The lines to draw the ticks of template ``tick`` with: its own gridline and tick marks (``tick1line``,
+        ``tick2line``), the lines every Tick of its kind copies its style from (``Axis._copy_tick_props``), drawn
+        at each location in turn by :func:`_draw_tick_lines` (which gives them their data back after)."""
+        return [tick.gridline, tick.tick1line, tick.tick2line]
 
     @staticmethod
     def _tick_free_boxes(texts, renderer) -> list:
@@ -2361,7 +2351,8 @@ class _TickFreeAxis:
         shown = [(g[2], g[3]) if g[0].get_visible() else ((), ()) for g in groups]
         if self._tick_free_apart(groups, lines):
             for g, ls in zip(groups, lines):
-                _draw_tick_lines(renderer, "ticks", None, g[1], self.axis_name, *ls)
+                _draw_tick_lines(renderer, "ticks", None, g[1] if g[0].get_visible() else g[1][:0],
+                                 self.axis_name, *ls)
             for texts1, texts2 in shown:
                 for t in (*texts1, *texts2):
                     t.draw(renderer)
@@ -2370,7 +2361,8 @@ class _TickFreeAxis:
             for g, ls, (texts1, texts2) in zip(groups, lines, shown):
                 for i, loc in enumerate(g[1]):
                     one[0] = loc
-                    _draw_tick_lines(renderer, "tick", None, one, self.axis_name, *ls)
+                    _draw_tick_lines(renderer, "tick", None, one if g[0].get_visible() else one[:0],
+                                     self.axis_name, *ls)
                     for ts in (texts1, texts2):
                         if i < len(ts):
                             ts[i].draw(renderer)
@@ -3451,15 +3443,6 @@ def _drawn_in_view(axis, locs: np.ndarray) -> np.ndarray:
     return locs[_in_view_mask(axis, locs)] if locs.size else locs
 
 
-#: What ``Line2D.update_from`` (with ``Artist.update_from``) copies from a line, by attribute (matplotlib 3.11):
-#: the copies of :func:`_tick_line_copies` are taken again where one of these changed (:meth:`_TickFreeAxis._tick_free_lines`).
-_LINE_COPIED = ("_transform", "_transformSet", "_visible", "_alpha", "clipbox", "_clipon", "_clippath", "_label",
-                "_sketch", "_path_effects", "_linestyle", "_linewidth", "_color", "_gapcolor", "_markersize",
-                "_markerfacecolor", "_markerfacecoloralt", "_markeredgecolor", "_markeredgewidth",
-                "_unscaled_dash_pattern", "_dash_pattern", "_dashcapstyle", "_dashjoinstyle", "_solidcapstyle",
-                "_solidjoinstyle", "_marker", "_drawstyle")
-
-
 def _tick_line_copies(ax, tick, names) -> list:
     """New lines styled, shown and placed as ``tick``'s lines ``names`` (``"gridline"``, ``"tick1line"``,
     ``"tick2line"``; the gridline clipped to the axes patch, as a Tick clips it), to draw many ticks' lines as one."""
@@ -3480,26 +3463,23 @@ def _tick_line_copies(ax, tick, names) -> list:
 def _draw_tick_lines(renderer, group: str, gid, x: np.ndarray, which: str, gridline, tick1line, tick2line=None):
     """The gridlines and tick marks at the positions ``x`` [data units] of an ``which`` ("x" or "y") axis, each
     kind as one line (the gridlines one NaN-separated path across the axes; the marks at the axes' edge 0, and
-    ``tick2line`` at the edge 1), in one SVG group ``group``."""
+    ``tick2line`` at the edge 1), in one SVG group ``group``. The lines are given those data to draw and then
+    their own back (they may be a Tick's own lines)."""
     renderer.open_group(group, gid=gid)
     if x.size:
+        lines = [gridline, tick1line] + ([] if tick2line is None else [tick2line])
+        kept = [(line.get_xdata(orig=True), line.get_ydata(orig=True)) for line in lines]
         along = np.repeat(x, 3)
         along[2::3] = np.nan
         across = np.tile([0.0, 1.0, np.nan], x.size)
-        edge0, edge1 = np.zeros_like(x), np.ones_like(x)
-        lines = [gridline, tick1line] + ([] if tick2line is None else [tick2line])
-        if which == "x":
-            gridline.set_data(along, across)
-            tick1line.set_data(x, edge0)
-            if tick2line is not None:
-                tick2line.set_data(x, edge1)
-        else:
-            gridline.set_data(across, along)
-            tick1line.set_data(edge0, x)
-            if tick2line is not None:
-                tick2line.set_data(edge1, x)
-        for line in lines:
-            line.draw(renderer)
+        edges = (np.zeros_like(x), np.ones_like(x))
+        try:
+            for line, data in zip(lines, [(along, across), *[(x, e) for e in edges]]):
+                line.set_data(*(data if which == "x" else data[::-1]))
+                line.draw(renderer)
+        finally:
+            for line, (xd, yd) in zip(lines, kept):
+                line.set_data(xd, yd)
     renderer.close_group(group)
 
 
@@ -3511,10 +3491,11 @@ class _LogMinorTicks(_Artist):
 
     At each drawing the positions are those of the axis' own minor locator (a copy, bound to the
     axis: it reads the view limits and the tick space then), without the ones on a major tick and
-    kept within the view by the tolerance ``Axis`` uses; the styles are copied from the axis' own
-    first minor Tick (grid colour, width, alpha, style; tick marker, size, width, colour; which of
-    the bottom/top marks and the gridline are on). Not part of the layout (unlabelled ticks carry
-    nothing the layout measures)."""
+    kept within the view by the tolerance ``Axis`` uses; the lines drawn are the axis' own first minor
+    Tick's (the one every minor Tick copies its style from: grid colour, width, alpha, style; tick
+    marker, size, width, colour; which of the bottom/top marks and the gridline are on; none where the
+    Tick is hidden), given their data back after (session 9: no copies made). Not part of the layout
+    (unlabelled ticks carry nothing the layout measures)."""
 
     def __init__(self, ax, locator, tick):
         super().__init__()
@@ -3522,7 +3503,8 @@ class _LogMinorTicks(_Artist):
         self.locator = locator
         self.set_zorder(ax.xaxis.get_zorder())   # drawn where the axis draws its ticks (axisbelow)
         self.set_in_layout(False)
-        self.gridline, self.tick1line, self.tick2line = _tick_line_copies(ax, tick, ("gridline", "tick1line", "tick2line"))
+        self._tick = tick
+        self.gridline, self.tick1line, self.tick2line = tick.gridline, tick.tick1line, tick.tick2line
         self.locs = np.array([])
 
     def positions(self) -> np.ndarray:
@@ -3544,8 +3526,8 @@ class _LogMinorTicks(_Artist):
         if not self.get_visible():
             return
         self.locs = self.positions()
-        _draw_tick_lines(renderer, "minor-ticks", self.get_gid(), self.locs, "x",
-                         self.gridline, self.tick1line, self.tick2line)
+        _draw_tick_lines(renderer, "minor-ticks", self.get_gid(), self.locs if self._tick.get_visible() else self.locs[:0],
+                         "x", self.gridline, self.tick1line, self.tick2line)
         self.stale = False
 
 
