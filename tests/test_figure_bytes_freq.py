@@ -62,16 +62,15 @@ def test_every_designed_case_keeps_its_bytes_tick_free(kind, campaign_designs, m
 
 def test_the_byte_check_sees_a_tick_drawn_otherwise(campaign_designs, monkeypatch):
     """The comparison above can fail: the tick-free axis' gridlines one point wider differ (PNG and SVG)."""
-    real = plots._tick_line_copies
 
-    def wider(ax, tick, names):
-        lines = real(ax, tick, names)
+    def wider(tick):
+        lines = plots._tick_line_copies(tick.axes, tick, ("gridline", "tick1line", "tick2line"))
         lines[0].set_linewidth(lines[0].get_linewidth() + 1.0)
         return lines
 
     d = campaign_designs["2e"]
     ref = _drawn("loops", "2e", d, False, monkeypatch)
-    monkeypatch.setattr(plots, "_tick_line_copies", wider)
+    monkeypatch.setattr(plots._TickFreeAxis, "_tick_free_lines", staticmethod(wider))
     new = _drawn("loops", "2e", d, True, monkeypatch)
     assert new[0] != ref[0] and new[1] != ref[1]
 

@@ -3658,6 +3658,7 @@ def _new_subplots(figsize, dpi: float, layout, nrows: int, ncols: int):
     in the process under the same rcParams: the same objects and state, without the ~5 ms per axes that
     ``Axes.__init__`` (its clear, making 4 Tick objects) takes. Made anew, and not kept, where the figure
     does not pickle, or with :data:`_COPIED_FIGURES` False."""
+    import gc  # noqa: PLC0415
     import pickle  # noqa: PLC0415
 
     def make():
@@ -3680,7 +3681,15 @@ def _new_subplots(figsize, dpi: float, layout, nrows: int, ncols: int):
             _NEW_FIGURES.clear()
         _NEW_FIGURES[key] = (rc, blob)
         return fig, axs
-    fig = pickle.loads(kept[1])
+    # (the collector off while it unpickles: every object made is kept, none is garbage, and in a process
+    # holding many objects, as a report's, the collections the allocations set off took 3/4 of the time)
+    on = gc.isenabled()
+    gc.disable()
+    try:
+        fig = pickle.loads(kept[1])
+    finally:
+        if on:
+            gc.enable()
     FigureCanvasAgg(fig)
     return fig, np.asarray(fig.axes, dtype=object).reshape(nrows, ncols)
 
