@@ -43,7 +43,9 @@ EXPONENTS = {-24: "⁻²⁴", -23: "⁻²³", -22: "⁻²²", -21: "⁻²¹", -2
              -8: "⁻⁸", -7: "⁻⁷", -6: "⁻⁶", -5: "⁻⁵", -4: "⁻⁴", -3: "⁻³", -2: "⁻²", -1: "⁻¹", 0: "⁰", 1: "¹",
              2: "²", 3: "³", 4: "⁴", 5: "⁵", 6: "⁶", 7: "⁷", 8: "⁸", 9: "⁹", 10: "¹⁰", 11: "¹¹", 12: "¹²",
              13: "¹³", 14: "¹⁴", 15: "¹⁵", 16: "¹⁶", 17: "¹⁷", 18: "¹⁸", 19: "¹⁹", 20: "²⁰", 21: "²¹",
-             22: "²²", 23: "²³", 24: "²⁴"}
+             22: "²²", 23: "²³", 24: "²⁴", 25: "²⁵", 26: "²⁶", 27: "²⁷", 28: "²⁸", 29: "²⁹", 30: "³⁰"}
+#: (session 9: up to 10^30; a 12-decade view from 10^1 reaches 10^25 with the locations beyond it, which
+#: hypothesis found: lo=1.0, span=12.0, a KeyError in this map on main's code too)
 #: The largest fraction of PNG pixels allowed to differ from the figure with mathtext labels. The plain
 #: superscripts are smaller and sit lower than mathtext's, so the x tick labels of a Bode axes are less tall and
 #: the axes below them a pixel taller or elsewhere (seen: loops <= 9.4 %, LOES <= 14.2 %, CAP <= 5.3 %): the
