@@ -101,9 +101,9 @@ def test_new_subplots_copies_are_new_figures_as_made():
     import matplotlib
 
     args = ((6.0, 4.0), 72, "constrained", 2, 2)
-    plots._NEW_FIGURES.pop(args, None)
+    plots._NEW_FIGURES.pop(args + (False,), None)
     first = plots._new_subplots(*args)
-    assert args in plots._NEW_FIGURES
+    assert args + (False,) in plots._NEW_FIGURES
     second = plots._new_subplots(*args)
     assert second[0] is not first[0] and second[0].canvas is not first[0].canvas
     assert second[1].shape == (2, 2) and all(a.figure is second[0] for a in second[1].ravel())
@@ -124,8 +124,8 @@ def test_new_subplots_of_a_figure_that_does_not_pickle(monkeypatch):
         raise pickle.PicklingError("no")
 
     args = ((5.0, 3.0), 72, None, 1, 3)
-    plots._NEW_FIGURES.pop(args, None)
+    plots._NEW_FIGURES.pop(args + (False,), None)
     monkeypatch.setattr(pickle, "dumps", no)
     a, b = plots._new_subplots(*args), plots._new_subplots(*args)
     assert a[0] is not b[0] and a[1].shape == (1, 3)
-    assert args not in plots._NEW_FIGURES
+    assert args + (False,) not in plots._NEW_FIGURES

@@ -2,8 +2,8 @@
 designed as the campaign designs them (tests/conftest.py ``campaign_designs``), drawn as the report draws them
 (tests/test_figure_layouts_freq.py ``_make``):
 
-* the empty figure unpickled from one kept per shape and rcParams (``plots._new_grid_figure``,
-  ``plots._SKELETONS``) against the figure and axes made anew: the same PNG and SVG bytes;
+* the empty figure unpickled from one kept per shape and rcParams (``plots._new_subplots``,
+  ``plots._COPIED_FIGURES``) against the figure and axes made anew: the same PNG and SVG bytes;
 * the bandwidth chart's layout started at the margins the charts end with (``plots._BANDWIDTH_GUESS``) against
   its former guess (69.4, 0, 44.4, 37.5) px: the same bytes, measured once instead of twice;
 
@@ -40,7 +40,7 @@ def _saved(fig, path) -> dict:
 
 def _bytes(kind, cid, d, tmp_path, monkeypatch, *, skeletons=True, guess=None) -> dict:
     with monkeypatch.context() as m:
-        m.setattr(plots, "_SKELETONS", skeletons)
+        m.setattr(plots, "_COPIED_FIGURES", skeletons)
         if guess is not None:
             m.setattr(plots, "_BANDWIDTH_GUESS", guess)
         return _saved(_make(kind, cid, d), tmp_path / f"{cid}-{kind}.png")
@@ -49,14 +49,14 @@ def _bytes(kind, cid, d, tmp_path, monkeypatch, *, skeletons=True, guess=None) -
 @pytest.mark.parametrize("kind", KINDS)
 def test_figures_from_the_kept_empty_figure_save_the_bytes_of_figures_made_anew(kind, designs, tmp_path,
                                                                                 monkeypatch):
-    plots._SKELETON_MEMO.clear()
+    plots._NEW_FIGURES.clear()
     for cid in CASES:
         ref = _bytes(kind, cid, designs[cid], tmp_path, monkeypatch, skeletons=False)
         for _ in range(2):      # (the first call makes and keeps the empty figure, the second only unpickles it)
             fast = _bytes(kind, cid, designs[cid], tmp_path, monkeypatch)
             assert fast.keys() == ref.keys() == {".png", ".svg"}
             assert fast == ref, cid
-    assert plots._SKELETON_MEMO, "the empty figures were not kept"
+    assert plots._NEW_FIGURES, "the empty figures were not kept"
 
 
 def test_bandwidth_layout_from_its_guess_lands_where_main_guess_landed(designs, tmp_path, monkeypatch):
@@ -97,10 +97,10 @@ def test_loes_curves_on_log_axes_are_the_fits_responses(designs):
 
 
 def test_kept_empty_figure_is_made_anew_under_other_rcparams_and_copies_are_independent():
-    plots._SKELETON_MEMO.clear()
-    fig1, axs1 = plots._new_grid_figure((9.2, 6.4), 2, 2, sharex="col")
+    plots._NEW_FIGURES.clear()
+    fig1, axs1 = plots._new_subplots((9.2, 6.4), 100, "constrained", 2, 2, sharex="col")
     axs1[0, 0].plot([1, 2], [3, 4])
-    fig2, axs2 = plots._new_grid_figure((9.2, 6.4), 2, 2, sharex="col")
+    fig2, axs2 = plots._new_subplots((9.2, 6.4), 100, "constrained", 2, 2, sharex="col")
     assert fig2 is not fig1 and not axs2[0, 0].get_lines()           # a fresh copy, not the one drawn on
     assert isinstance(fig2.canvas, plots.FigureCanvasAgg)
     assert type(fig2.get_layout_engine()).__name__ == "ConstrainedLayoutEngine"
@@ -111,11 +111,11 @@ def test_kept_empty_figure_is_made_anew_under_other_rcparams_and_copies_are_inde
     axs2[0, 0].set_xlim(2.0, 5.0)
     assert axs2[1, 0].get_xlim() == (2.0, 5.0) and axs1[1, 0].get_xlim() != (2.0, 5.0)
     with matplotlib.rc_context({"axes.facecolor": "#eeeeee", "xtick.labelsize": 5.0}):
-        fig3, axs3 = plots._new_grid_figure((9.2, 6.4), 2, 2, sharex="col")
+        fig3, axs3 = plots._new_subplots((9.2, 6.4), 100, "constrained", 2, 2, sharex="col")
         ref = matplotlib.figure.Figure(figsize=(9.2, 6.4)).subplots(2, 2, sharex="col")
     assert matplotlib.colors.to_hex(axs3[1, 1].get_facecolor()) == "#eeeeee"
     size = [a.xaxis.get_major_ticks(1)[0].label1.get_fontsize() for a in (axs3[1, 1], ref[1, 1])]
     assert size == [5.0, 5.0]
-    fig4, axs4 = plots._new_grid_figure((9.2, 6.4), 2, 2, sharex="col")   # back under the defaults
+    fig4, axs4 = plots._new_subplots((9.2, 6.4), 100, "constrained", 2, 2, sharex="col")   # back under the defaults
     hexes = [matplotlib.colors.to_hex(c) for c in (axs4[1, 1].get_facecolor(), matplotlib.rcParams["axes.facecolor"])]
     assert hexes[0] == hexes[1] != "#eeeeee"

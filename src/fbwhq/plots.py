@@ -3860,30 +3860,33 @@ def _in_view_major_ticks(*axes) -> None:
 
 
 #: Pickled new figures with their grid of axes, made once per process (:func:`_new_subplots`):
-#: {(figsize, dpi, layout, nrows, ncols): (rcParams then, pickle)}.
+#: {(figsize, dpi, layout, nrows, ncols, sharex): (rcParams then, pickle)}.
 _NEW_FIGURES: dict = {}
 _NEW_FIGURES_MAX = 32
 #: False: :func:`_new_subplots` makes each figure and its axes anew (the reference path).
 _COPIED_FIGURES = True
 
 
-def _new_subplots(figsize, dpi: float, layout, nrows: int, ncols: int):
+def _new_subplots(figsize, dpi: float, layout, nrows: int, ncols: int, *, sharex=False):
     """(figure, axes [nrows x ncols]) as ``Figure(figsize=figsize, dpi=dpi, layout=layout)`` with an Agg canvas and
-    ``fig.subplots(nrows, ncols, squeeze=False)`` make them, as a copy (``pickle``) of the first such figure made
-    in the process under the same rcParams: the same objects and state, without the ~5 ms per axes that
-    ``Axes.__init__`` (its clear, making 4 Tick objects) takes. Made anew, and not kept, where the figure
-    does not pickle, or with :data:`_COPIED_FIGURES` False."""
+    ``fig.subplots(nrows, ncols, squeeze=False, sharex=sharex)`` make them, as a copy (``pickle``, matplotlib's own
+    figure pickling) of the first such figure made in the process under the same rcParams: the same objects and
+    state (the same bytes when saved: tests/test_figure_bytes_freq.py, tests/test_loes_figures.py), without the
+    ~5 ms per axes that ``Axes.__init__`` (its clear, making 4 Tick objects) takes (a 2 x 3 grid: 32 ms made,
+    14 ms unpickled). Made anew, and not kept, where the figure does not pickle, or with :data:`_COPIED_FIGURES`
+    False. As any unpickled matplotlib figure, its axes do not mark the figure stale when they change (no
+    interactive redraw; saving draws anyway). The loop, LOES and bandwidth figures are made here."""
     import gc  # noqa: PLC0415
     import pickle  # noqa: PLC0415
 
     def make():
         fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
         FigureCanvasAgg(fig)
-        return fig, np.atleast_2d(fig.subplots(nrows, ncols, squeeze=False))
+        return fig, np.atleast_2d(fig.subplots(nrows, ncols, squeeze=False, sharex=sharex))
 
     if not _COPIED_FIGURES:
         return make()
-    key = (tuple(figsize), dpi, layout, nrows, ncols)
+    key = (tuple(float(v) for v in figsize), dpi, layout, nrows, ncols, sharex)
     rc = dict(matplotlib.rcParams)
     kept = _NEW_FIGURES.get(key)
     if kept is None or kept[0] != rc:
@@ -4044,44 +4047,6 @@ def _fit_doc(fit) -> dict:
     return d
 
 
-#: The LOES and bandwidth figures start from a pickled copy of their empty figure (:func:`_new_grid_figure`);
-#: False: each figure and its axes made anew (the reference path).
-_SKELETONS = True
-#: (figsize, nrows, ncols, sharex) -> (the rcParams it was made under, the pickled empty figure); at most 16.
-_SKELETON_MEMO: dict = {}
-
-
-def _new_grid_figure(figsize, nrows: int, ncols: int, *, sharex=False):
-    """(Figure with an Agg canvas and constrained layout, its ``nrows`` x ``ncols`` axes as an array): what
-    ``Figure(figsize, dpi=100, layout="constrained")`` and ``fig.subplots(nrows, ncols, squeeze=False,
-    sharex=sharex)`` make. Each new Axes makes and styles its first Tick objects (``Axes.clear``); made once per
-    shape and rcParams, the empty figure is kept pickled (matplotlib's own figure pickling) and each call
-    unpickles a fresh copy: the same objects (the same bytes when saved, tests/test_loes_figures.py) in less
-    than half the time (a 2 x 3 grid: 32 ms made, 14 ms unpickled). A change of any rcParam makes it anew. As
-    any unpickled matplotlib figure, its axes do not mark the figure stale when they change (no interactive
-    redraw; saving draws anyway)."""
-    import pickle  # noqa: PLC0415
-
-    def made():
-        fig = Figure(figsize=figsize, dpi=100, layout="constrained")
-        FigureCanvasAgg(fig)
-        return fig, np.atleast_2d(fig.subplots(nrows, ncols, squeeze=False, sharex=sharex))
-
-    if not _SKELETONS:
-        return made()
-    key = (tuple(float(v) for v in figsize), nrows, ncols, sharex)
-    rc = dict(matplotlib.rcParams.items())
-    hit = _SKELETON_MEMO.get(key)
-    if hit is None or hit[0] != rc:
-        fig, _ = made()
-        if len(_SKELETON_MEMO) >= 16:
-            _SKELETON_MEMO.clear()
-        hit = _SKELETON_MEMO[key] = (rc, pickle.dumps(fig, protocol=pickle.HIGHEST_PROTOCOL))
-    fig = pickle.loads(hit[1])
-    FigureCanvasAgg(fig)
-    return fig, np.asarray(fig.axes, dtype=object).reshape(nrows, ncols)
-
-
 def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
                   tau_limits: Mapping | None = None):
     """Bode magnitude and phase of each high-order response (solid) and its LOES fit (dashed), one
@@ -4114,7 +4079,7 @@ def loes_fit_plot(fits: Mapping, *, title: str | None = None, muad: bool = True,
     if not docs:
         raise ValueError(f"no LOES fit with a frequency response among {list(fits)}")
     n = len(docs)
-    fig, axs = _new_grid_figure((4.6 * n, 6.4), 2, n, sharex="col")   # laid out once, by _constrained_grid
+    fig, axs = _new_subplots((4.6 * n, 6.4), 100, "constrained", 2, n, sharex="col")   # laid out once, by _constrained_grid
     for j, (axis, d) in enumerate(docs.items()):
         b = d["bode"]
         w = np.asarray(b["omega"], float)
@@ -4226,7 +4191,7 @@ def bandwidth_plot(bandwidth: Mapping, spec="mil-std-1797a", category: str = "A"
     bw = dict(bandwidth.to_dict() if hasattr(bandwidth, "to_dict") else bandwidth)
     own = ax is None
     if own:     # laid out once, by _constrained_grid (a given axes stays with its figure's layout)
-        ax = _new_grid_figure((6.0, 4.4), 1, 1)[1][0, 0]
+        ax = _new_subplots((6.0, 4.4), 100, "constrained", 1, 1)[1][0, 0]
     fig = ax.figure
     allb = [b for b in getattr(spec, "boundaries", ()) if b.mode == "pitch_bandwidth"]
     mine = sorted((b for b in allb if b.applies_to(aircraft_class, category)), key=lambda b: b.level)
