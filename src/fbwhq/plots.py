@@ -20,6 +20,7 @@ import os
 import re
 import textwrap
 import threading
+from operator import itemgetter as _itemgetter
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -2182,8 +2183,6 @@ def _style_label(t, src) -> None:
     t.set_rotation_mode(src.get_rotation_mode())
     t.set_figure(src.get_figure(root=False))
 
-
-from operator import itemgetter as _itemgetter  # noqa: E402
 
 #: What :func:`_style_label` copies from a tick label (``Text.update_from``, ``Artist.update_from``: matplotlib
 #: 3.11; the rotation mode), by attribute: the font properties apart (a setter may change them in place).
