@@ -136,6 +136,23 @@ def jobs(spec, cases, case_ids):
     return out
 
 
+def alternated(build, name, old_plots, new_plots, repeat: int, out: Path, *, new_for_both: bool = False):
+    """Make and save one figure ``repeat`` times with each side's plots module, old first on even repeats (both
+    saved by this tree's ``save_figure`` into ``out/old``, ``out/new``): ``{side: (median make CPU-s, median
+    save CPU-s)}``. ``build(plots, new)``; ``new_for_both``: ``new`` is True for both sides."""
+    rows = {"old": [], "new": []}
+    for r in range(repeat):
+        for w in (("old", "new") if r % 2 == 0 else ("new", "old")):
+            P = old_plots if w == "old" else new_plots
+            t0 = time.process_time()
+            fig = build(P, new_for_both or w == "new")
+            t1 = time.process_time()
+            new_plots.save_figure(fig, out / w / f"{name}.png")
+            rows[w].append((t1 - t0, time.process_time() - t1))
+    return {w: (statistics.median(b for b, _ in rows[w]), statistics.median(sv for _, sv in rows[w]))
+            for w in rows}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cases", nargs="*", default=["1a", "1b", "1d", "1g", "2a", "2e", "2h"],
@@ -158,20 +175,12 @@ def main(argv=None) -> int:
     per: dict = {}
     same = [0, 0]
     for kind, name, build in todo:
-        rows = {"old": [], "new": []}
-        for r in range(args.repeat):
-            for w in (("old", "new") if r % 2 == 0 else ("new", "old")):
-                P = old_plots if w == "old" else new_plots
-                t0 = time.process_time()
-                fig = build(P, w == "new")
-                t1 = time.process_time()
-                new_plots.save_figure(fig, out / w / f"{name}.png")
-                rows[w].append((t1 - t0, time.process_time() - t1))
+        med = alternated(build, name, old_plots, new_plots, args.repeat, out)
         k = per.setdefault(kind, {"n": 0, "old": [0.0, 0.0], "new": [0.0, 0.0]})
         k["n"] += 1
         for w in ("old", "new"):
-            k[w][0] += statistics.median(b for b, _ in rows[w])
-            k[w][1] += statistics.median(s for _, s in rows[w])
+            k[w][0] += med[w][0]
+            k[w][1] += med[w][1]
         same[0] += (out / "old" / f"{name}.png").read_bytes() == (out / "new" / f"{name}.png").read_bytes()
         same[1] += 1
     load1 = os.getloadavg()

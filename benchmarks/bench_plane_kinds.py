@@ -16,9 +16,7 @@ from __future__ import annotations
 import argparse
 import collections
 import os
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import bench_figures_plane as B
@@ -51,18 +49,10 @@ def main(argv=None) -> int:
     n, same = collections.Counter(), collections.Counter()
     load0 = os.getloadavg()[0]
     for kind, name, build in todo:
-        rows = {"old": [], "new": []}
-        for r in range(args.repeat):
-            for w in (("old", "new") if r % 2 == 0 else ("new", "old")):
-                P = old_plots if w == "old" else new_plots
-                t0 = time.process_time()
-                fig = build(P, True)
-                t1 = time.process_time()
-                new_plots.save_figure(fig, out / w / f"{name}.png")
-                rows[w].append((t1 - t0, time.process_time() - t1))
+        med = B.alternated(build, name, old_plots, new_plots, args.repeat, out, new_for_both=True)
         for w in ("old", "new"):
-            per[kind][w][0] += statistics.median(a for a, _ in rows[w])
-            per[kind][w][1] += statistics.median(b for _, b in rows[w])
+            per[kind][w][0] += med[w][0]
+            per[kind][w][1] += med[w][1]
         n[kind] += 1
         for ext in ("png", "svg"):
             same[kind, ext] += (out / "old" / f"{name}.{ext}").read_bytes() == (out / "new" / f"{name}.{ext}").read_bytes()
