@@ -93,8 +93,6 @@ class _NotPlain(Exception):
 
 
 _PLAIN = (str, int, bool)
-_INF = math.inf
-_JSON_CONSTANT = {False: json.decoder.NaN, 1: json.decoder.PosInf, -1: json.decoder.NegInf}
 
 
 def _json_copy(x):
@@ -106,13 +104,13 @@ def _json_copy(x):
     (a subclass of those, which JSON turns into its base type, or a type it refuses) raises :class:`_NotPlain`, and
     :func:`_json_round_trip` takes the reference path. Tested against it (tests/test_campaign_json_copy.py)."""
     t = type(x)
-    if t is dict:
-        return {(k if type(k) is str else str(k)): _json_copy(v) for k, v in x.items()}
-    if t is list or t is tuple:
-        return [_json_copy(v) for v in x]
     if t is float:
         # the JSON reader gives every NaN / infinity as its one constant object (json.decoder.NaN, PosInf, NegInf)
-        return x if (x == x and x != _INF and x != -_INF) else _JSON_CONSTANT[x == x and (1 if x > 0 else -1)]
+        if x != x:
+            return json.decoder.NaN
+        if math.isinf(x):
+            return json.decoder.PosInf if x > 0 else json.decoder.NegInf
+        return x
     if t in _PLAIN or x is None:
         return x
     if isinstance(x, dict):
